@@ -1,0 +1,198 @@
+// AgentModel / Agent / LinearPlant bindings, instantiated for run-time sizes
+// (Eigen::Dynamic) and for the fixed sizes (n, w, v) = (1, 1, 1) and (2, 2, 1):
+// the same template code, so tests can show both give identical results.
+#include <pybind11/stl.h>
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "common.hpp"
+#include "qcdos/agent.hpp"
+#include "qcdos/linear_plant.hpp"
+
+namespace py = pybind11;
+using namespace qcdos;
+using qcdos::bindings::raise_config;
+using qcdos::bindings::raise_error;
+using qcdos::bindings::to_matrix;
+using qcdos::bindings::to_numpy;
+
+namespace {
+
+constexpr int kFixedMaxNeighbours = 16;
+
+[[noreturn]] void raise_state(Status s, const std::string& what) {
+  raise_error("AgentStateError", what + ": " + to_string(s), s);
+}
+
+void check_config_status(Status s) {
+  if (s == Status::ok) return;
+  switch (s) {
+    case Status::invalid_argument: raise_config("model", "a parameter is outside its domain (gamma, theta0, sigma, R or C)");
+    case Status::dimension_mismatch: raise_config("model", "matrix sizes do not agree");
+    case Status::non_finite: raise_config("model", "a matrix contains NaN or Inf");
+    default: raise_config("model", to_string(s));
+  }
+}
+
+template <int N, int W, int V>
+struct Family {
+  using Model = AgentModel<double, N, W, V>;
+  using AgentT = Agent<double, N, W, V, (N == Eigen::Dynamic ? kDynamic : kFixedMaxNeighbours)>;
+  using Plant = LinearPlant<double, N, W, V>;
+
+  // Python object holding the model; agents keep it alive (py::keep_alive).
+  struct PyModel {
+    Model model;
+  };
+
+  static Eigen::Index fixed_or(Eigen::Index fixed, Eigen::Index runtime) { return fixed == Eigen::Dynamic ? runtime : fixed; }
+
+  static PyModel make_model(py::object A_o, py::object B_o, py::object C_o, py::object K_o, py::object F_o, double gamma1,
+                            double gamma2, double theta0, double sigma, long long R) {
+    auto A = to_matrix(A_o, "A", fixed_or(N, -1), fixed_or(N, -1));
+    if (A.rows() != A.cols()) raise_config("A", "expected a square matrix, got " + bindings::shape_text(A.rows(), A.cols()));
+    const Eigen::Index n = A.rows();
+    auto B = to_matrix(B_o, "B", n, fixed_or(W, -1));
+    auto C = to_matrix(C_o, "C", fixed_or(V, -1), n);
+    const Eigen::Index w = B.cols(), v = C.rows();
+    auto K = to_matrix(K_o, "K", w, n);
+    ObserverKind kind = ObserverKind::luenberger;
+    Eigen::MatrixXd F;
+    if (F_o.is_none()) {
+      kind = ObserverKind::measured_state;
+      if (v != n || !C.isIdentity(0.0)) raise_config("C", "with F=None the state is measured, so C must be the identity");
+      F = Eigen::MatrixXd::Zero(n, v);
+    } else {
+      F = to_matrix(F_o, "F", n, v);
+    }
+    if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
+    if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
+    if (!(theta0 > 0) || !std::isfinite(theta0)) raise_config("theta0", "must be finite and > 0");
+    if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "must be finite and > 0");
+    if (R < 1 || R > kMaxQuantizerR) raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]");
+    PyModel pm;
+    check_config_status(pm.model.configure(A, B, C, F, K, kind, gamma1, gamma2, theta0, sigma, static_cast<std::int32_t>(R)));
+    return pm;
+  }
+
+  static void bind(py::module_& m, const std::string& suffix) {
+    py::class_<PyModel>(m, ("AgentModel" + suffix).c_str(), "Shared configuration of the agents (matrices, gains, quantizer, zoom).")
+        .def(py::init(&make_model), py::arg("A"), py::arg("B"), py::arg("C"), py::arg("K"), py::arg("F"), py::arg("gamma1"),
+             py::arg("gamma2"), py::arg("theta0"), py::arg("sigma"), py::arg("R"))
+        .def_property_readonly("n", [](const PyModel& p) { return p.model.state_size(); })
+        .def_property_readonly("w", [](const PyModel& p) { return p.model.input_size(); })
+        .def_property_readonly("v", [](const PyModel& p) { return p.model.output_size(); })
+        .def_property_readonly("R", [](const PyModel& p) { return p.model.quantizer.R(); })
+        .def_property_readonly("sigma", [](const PyModel& p) { return p.model.quantizer.sigma(); })
+        .def_property_readonly("measured_state", [](const PyModel& p) { return p.model.observer_kind == ObserverKind::measured_state; })
+        .def_property_readonly_static("fixed_size", [](py::object) { return N != Eigen::Dynamic; });
+
+    py::class_<AgentT>(m, ("Agent" + suffix).c_str(),
+                       "One network node: observer, encoder, neighbour decoders, zoom scale and controller.")
+        .def(py::init([](const PyModel& pm, long long id, std::vector<long long> neighbours, std::vector<double> weights) {
+               if (id < 0 || id > 0xFFFF) raise_config("id", "expected an id in [0, 65535]");
+               if (neighbours.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
+               std::vector<std::uint16_t> ids;
+               for (long long j : neighbours) {
+                 if (j < 0 || j > 0xFFFF) raise_config("neighbours", "expected ids in [0, 65535]");
+                 ids.push_back(static_cast<std::uint16_t>(j));
+               }
+               AgentT a;
+               const Status s = a.configure(&pm.model, static_cast<std::uint16_t>(id), ids.data(), weights.data(), ids.size());
+               if (s == Status::too_many_neighbours)
+                 raise_config("neighbours", "more than " + std::to_string(kFixedMaxNeighbours) + " neighbours for a fixed-size agent");
+               if (s != Status::ok) raise_config("neighbours", std::string("refused: ") + to_string(s) +
+                                                                   " (weights must be > 0, ids distinct and not the agent's own)");
+               return a;
+             }),
+             py::arg("model"), py::arg("id"), py::arg("neighbours"), py::arg("weights"), py::keep_alive<1, 2>())
+        .def("start", [](AgentT& a, py::object y0) {
+               const Status s = a.start(to_matrix(y0, "y0", a.model().output_size(), 1).col(0));
+               if (s != Status::ok) raise_state(s, "start");
+             }, py::arg("y0"), "Instant 0: reset all state; y0 = y(0).")
+        .def("measure", [](AgentT& a, py::object y) {
+               const Status s = a.measure(to_matrix(y, "y", a.model().output_size(), 1).col(0));
+               if (s != Status::ok) raise_state(s, "measure");
+             }, py::arg("y"))
+        .def("prepare", [](AgentT& a) {
+               const Status s = a.prepare();
+               if (is_error(s)) raise_state(s, "prepare");
+               return std::string(to_string(s));
+             }, "Advance observer and encoder to the next instant; returns 'ok' or 'quantizer_overflow'.")
+        .def("packet", [](const AgentT& a) {
+               std::vector<std::uint8_t> buf(packet_size(static_cast<std::size_t>(a.model().state_size()), a.model().quantizer.R()));
+               std::size_t written = 0;
+               const Status s = a.write_packet(buf.data(), buf.size(), written);
+               if (s != Status::ok) raise_state(s, "packet");
+               return py::bytes(reinterpret_cast<const char*>(buf.data()), written);
+             }, "Bytes of the packet prepared for the current instant.")
+        .def_property_readonly("outgoing_indices", [](const AgentT& a) { return to_numpy(a.outgoing_indices()); })
+        .def("receive", [](AgentT& a, py::bytes data) {
+               const std::string raw = data;
+               const Status s = a.receive_packet(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size());
+               if (s == Status::wrong_phase || s == Status::not_configured) raise_state(s, "receive");
+               if (s != Status::ok) raise_error("PacketError", std::string("packet rejected: ") + to_string(s), s);
+             }, py::arg("data"), "Admit a neighbour's packet bytes; raises PacketError naming the failed check.")
+        .def("finish", [](AgentT& a) {
+               typename AgentT::Input u;
+               u.setZero(a.model().input_size());
+               const Status s = a.finish(u);
+               if (is_error(s)) raise_state(s, "finish");
+               return std::make_pair(std::string(to_string(s)), to_numpy(u));
+             }, "Close the instant: returns (outcome, u) with outcome 'ok', 'jammed' or 'partial_delivery'.")
+        .def_property_readonly("id", &AgentT::id)
+        .def_property_readonly("step", &AgentT::step)
+        .def_property_readonly("theta", &AgentT::theta)
+        .def_property_readonly("estimate", [](const AgentT& a) { return to_numpy(a.estimate()); })
+        .def_property_readonly("own_decoded", [](const AgentT& a) { return to_numpy(a.own_decoded()); })
+        .def_property_readonly("neighbour_ids", [](const AgentT& a) {
+               std::vector<int> ids;
+               for (std::size_t s = 0; s < a.neighbour_count(); ++s) ids.push_back(a.neighbour(s).id);
+               return ids;
+             })
+        .def("decoded", [](const AgentT& a, long long id) {
+               for (std::size_t s = 0; s < a.neighbour_count(); ++s)
+                 if (a.neighbour(s).id == id) return to_numpy(a.neighbour(s).decoder.value());
+               raise_config("id", "not a neighbour of this agent");
+             }, py::arg("id"), "This agent's decoded copy x~_j of neighbour j's state.")
+        .def_property_readonly("zoom_guard_engaged", [](const AgentT& a) { return a.zoom().guard_engaged(); })
+        .def_property_readonly("sync_byte", [](const AgentT& a) { return a.zoom().sync_byte(); })
+        .def_property_readonly("overflowed", &AgentT::overflowed)
+        .def_property_readonly("overflow_count", &AgentT::overflow_count)
+        .def_property_readonly("partial_count", &AgentT::partial_count)
+        .def_property_readonly("sync_mismatch_count", &AgentT::sync_mismatch_count)
+        .def_property_readonly("rejected_count", &AgentT::rejected_count)
+        .def_property_readonly_static("fixed_size", [](py::object) { return N != Eigen::Dynamic; });
+
+    py::class_<Plant>(m, ("LinearPlant" + suffix).c_str(), "x(k) = A x(k-1) + B u(k-1), y = C x.")
+        .def(py::init([](py::object A_o, py::object B_o, py::object C_o, py::object x0_o) {
+               auto A = to_matrix(A_o, "A", fixed_or(N, -1), fixed_or(N, -1));
+               if (A.rows() != A.cols()) raise_config("A", "expected a square matrix");
+               auto B = to_matrix(B_o, "B", A.rows(), fixed_or(W, -1));
+               auto C = to_matrix(C_o, "C", fixed_or(V, -1), A.rows());
+               auto x0 = to_matrix(x0_o, "x0", A.rows(), 1);
+               Plant p;
+               check_config_status(p.configure(A, B, C, x0.col(0)));
+               return p;
+             }),
+             py::arg("A"), py::arg("B"), py::arg("C"), py::arg("x0"))
+        .def("step", [](Plant& p, py::object u) {
+               const Eigen::Index w = fixed_or(W, -1);
+               auto U = to_matrix(u, "u", w, 1);
+               p.step(U.col(0));
+             }, py::arg("u"))
+        .def_property_readonly("state", [](const Plant& p) { return to_numpy(p.state()); })
+        .def_property_readonly("output", [](const Plant& p) { return to_numpy(p.output()); });
+  }
+};
+
+}  // namespace
+
+void bind_agent(py::module_& m) {
+  Family<Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic>::bind(m, "Dynamic");
+  Family<1, 1, 1>::bind(m, "_1_1_1");
+  Family<2, 2, 1>::bind(m, "_2_2_1");
+  m.attr("FIXED_MAX_NEIGHBOURS") = kFixedMaxNeighbours;
+}

@@ -1,0 +1,105 @@
+// Packet wire format bindings: encode_packet / decode_packet.
+#include <pybind11/stl.h>
+
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "qcdos/packet.hpp"
+
+namespace py = pybind11;
+using namespace qcdos;
+using qcdos::bindings::raise_config;
+using qcdos::bindings::raise_error;
+
+namespace {
+
+struct PyPacket {
+  std::uint16_t sender;
+  std::uint32_t step;
+  std::uint8_t sync;
+  py::array_t<std::int32_t> indices;
+};
+
+void check_R(long long R) {
+  if (R < 1 || R > kMaxQuantizerR)
+    raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
+}
+
+}  // namespace
+
+void bind_packet(py::module_& m) {
+  py::class_<PyPacket>(m, "Packet", "A decoded packet: sender id, instant number, sync byte and indices.")
+      .def_readonly("sender", &PyPacket::sender)
+      .def_readonly("step", &PyPacket::step)
+      .def_readonly("sync", &PyPacket::sync)
+      .def_readonly("indices", &PyPacket::indices)
+      .def("__repr__", [](const PyPacket& p) {
+        return "Packet(sender=" + std::to_string(p.sender) + ", step=" + std::to_string(p.step) +
+               ", sync=" + std::to_string(p.sync) + ", indices=" + std::string(py::repr(p.indices)) + ")";
+      });
+
+  m.def(
+      "encode_packet",
+      [](long long sender, long long step, py::object indices_obj, long long R, long long sync) {
+        check_R(R);
+        if (sender < 0 || sender > 0xFFFF) raise_config("sender", "expected an id in [0, 65535]");
+        if (step < 0 || step > 0xFFFFFFFFLL) raise_config("step", "expected an instant number in [0, 2^32 - 1]");
+        if (sync < 0 || sync > 255) raise_config("sync", "expected a byte in [0, 255]");
+        auto arr = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(indices_obj);
+        if (!arr || arr.ndim() != 1) raise_config("indices", "expected a 1-D integer array of length n");
+        std::vector<std::int32_t> z(static_cast<std::size_t>(arr.size()));
+        for (py::ssize_t i = 0; i < arr.size(); ++i) {
+          const long long v = arr.data()[i];
+          if (v < -R || v > R)
+            raise_error("PacketError", "index " + std::to_string(v) + " at position " + std::to_string(i) +
+                                           " is outside [-R, R] = [" + std::to_string(-R) + ", " + std::to_string(R) + "]",
+                        Status::packet_index_out_of_range);
+          z[static_cast<std::size_t>(i)] = static_cast<std::int32_t>(v);
+        }
+        std::vector<std::uint8_t> buffer(packet_size(z.size(), static_cast<std::int32_t>(R)));
+        std::size_t written = 0;
+        PacketHeader header{static_cast<std::uint16_t>(sender), static_cast<std::uint32_t>(step),
+                            static_cast<std::uint8_t>(sync)};
+        const Status s = encode_packet(header, z.data(), z.size(), static_cast<std::int32_t>(R), buffer.data(),
+                                       buffer.size(), written);
+        if (s != Status::ok) raise_error("PacketError", std::string("encode failed: ") + to_string(s), s);
+        return py::bytes(reinterpret_cast<const char*>(buffer.data()), written);
+      },
+      py::arg("sender"), py::arg("step"), py::arg("indices"), py::arg("R"), py::arg("sync") = 0,
+      "Serialise one packet (header, bit-packed indices, CRC-16) to bytes.");
+
+  m.def(
+      "decode_packet",
+      [](py::bytes data, long long n, long long R) {
+        check_R(R);
+        if (n < 0 || n > 4096) raise_config("n", "expected a state size in [0, 4096]");
+        const std::string raw = data;
+        std::vector<std::int32_t> z(static_cast<std::size_t>(n));
+        PacketHeader header;
+        const Status s = decode_packet(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size(),
+                                       static_cast<std::size_t>(n), static_cast<std::int32_t>(R), header, z.data());
+        if (s != Status::ok) {
+          std::string why = std::string("packet rejected: ") + to_string(s);
+          if (s == Status::packet_wrong_length)
+            why += " (got " + std::to_string(raw.size()) + " bytes, expected " +
+                   std::to_string(packet_size(static_cast<std::size_t>(n), static_cast<std::int32_t>(R))) + ")";
+          raise_error("PacketError", why, s);
+        }
+        py::array_t<std::int32_t> indices(static_cast<py::ssize_t>(n));
+        for (long long i = 0; i < n; ++i) indices.mutable_data()[i] = z[static_cast<std::size_t>(i)];
+        return PyPacket{header.sender, header.step, header.sync, indices};
+      },
+      py::arg("data"), py::arg("n"), py::arg("R"),
+      "Parse bytes into a Packet; raises PacketError naming the failed check.");
+
+  m.def("packet_size", [](long long n, long long R) {
+    check_R(R);
+    return packet_size(static_cast<std::size_t>(n), static_cast<std::int32_t>(R));
+  }, py::arg("n"), py::arg("R"), "Length in bytes of a packet with n indices.");
+  m.def("crc16", [](py::bytes data) {
+    const std::string raw = data;
+    return crc16_ccitt(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size());
+  }, py::arg("data"), "CRC-16/CCITT-FALSE of bytes.");
+  m.attr("PACKET_VERSION") = kPacketVersion;
+}

@@ -1,0 +1,133 @@
+// Quantizer and ZoomParameter bindings.
+#include <cmath>
+#include <string>
+
+#include "common.hpp"
+#include "qcdos/uniform_quantizer.hpp"
+#include "qcdos/zoom_parameter.hpp"
+
+namespace py = pybind11;
+using namespace qcdos;
+using qcdos::bindings::raise_config;
+
+namespace {
+
+template <class Scalar>
+UniformQuantizer<Scalar> make_quantizer(py::object R_obj, double sigma) {
+  if (py::isinstance<py::bool_>(R_obj) || !py::isinstance<py::int_>(R_obj))
+    raise_config("R", "expected an integer >= 1, got " + std::string(py::repr(R_obj)));
+  const long long R = R_obj.cast<long long>();
+  if (R < 1 || R > kMaxQuantizerR)
+    raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
+  if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "expected a finite value > 0, got " + std::to_string(sigma));
+  UniformQuantizer<Scalar> q;
+  if (q.configure(static_cast<std::int32_t>(R), static_cast<Scalar>(sigma)) != Status::ok)
+    raise_config("sigma", "(2R+1)*sigma is not finite in this float type");
+  return q;
+}
+
+template <class Scalar>
+void bind_quantizer_type(py::module_& m, const char* name) {
+  using Q = UniformQuantizer<Scalar>;
+  py::class_<Q>(m, name, "The paper's uniform quantizer q_R with integer indices in [-R, R].")
+      .def(py::init(&make_quantizer<Scalar>), py::arg("R"), py::arg("sigma"))
+      .def_property_readonly("R", &Q::R)
+      .def_property_readonly("sigma", &Q::sigma)
+      .def_property_readonly("levels", &Q::levels, "2R + 1")
+      .def_property_readonly("bits", &Q::bits, "ceil(log2(2R + 1)) bits per index")
+      .def_property_readonly("range", &Q::range, "(2R + 1) * sigma: the unsaturated range")
+      .def(
+          "index",
+          [](const Q& q, py::object chi) -> py::object {
+            if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi))
+              return py::int_(q.index(static_cast<Scalar>(chi.cast<double>())));
+            auto arr = py::array_t<Scalar, py::array::forcecast>::ensure(chi);
+            if (!arr) raise_config("chi", "expected a float or an array of floats");
+            auto flat = arr.reshape({arr.size()});
+            py::array_t<std::int32_t> out(arr.size());
+            auto in = flat.template unchecked<Scalar, 1>();
+            auto o = out.mutable_unchecked<1>();
+            for (py::ssize_t i = 0; i < arr.size(); ++i) o(i) = q.index(in(i));
+            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
+            return out.reshape(shape);
+          },
+          py::arg("chi"), "Index z of q_R(chi) (int for a scalar, int32 array for an array).")
+      .def(
+          "saturates",
+          [](const Q& q, py::object chi) -> py::object {
+            bool overflow = false;
+            if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi)) {
+              q.index(static_cast<Scalar>(chi.cast<double>()), overflow);
+              return py::bool_(overflow);
+            }
+            auto arr = py::array_t<Scalar, py::array::forcecast>::ensure(chi);
+            if (!arr) raise_config("chi", "expected a float or an array of floats");
+            auto flat = arr.reshape({arr.size()});
+            py::array_t<bool> out(arr.size());
+            auto in = flat.template unchecked<Scalar, 1>();
+            auto o = out.mutable_unchecked<1>();
+            for (py::ssize_t i = 0; i < arr.size(); ++i) {
+              q.index(in(i), overflow);
+              o(i) = overflow;
+            }
+            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
+            return out.reshape(shape);
+          },
+          py::arg("chi"), "True where |chi| > (2R+1) sigma or chi is NaN (overflow).")
+      .def(
+          "value",
+          [](const Q& q, py::object z) -> py::object {
+            if (py::isinstance<py::int_>(z)) return py::float_(static_cast<double>(q.value(z.cast<std::int32_t>())));
+            auto arr = py::array_t<std::int64_t, py::array::forcecast>::ensure(z);
+            if (!arr) raise_config("z", "expected an integer or an integer array");
+            auto flat = arr.reshape({arr.size()});
+            py::array_t<Scalar> out(arr.size());
+            auto in = flat.template unchecked<std::int64_t, 1>();
+            auto o = out.template mutable_unchecked<1>();
+            for (py::ssize_t i = 0; i < arr.size(); ++i) {
+              if (in(i) < -q.R() || in(i) > q.R()) raise_config("z", "index outside [-R, R]");
+              o(i) = q.value(static_cast<std::int32_t>(in(i)));
+            }
+            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
+            return out.reshape(shape);
+          },
+          py::arg("z"), "q_R value 2 sigma z of an index (or array of indices).")
+      .def("__repr__", [name](const Q& q) {
+        return std::string(name) + "(R=" + std::to_string(q.R()) + ", sigma=" + std::to_string(q.sigma()) + ")";
+      });
+}
+
+template <class Scalar>
+void bind_zoom_type(py::module_& m, const char* name) {
+  using Z = ZoomParameter<Scalar>;
+  py::class_<Z>(m, name, "Zoom scale theta(k): gamma1 after success, gamma2 after a jammed instant, with guards.")
+      .def(py::init([](double theta0, double gamma1, double gamma2) {
+             Z z;
+             if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
+             if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
+             if (z.configure(static_cast<Scalar>(theta0), static_cast<Scalar>(gamma1), static_cast<Scalar>(gamma2)) != Status::ok)
+               raise_config("theta0", "must be finite and within the guard range [min normal, 1/min normal]");
+             return z;
+           }),
+           py::arg("theta0"), py::arg("gamma1"), py::arg("gamma2"))
+      .def("update", [](Z& z, bool success) { return z.update(success) == Status::zoom_guard; }, py::arg("success"),
+           "Advance after an instant; returns True if a guard clamped theta.")
+      .def("reset", &Z::reset)
+      .def_property_readonly("theta", &Z::theta)
+      .def_property_readonly("guard_engaged", &Z::guard_engaged)
+      .def_property_readonly("successes", &Z::successes)
+      .def_property_readonly("sync_byte", &Z::sync_byte)
+      .def_property_readonly_static("min_theta", [](py::object) { return Z::min_theta(); })
+      .def_property_readonly_static("max_theta", [](py::object) { return Z::max_theta(); });
+}
+
+}  // namespace
+
+void bind_quantizer(py::module_& m) {
+  bind_quantizer_type<double>(m, "Quantizer");
+  bind_quantizer_type<float>(m, "QuantizerF32");
+  bind_zoom_type<double>(m, "ZoomParameter");
+  bind_zoom_type<float>(m, "ZoomParameterF32");
+  m.def("index_bits", &index_bits, py::arg("R"), "ceil(log2(2R + 1))");
+  m.attr("MAX_R") = kMaxQuantizerR;
+}

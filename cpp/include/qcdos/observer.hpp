@@ -1,0 +1,73 @@
+// Local observer of eq. (local observer):
+//   x̂(k) = A x̂(k−1) + B u(k−1) + F (y(k−1) − C x̂(k−1)),  x̂(0) = 0,
+// and the paper's scalar-case variant (Section III-D) in which the state is
+// measured directly and x̂(k) = y(k) = x(k).
+//
+// The observer does not own A, B, C, F: they live in the (usually const,
+// flash-resident) AgentModel and are passed in, so that many simulated agents
+// share one copy.
+#pragma once
+
+#include <Eigen/Core>
+
+namespace qcdos {
+
+enum class ObserverKind : unsigned char {
+  luenberger,      ///< eq. (local observer) with gain F
+  measured_state,  ///< x̂(k) = y(k): requires C = I (Section III-D)
+};
+
+template <class Scalar, int StateSize, int InputSize, int OutputSize>
+class Observer {
+ public:
+  using State = Eigen::Matrix<Scalar, StateSize, 1>;
+  using Input = Eigen::Matrix<Scalar, InputSize, 1>;
+  using Output = Eigen::Matrix<Scalar, OutputSize, 1>;
+
+  void resize(Eigen::Index n, Eigen::Index v) {
+    xhat_.setZero(n);
+    y_prev_.setZero(v);
+  }
+
+  /// Instant 0: x̂(0) = 0 (luenberger) or y(0) (measured state); remembers y(0).
+  template <class Model>
+  void start(const Model& model, const Output& y0) noexcept {
+    if (model.observer_kind == ObserverKind::measured_state) {
+      set_from_measurement(y0);
+    } else {
+      xhat_.setZero();
+    }
+    y_prev_ = y0;
+  }
+
+  /// Instant k ≥ 1, given y(k) just measured and u(k−1).
+  template <class Model>
+  void advance(const Model& model, const Output& y_now, const Input& u_prev) noexcept {
+    if (model.observer_kind == ObserverKind::measured_state) {
+      set_from_measurement(y_now);
+    } else {
+      // innovation uses y(k−1): the observer is a one-step predictor.
+      Output innovation = y_prev_;
+      innovation.noalias() -= model.C * xhat_;
+      State next = model.A * xhat_;
+      next.noalias() += model.B * u_prev;
+      next.noalias() += model.F * innovation;
+      xhat_ = next;
+    }
+    y_prev_ = y_now;
+  }
+
+  const State& estimate() const noexcept { return xhat_; }
+
+ private:
+  // measured_state needs v == n; AgentModel::configure refuses it otherwise, so
+  // for fixed sizes with v != n this branch is never taken and compiles to nothing.
+  void set_from_measurement(const Output& y) noexcept {
+    if constexpr (StateSize == OutputSize || StateSize == Eigen::Dynamic || OutputSize == Eigen::Dynamic) xhat_ = y;
+  }
+
+  State xhat_;
+  Output y_prev_;
+};
+
+}  // namespace qcdos

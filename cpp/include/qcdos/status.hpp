@@ -1,0 +1,73 @@
+// Status values returned by every firmware operation.
+//
+// Firmware never throws: each operation that can fail returns a Status, and
+// the object it was called on is left exactly as it was before the call
+// unless the status says otherwise (informational values such as `jammed`).
+#pragma once
+
+#include <cstdint>
+
+namespace qcdos {
+
+enum class Status : std::uint8_t {
+  ok = 0,
+  // Informational outcomes of an instant (not errors).
+  jammed,             ///< no neighbour packet arrived: the instant is a DoS instant
+  partial_delivery,   ///< some but not all neighbour packets arrived (outside the paper's model)
+  quantizer_overflow, ///< a component exceeded (2R+1)σ and was saturated
+  zoom_guard,         ///< θ hit a guard (underflow/overflow) and was clamped
+  // Configuration errors.
+  invalid_argument,    ///< a parameter is out of its domain (γ, θ0, σ, R, weights…)
+  dimension_mismatch,  ///< a runtime size does not match the configured one
+  too_many_neighbours, ///< more neighbours than the compile-time maximum
+  non_finite,          ///< a NaN or Inf where a finite number is required
+  // Call-order errors.
+  wrong_phase,  ///< an instant's calls were made out of order (measure → prepare → receive → finish)
+  not_configured,
+  // Packet errors (wire format and admission).
+  packet_wrong_length,
+  packet_bad_crc,
+  packet_unknown_version,
+  packet_index_out_of_range,
+  packet_bad_padding,
+  packet_unknown_sender,
+  packet_stale_step,
+  packet_repeated,
+  packet_sync_mismatch,
+  buffer_too_small,
+};
+
+/// True for the values that leave the object unchanged because the call was refused.
+constexpr bool is_error(Status s) noexcept {
+  return s != Status::ok && s != Status::jammed && s != Status::partial_delivery &&
+         s != Status::quantizer_overflow && s != Status::zoom_guard;
+}
+
+constexpr const char* to_string(Status s) noexcept {
+  switch (s) {
+    case Status::ok: return "ok";
+    case Status::jammed: return "jammed";
+    case Status::partial_delivery: return "partial_delivery";
+    case Status::quantizer_overflow: return "quantizer_overflow";
+    case Status::zoom_guard: return "zoom_guard";
+    case Status::invalid_argument: return "invalid_argument";
+    case Status::dimension_mismatch: return "dimension_mismatch";
+    case Status::too_many_neighbours: return "too_many_neighbours";
+    case Status::non_finite: return "non_finite";
+    case Status::wrong_phase: return "wrong_phase";
+    case Status::not_configured: return "not_configured";
+    case Status::packet_wrong_length: return "packet_wrong_length";
+    case Status::packet_bad_crc: return "packet_bad_crc";
+    case Status::packet_unknown_version: return "packet_unknown_version";
+    case Status::packet_index_out_of_range: return "packet_index_out_of_range";
+    case Status::packet_bad_padding: return "packet_bad_padding";
+    case Status::packet_unknown_sender: return "packet_unknown_sender";
+    case Status::packet_stale_step: return "packet_stale_step";
+    case Status::packet_repeated: return "packet_repeated";
+    case Status::packet_sync_mismatch: return "packet_sync_mismatch";
+    case Status::buffer_too_small: return "buffer_too_small";
+  }
+  return "unknown";
+}
+
+}  // namespace qcdos

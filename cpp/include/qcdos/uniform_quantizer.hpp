@@ -1,0 +1,109 @@
+// The paper's finite-level uniform quantizer q_R (eq. (quantizer)).
+//
+//   q_R(χ) = 0            for |χ| < σ
+//          = 2σm          for (2m−1)σ ≤ χ < (2m+1)σ, m = 1..R
+//          = 2Rσ          for χ ≥ (2R+1)σ
+//          = −q_R(−χ)     for χ ≤ −σ
+//
+// The firmware works with the integer index z = q_R(χ)/(2σ) ∈ [−R, R]: that is
+// what goes on the wire. Overflow (the paper's "saturation") means |χ| > (2R+1)σ.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include <Eigen/Core>
+
+#include "qcdos/status.hpp"
+
+namespace qcdos {
+
+/// Largest supported R: indices are int32 and thresholds (2m±1)σ must be
+/// exactly representable multiples in float (24-bit significand).
+inline constexpr std::int32_t kMaxQuantizerR = (1 << 23) - 1;
+
+/// Bits needed for one index: ceil(log2(2R+1)).
+constexpr int index_bits(std::int32_t R) noexcept {
+  const std::uint32_t levels = 2u * static_cast<std::uint32_t>(R) + 1u;
+  int bits = 0;
+  while ((std::uint32_t{1} << bits) < levels) ++bits;
+  return bits;
+}
+
+template <class Scalar>
+class UniformQuantizer {
+  static_assert(std::numeric_limits<Scalar>::is_iec559, "Scalar must be an IEEE floating-point type");
+
+ public:
+  /// Sets (R, σ). Returns invalid_argument (and keeps the old values) unless
+  /// 1 ≤ R ≤ kMaxQuantizerR and σ is finite and positive.
+  Status configure(std::int32_t R, Scalar sigma) noexcept {
+    if (R < 1 || R > kMaxQuantizerR) return Status::invalid_argument;
+    if (!(sigma > Scalar(0)) || !std::isfinite(sigma)) return Status::invalid_argument;
+    // (2R+1)σ must itself be finite, or the overflow test is meaningless.
+    if (!std::isfinite(Scalar(2 * R + 1) * sigma)) return Status::invalid_argument;
+    R_ = R;
+    sigma_ = sigma;
+    return Status::ok;
+  }
+
+  std::int32_t R() const noexcept { return R_; }
+  Scalar sigma() const noexcept { return sigma_; }
+  std::int32_t levels() const noexcept { return 2 * R_ + 1; }
+  int bits() const noexcept { return index_bits(R_); }
+  /// The unsaturated range (2R+1)σ.
+  Scalar range() const noexcept { return Scalar(2 * R_ + 1) * sigma_; }
+
+  /// Index of q_R(χ); sets `overflow` when |χ| > (2R+1)σ or χ is NaN.
+  /// NaN and ±Inf saturate to ±R following the sign bit: no float-to-int cast
+  /// ever sees a value outside [0, R].
+  std::int32_t index(Scalar chi, bool& overflow) const noexcept {
+    const bool negative = std::signbit(chi);
+    const Scalar magnitude = std::fabs(chi);
+    overflow = !(magnitude <= range());  // true for NaN as well
+    std::int32_t m;
+    if (!(magnitude < range())) {
+      m = R_;  // |χ| ≥ (2R+1)σ, ±Inf, NaN
+    } else if (magnitude < sigma_) {
+      m = 0;
+    } else {
+      // Candidate from the closed form m = floor((|χ|/σ + 1)/2), then corrected
+      // against the thresholds (2m−1)σ and (2m+1)σ computed exactly as the
+      // definition writes them, so that boundary values land in the paper's
+      // half-open intervals despite the rounding of |χ|/σ.
+      const Scalar t = (magnitude / sigma_ + Scalar(1)) / Scalar(2);
+      m = t >= Scalar(R_) ? R_ : static_cast<std::int32_t>(t);  // t ∈ [0, R]: safe cast
+      if (m < 1) m = 1;
+      while (m > 1 && magnitude < Scalar(2 * m - 1) * sigma_) --m;
+      while (m < R_ && magnitude >= Scalar(2 * m + 1) * sigma_) ++m;
+    }
+    return negative ? -m : m;
+  }
+
+  std::int32_t index(Scalar chi) const noexcept {
+    bool overflow = false;
+    return index(chi, overflow);
+  }
+
+  /// q_R value of an index: 2σz.
+  Scalar value(std::int32_t z) const noexcept { return Scalar(2) * sigma_ * Scalar(z); }
+
+  /// Vector version Q_R: writes the indices, returns true if any component overflowed.
+  template <class InDerived, class OutDerived>
+  bool index(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z) const noexcept {
+    bool any = false;
+    for (Eigen::Index c = 0; c < chi.size(); ++c) {
+      bool o = false;
+      z(c) = index(chi(c), o);
+      any = any || o;
+    }
+    return any;
+  }
+
+ private:
+  std::int32_t R_ = 1;
+  Scalar sigma_ = Scalar(1);
+};
+
+}  // namespace qcdos

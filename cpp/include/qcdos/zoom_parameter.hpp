@@ -1,0 +1,79 @@
+// The zooming scale θ(k) of eq. (eq h): θ(k) = γ1 θ(k−1) after a successful
+// instant (zoom in), γ2 θ(k−1) after a jammed one (zoom out).
+//
+// Guards: θ divides the quantizer input, so it must never reach 0, a subnormal
+// or Inf in the chosen Scalar. It is clamped to [min_normal, 1/min_normal]; the
+// clamp is deterministic, so every agent's copy of θ stays identical, and a
+// sticky flag records that a guard engaged (the theory no longer applies then).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include "qcdos/status.hpp"
+
+namespace qcdos {
+
+template <class Scalar>
+class ZoomParameter {
+ public:
+  static constexpr Scalar min_theta() noexcept { return std::numeric_limits<Scalar>::min(); }
+  static constexpr Scalar max_theta() noexcept { return Scalar(1) / std::numeric_limits<Scalar>::min(); }
+
+  /// Requires θ0 in the guard range, 0 < γ1 < 1 and γ2 > 0 (finite). On error
+  /// nothing changes.
+  Status configure(Scalar theta0, Scalar gamma1, Scalar gamma2) noexcept {
+    if (!std::isfinite(theta0) || !std::isfinite(gamma1) || !std::isfinite(gamma2)) return Status::non_finite;
+    if (!(theta0 >= min_theta() && theta0 <= max_theta())) return Status::invalid_argument;
+    if (!(gamma1 > Scalar(0) && gamma1 < Scalar(1))) return Status::invalid_argument;
+    if (!(gamma2 > Scalar(0))) return Status::invalid_argument;
+    theta0_ = theta0;
+    gamma1_ = gamma1;
+    gamma2_ = gamma2;
+    reset();
+    return Status::ok;
+  }
+
+  void reset() noexcept {
+    theta_ = theta0_;
+    guard_engaged_ = false;
+    successes_ = 0;
+  }
+
+  /// Advances θ after instant k. Returns zoom_guard when a clamp engaged.
+  Status update(bool success) noexcept {
+    Scalar next = theta_ * (success ? gamma1_ : gamma2_);
+    if (success) ++successes_;
+    bool clamped = false;
+    if (!(next >= min_theta())) {  // also catches NaN (cannot happen with valid γ)
+      next = min_theta();
+      clamped = true;
+    } else if (next > max_theta()) {
+      next = max_theta();
+      clamped = true;
+    }
+    theta_ = next;
+    guard_engaged_ = guard_engaged_ || clamped;
+    return clamped ? Status::zoom_guard : Status::ok;
+  }
+
+  Scalar theta() const noexcept { return theta_; }
+  Scalar theta0() const noexcept { return theta0_; }
+  Scalar gamma1() const noexcept { return gamma1_; }
+  Scalar gamma2() const noexcept { return gamma2_; }
+  bool guard_engaged() const noexcept { return guard_engaged_; }
+  /// Number of successful instants so far; its low byte is the packet's sync byte.
+  std::uint32_t successes() const noexcept { return successes_; }
+  std::uint8_t sync_byte() const noexcept { return static_cast<std::uint8_t>(successes_ & 0xFFu); }
+
+ private:
+  Scalar theta0_ = Scalar(1);
+  Scalar gamma1_ = Scalar(0.5);
+  Scalar gamma2_ = Scalar(2);
+  Scalar theta_ = Scalar(1);
+  bool guard_engaged_ = false;
+  std::uint32_t successes_ = 0;
+};
+
+}  // namespace qcdos

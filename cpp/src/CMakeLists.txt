@@ -1,0 +1,1 @@
+# Host-only C++ (may allocate): the network simulator and the DoS timeline.

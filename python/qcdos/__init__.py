@@ -1,0 +1,32 @@
+"""qcdos: dynamic quantized consensus of multi-agent systems under DoS.
+
+The compiled core (``qcdos._core``) holds the very firmware classes that run on
+a microcontroller; the rest of the package is NumPy/SciPy: scenarios, the DoS
+model, the design calculator, a NumPy reference model, simulation, figures.
+"""
+
+from __future__ import annotations
+
+from . import _core
+from ._core import (
+    Packet,
+    Quantizer,
+    QuantizerF32,
+    ZoomParameter,
+    ZoomParameterF32,
+    decode_packet,
+    encode_packet,
+    packet_size,
+)
+from .agent import Agent, AgentModel, LinearPlant
+from .errors import AgentStateError, ConfigError, DesignError, PacketError, QcdosError
+from .scenario import Scenario
+from .trace import Trace
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Agent", "AgentModel", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Packet", "PacketError",
+    "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "Trace", "ZoomParameter", "ZoomParameterF32",
+    "decode_packet", "encode_packet", "packet_size",
+]

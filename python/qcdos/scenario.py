@@ -1,0 +1,243 @@
+"""The scenario: agents, graph, gains, quantizer and zoom factors of one network.
+
+A :class:`Scenario` is everything the paper's scheme needs except the DoS
+signal. It is validated once, on construction; every consumer (simulators,
+reference model, design calculator) can rely on its fields having the shapes
+documented below.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.csgraph as csgraph
+
+from .errors import ConfigError
+
+__all__ = ["Scenario"]
+
+
+def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
+    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns."""
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        arr = arr.reshape(-1, 1)
+    if arr.ndim != 2:
+        raise ConfigError(name, f"expected a 2-D matrix, got an array with {arr.ndim} dimensions")
+    rows, cols = shape
+    want = f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
+    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
+        raise ConfigError(name, f"expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(name, "contains NaN or Inf")
+    return arr
+
+
+def _positive_real(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(name, f"expected a real number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ConfigError(name, f"must be finite, got {value!r}")
+    if v <= 0:
+        raise ConfigError(name, f"must be > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A homogeneous network of linear agents running the paper's scheme.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        Agent state matrix.
+    B : array_like, shape (n, w)
+        Input matrix.
+    C : array_like, shape (v, n)
+        Output matrix. With ``F=None`` it must be the identity (state measured).
+    K : array_like, shape (w, n)
+        Consensus feedback gain, u_i = K sum_j a_ij (x~_j - x~_i).
+    laplacian : array_like or scipy.sparse matrix, shape (N, N)
+        Weighted undirected Laplacian: symmetric, zero row sums, off-diagonal
+        entries <= 0, connected graph.
+    x0 : array_like, shape (N, n)
+        Initial states x_i(0).
+    gamma1 : float
+        Zoom-in factor, 0 < gamma1 < 1 (used after successful instants).
+    gamma2 : float
+        Zoom-out factor, > 0 (used after jammed instants).
+    theta0 : float
+        Initial scale theta(0) > 0.
+    sigma : float
+        Quantizer step parameter sigma > 0.
+    R : int
+        Quantizer range, integer >= 1: indices are in [-R, R].
+    F : array_like, shape (n, v), optional
+        Observer gain. ``None`` means the state is measured directly (x^ = x,
+        the paper's scalar case); then C must be the identity.
+    delta_t : float, optional
+        Sampling period Delta in seconds (default 0.1).
+
+    Raises
+    ------
+    ConfigError
+        Naming the first invalid field.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    K: np.ndarray
+    laplacian: np.ndarray | sp.csr_matrix
+    x0: np.ndarray
+    gamma1: float
+    gamma2: float
+    theta0: float
+    sigma: float
+    R: int
+    F: np.ndarray | None = None
+    delta_t: float = 0.1
+    name: str = field(default="scenario", compare=False)
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        A = _matrix("A", self.A, (None, None))
+        if A.shape[0] != A.shape[1]:
+            raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
+        n = A.shape[0]
+        B = _matrix("B", self.B, (n, None))
+        w = B.shape[1]
+        C = _matrix("C", self.C, (None, n))
+        v = C.shape[0]
+        K = _matrix("K", self.K, (w, n))
+        if self.F is None:
+            if v != n or not np.array_equal(C, np.eye(n)):
+                raise ConfigError("C", "with F=None the state is measured directly, so C must be the identity")
+            F = None
+        else:
+            F = _matrix("F", self.F, (n, v))
+        set_("A", A), set_("B", B), set_("C", C), set_("K", K), set_("F", F)
+
+        lap = self.laplacian
+        if sp.issparse(lap):
+            lap = sp.csr_matrix(lap, dtype=np.float64)
+            if lap.shape[0] != lap.shape[1]:
+                raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
+            if not np.all(np.isfinite(lap.data)):
+                raise ConfigError("laplacian", "contains NaN or Inf")
+            asym = abs(lap - lap.T)
+            if asym.nnz and asym.max() > 1e-12 * max(1.0, abs(lap).max()):
+                raise ConfigError("laplacian", "must be symmetric (the paper's graph is undirected)")
+            off = lap - sp.diags(lap.diagonal())
+            if off.nnz and off.max() > 0:
+                raise ConfigError("laplacian", "off-diagonal entries must be <= 0 (weights a_ij >= 0)")
+            rowsum = np.asarray(lap.sum(axis=1)).ravel()
+            scale = max(1.0, float(abs(lap).max()))
+        else:
+            lap = _matrix("laplacian", lap, (None, None))
+            if lap.shape[0] != lap.shape[1]:
+                raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
+            scale = max(1.0, float(np.abs(lap).max()))
+            if not np.allclose(lap, lap.T, rtol=0, atol=1e-12 * scale):
+                raise ConfigError("laplacian", "must be symmetric (the paper's graph is undirected)")
+            off = lap - np.diag(np.diag(lap))
+            if np.any(off > 0):
+                raise ConfigError("laplacian", "off-diagonal entries must be <= 0 (weights a_ij >= 0)")
+            rowsum = lap.sum(axis=1)
+        N = lap.shape[0]
+        if N < 2:
+            raise ConfigError("laplacian", f"needs at least 2 agents, got {N}")
+        if np.any(np.abs(rowsum) > 1e-9 * scale):
+            raise ConfigError("laplacian", "row sums must be zero (L = D - A_G)")
+        ncomp, _ = csgraph.connected_components(sp.csr_matrix(off != 0), directed=False)
+        if ncomp != 1:
+            raise ConfigError("laplacian", f"the graph must be connected, it has {ncomp} components")
+        set_("laplacian", lap)
+
+        x0 = np.array(self.x0, dtype=np.float64)
+        if n == 1 and x0.ndim == 1:
+            x0 = x0.reshape(-1, 1)
+        if x0.shape != (N, n):
+            raise ConfigError("x0", f"expected shape ({N}, {n}) (agents, state size), got {x0.shape}")
+        if not np.all(np.isfinite(x0)):
+            raise ConfigError("x0", "contains NaN or Inf")
+        set_("x0", x0)
+
+        g1 = _positive_real("gamma1", self.gamma1)
+        if not g1 < 1:
+            raise ConfigError("gamma1", f"must satisfy 0 < gamma1 < 1, got {self.gamma1!r}")
+        set_("gamma1", g1)
+        set_("gamma2", _positive_real("gamma2", self.gamma2))
+        set_("theta0", _positive_real("theta0", self.theta0))
+        set_("sigma", _positive_real("sigma", self.sigma))
+        set_("delta_t", _positive_real("delta_t", self.delta_t))
+        R = self.R
+        if isinstance(R, bool) or not isinstance(R, numbers.Integral):
+            if isinstance(R, numbers.Real) and float(R).is_integer():
+                R = int(R)
+            else:
+                raise ConfigError("R", f"expected an integer >= 1, got {self.R!r}")
+        if R < 1 or R > (1 << 23) - 1:
+            raise ConfigError("R", f"expected an integer in [1, 2^23 - 1], got {self.R!r}")
+        set_("R", int(R))
+
+    # Sizes -------------------------------------------------------------------
+    @property
+    def n(self) -> int:
+        """State size."""
+        return self.A.shape[0]
+
+    @property
+    def w(self) -> int:
+        """Input size."""
+        return self.B.shape[1]
+
+    @property
+    def v(self) -> int:
+        """Output size."""
+        return self.C.shape[0]
+
+    @property
+    def N(self) -> int:
+        """Number of agents."""
+        return self.laplacian.shape[0]
+
+    @property
+    def measured_state(self) -> bool:
+        """True when x^ = x (no observer, ``F is None``)."""
+        return self.F is None
+
+    def laplacian_csr(self) -> sp.csr_matrix:
+        """The Laplacian as a CSR matrix (a view-free copy for dense input)."""
+        return sp.csr_matrix(self.laplacian)
+
+    def adjacency_lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Neighbour lists in CSR form: (indptr, indices, weights a_ij), sorted by j.
+
+        Every consumer iterates neighbours in this order, which makes sums over
+        neighbours bit-identical between the C++ and the NumPy implementations.
+        """
+        lap = self.laplacian_csr()
+        adj = -(lap - sp.diags(lap.diagonal()))
+        adj = sp.csr_matrix(adj)
+        adj.eliminate_zeros()
+        adj.sort_indices()
+        return adj.indptr.astype(np.int64), adj.indices.astype(np.int64), adj.data.astype(np.float64)
+
+    def replace(self, **changes) -> "Scenario":
+        """A copy with some fields changed (validated again)."""
+        fields = {k: getattr(self, k) for k in (
+            "A", "B", "C", "K", "laplacian", "x0", "gamma1", "gamma2", "theta0", "sigma", "R", "F",
+            "delta_t", "name")}
+        fields.update(changes)
+        return Scenario(**fields)

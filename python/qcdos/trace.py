@@ -1,0 +1,123 @@
+"""Simulation traces: NumPy arrays indexed by instant k = 0..steps."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["Trace"]
+
+_ARRAY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
+                 "partial_deliveries", "sync_mismatches", "resolution_lost")
+
+
+@dataclass(eq=False)
+class Trace:
+    """Everything a run produced, one row per instant k = 0..steps.
+
+    Attributes
+    ----------
+    x, xhat, xtilde : ndarray, shape (steps+1, N, n)
+        Plant states, observer states and decoded values x~_i (the value every
+        copy of agent i's decoder holds).
+    u : ndarray, shape (steps+1, N, w)
+        Inputs; ``u[k]`` acts between instants k and k+1.
+    theta : ndarray, shape (steps+1,)
+        Zoom scale theta(k).
+    z : ndarray of int32, shape (steps+1, N, n)
+        Indices each encoder produced at instant k, whether or not the packet
+        got through; ``z[0] = 0``.
+    jammed : ndarray of bool, shape (steps+1,)
+        ``jammed[k]``: the attempt at k failed (k in H). ``jammed[0]`` is False.
+    overflow : ndarray of bool, shape (steps+1, N)
+        Encoder of agent i saturated at k (|chi| > (2R+1) sigma).
+    partial_deliveries : ndarray of int64, shape (steps+1,)
+        Number of agents that received some but not all neighbour packets at k
+        (only with out-of-model per-link loss).
+    sync_mismatches : ndarray of int64, shape (steps+1,)
+        Packets rejected at k because the sender's sync byte differed.
+    resolution_lost : ndarray of bool, shape (steps+1,)
+        The float type no longer resolves delta = x - mean relative to |x|
+        (see :meth:`resolution_limit`); disagreement values there are noise.
+    backend, mode : str
+        Which implementation produced the trace.
+    """
+
+    x: np.ndarray
+    xhat: np.ndarray
+    xtilde: np.ndarray
+    u: np.ndarray
+    theta: np.ndarray
+    z: np.ndarray
+    jammed: np.ndarray
+    overflow: np.ndarray
+    partial_deliveries: np.ndarray | None = None
+    sync_mismatches: np.ndarray | None = None
+    resolution_lost: np.ndarray | None = None
+    delta_t: float = 0.1
+    backend: str = ""
+    mode: str = ""
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        steps1 = self.x.shape[0]
+        if self.partial_deliveries is None:
+            self.partial_deliveries = np.zeros(steps1, dtype=np.int64)
+        if self.sync_mismatches is None:
+            self.sync_mismatches = np.zeros(steps1, dtype=np.int64)
+        if self.resolution_lost is None:
+            self.resolution_lost = resolution_lost(self.x)
+
+    @property
+    def steps(self) -> int:
+        """Number of instants simulated after k = 0."""
+        return self.x.shape[0] - 1
+
+    @property
+    def time(self) -> np.ndarray:
+        """Instant times k * delta_t in seconds."""
+        return np.arange(self.steps + 1) * self.delta_t
+
+    @property
+    def delta(self) -> np.ndarray:
+        """delta_i(k) = x_i(k) - mean_j x_j(k), shape (steps+1, N, n)."""
+        return self.x - self.x.mean(axis=1, keepdims=True)
+
+    def disagreement(self) -> np.ndarray:
+        """max_i ||delta_i(k)||_inf per instant, shape (steps+1,)."""
+        return np.abs(self.delta).max(axis=(1, 2))
+
+    def to_npz(self, path) -> None:
+        """Save every array (and backend/mode/delta_t) to a ``.npz`` file."""
+        arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
+        np.savez_compressed(path, **arrays, delta_t=np.float64(self.delta_t),
+                            backend=np.str_(self.backend), mode=np.str_(self.mode))
+
+    @classmethod
+    def from_npz(cls, path) -> "Trace":
+        """Load a trace written by :meth:`to_npz`."""
+        with np.load(path, allow_pickle=False) as data:
+            kw = {name: data[name] for name in _ARRAY_FIELDS if name in data}
+            return cls(**kw, delta_t=float(data["delta_t"]), backend=str(data["backend"]),
+                       mode=str(data["mode"]))
+
+    def equals(self, other: "Trace") -> bool:
+        """Bit-identical arrays (NaN-aware)."""
+        return all(np.array_equal(getattr(self, n), getattr(other, n), equal_nan=True) for n in _ARRAY_FIELDS)
+
+
+def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
+    """Instants at which delta = x - mean(x) is not resolved by the float type.
+
+    delta is a difference of numbers of size max|x|; its absolute rounding error
+    is about ``eps * max|x|`` per operation. When max|delta| is below ``ulps``
+    such errors the disagreement is dominated by rounding and means nothing.
+    (With rho(A) > 1 the common mode grows like rho(A)^k, so this happens after
+    a few hundred instants of the paper's example in double.)
+    """
+    eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else np.finfo(np.float64).eps
+    mag = np.abs(x).max(axis=(1, 2))
+    dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
+    lost = (dev <= ulps * eps * mag) & (mag > 0)
+    return lost | ~np.isfinite(mag)
