@@ -692,6 +692,16 @@ def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
 
 def _grid_schedule(h, q, J, dt, gen, quantize, lmin, gmin, alpha) -> DosSchedule:
     """Grid placement: starts at (k + 1/2) * dt (see random_schedule)."""
+    # Feasibility is decided up front for the worst case (every burst needing
+    # floor(l/dt) + 1 <= l/dt + 1 slots), so whether a call succeeds never depends on
+    # the random draw (or on the seed).
+    need = J / dt + (q - 1) * (1.0 + 1e-6 + gmin / dt) + 2.5
+    if need > h / dt:
+        raise ConfigError(
+            "n_intervals",
+            f"grid placement of {q} bursts totalling {J!r} s needs jammed_time/delta_t + "
+            f"(n_intervals - 1)*(1 + min_gap/delta_t) + 2.5 <= horizon/delta_t, i.e. {need:.6g} <= "
+            f"{h / dt:.6g}; use fewer bursts or placement='continuous'")
     if quantize:
         total = round(J / dt)
         if abs(total * dt - J) > GRID_TOL * dt * max(1, total):
@@ -711,10 +721,7 @@ def _grid_schedule(h, q, J, dt, gen, quantize, lmin, gmin, alpha) -> DosSchedule
     k_first_min = 1  # start 1.5*dt >= dt (paper: h_0 >= Delta)
     k_last_max = math.floor(h / dt - 0.5 - x[-1] + GRID_TOL)
     slack = k_last_max - k_first_min - int(np.sum(adv[:-1]))
-    if slack < 0:
-        raise ConfigError(
-            "n_intervals", f"{q} bursts totalling {J!r} s do not fit on the half-grid of delta_t={dt!r} "
-            f"within {h!r} s")
+    assert slack >= 0, "excluded by the worst-case check above"
     extra = gen.multinomial(slack, gen.dirichlet(np.full(q + 1, alpha)))
     k = k_first_min + extra[0] + np.concatenate(([0], np.cumsum(adv[:-1] + extra[1:q])))
     starts = (k + 0.5) * dt
