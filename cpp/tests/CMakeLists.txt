@@ -1,0 +1,58 @@
+# C++ tests (CTest). With -DQCDOS_SANITIZE=ON every test program is built with
+# AddressSanitizer + UndefinedBehaviorSanitizer (and aborts on the first report).
+set(QCDOS_TEST_FLAGS -Wall -Wextra -Werror ${QCDOS_FP_FLAGS})
+if(QCDOS_SANITIZE)
+  set(QCDOS_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+endif()
+
+function(qcdos_add_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE qcdos::qcdos)
+  target_compile_options(${name} PRIVATE ${QCDOS_TEST_FLAGS} ${QCDOS_SAN_FLAGS})
+  target_link_options(${name} PRIVATE ${QCDOS_SAN_FLAGS})
+  add_test(NAME ${name} COMMAND ${name})
+endfunction()
+
+qcdos_add_test(test_quantizer test_quantizer.cpp)
+qcdos_add_test(test_packet test_packet.cpp)
+qcdos_add_test(test_agent test_agent.cpp)
+
+# The no-heap proof replaces global operator new, which AddressSanitizer also
+# intercepts; it runs without sanitizers (the agent code it covers is exercised
+# under ASan/UBSan by test_agent).
+add_executable(test_no_heap test_no_heap.cpp)
+target_link_libraries(test_no_heap PRIVATE qcdos::qcdos)
+target_compile_options(test_no_heap PRIVATE ${QCDOS_TEST_FLAGS})
+add_test(NAME test_no_heap COMMAND test_no_heap)
+
+# The firmware translation unit: the headers must compile under the strictest
+# embedded flags, for float and for double.
+foreach(scalar float double)
+  add_executable(firmware_tu_${scalar} firmware_tu.cpp)
+  target_link_libraries(firmware_tu_${scalar} PRIVATE qcdos::qcdos)
+  target_compile_definitions(firmware_tu_${scalar} PRIVATE QCDOS_TU_SCALAR=${scalar} EIGEN_NO_MALLOC)
+  target_compile_options(firmware_tu_${scalar} PRIVATE -std=c++17 -O2 -fno-exceptions -fno-rtti -Wall -Wextra -Werror
+                         ${QCDOS_FP_FLAGS})
+  add_test(NAME firmware_tu_${scalar} COMMAND firmware_tu_${scalar})
+endforeach()
+
+# find_package(qcdos) from a separate CMake project against an install prefix.
+add_test(NAME consumer_find_package
+  COMMAND ${CMAKE_COMMAND}
+    -DQCDOS_BUILD_DIR=${PROJECT_BINARY_DIR}
+    -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer_work
+    -DEigen3_DIR=${Eigen3_DIR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
+# add_subdirectory(qcdos) from a parent project.
+add_test(NAME consumer_add_subdirectory
+  COMMAND ${CMAKE_COMMAND}
+    -DQCDOS_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/subproject
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/subproject_work
+    -DEigen3_DIR=${Eigen3_DIR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/subproject/run_subproject.cmake)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mcu/CMakeLists.txt)
+  add_subdirectory(mcu)
+endif()

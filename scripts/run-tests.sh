@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# The project's test command (README.md): the C++ tests under
+# AddressSanitizer + UndefinedBehaviorSanitizer (CTest, including the
+# Cortex-M4F/QEMU golden-vector test when the cross tools are installed),
+# then the Python suite (pytest) against the installed package.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=${QCDOS_JOBS:-2}
+cmake -S . -B build/ctest -DQCDOS_BUILD_TESTS=ON -DQCDOS_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
+cmake --build build/ctest -j "$jobs"
+ctest --test-dir build/ctest --output-on-failure -j "$jobs"
+python -m pytest
