@@ -346,7 +346,9 @@ class DosSchedule:
             return NotImplemented
         return np.array_equal(self._starts, other._starts) and np.array_equal(self._lengths, other._lengths)
 
-    __hash__ = None  # mutable-looking container semantics; compare by value
+    def __hash__(self) -> int:
+        # Immutable (read-only arrays, no setters), so value hashing is safe.
+        return hash((self._starts.tobytes(), self._lengths.tobytes()))
 
     def __repr__(self) -> str:
         q = len(self)

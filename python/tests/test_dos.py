@@ -384,6 +384,7 @@ def test_random_schedule_reproducible():
     d = random_schedule(25.0, 28, 20.5, 43, DT)
     assert a == b == c
     assert a != d
+    assert hash(a) == hash(b) and len({a, b, d}) == 2
     assert random_schedule(25.0, 28, 20.5, 42, DT, placement="grid") == \
         random_schedule(25.0, 28, 20.5, 42, DT, placement="grid")
     assert random_schedule(3.0, 0, 0.0, 1, DT) == DosSchedule.none()
