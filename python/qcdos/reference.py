@@ -48,7 +48,9 @@ _SLOT_DEGREE_LIMIT = 32
 # --------------------------------------------------------------------------
 
 def _check_R(R) -> int:
-    if isinstance(R, bool) or not isinstance(R, numbers.Integral):
+    if isinstance(R, bool):
+        raise ConfigError("R", f"expected an integer >= 1, got {R!r}")
+    if not isinstance(R, numbers.Integral):
         if isinstance(R, numbers.Real) and float(R).is_integer():
             R = int(R)
         else:
