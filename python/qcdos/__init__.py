@@ -19,6 +19,7 @@ from ._core import (
     packet_size,
 )
 from .agent import Agent, AgentModel, LinearPlant
+from .dos import DosFit, DosSchedule, DosStatistics, periodic, random_schedule
 from .errors import AgentStateError, ConfigError, DesignError, PacketError, QcdosError
 from .scenario import Scenario
 from .trace import Trace
@@ -26,7 +27,7 @@ from .trace import Trace
 __version__ = "0.1.0"
 
 __all__ = [
-    "Agent", "AgentModel", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Packet", "PacketError",
+    "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Packet", "PacketError",
     "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "Trace", "ZoomParameter", "ZoomParameterF32",
     "decode_packet", "encode_packet", "packet_size",
 ]

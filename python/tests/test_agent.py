@@ -1,0 +1,205 @@
+"""Firmware agents driven from Python: fixed vs run-time sizes, decoder copies,
+call order and admission checks, shape validation."""
+
+import numpy as np
+import pytest
+
+import qcdos
+
+A2 = np.array([[1.1162, 0.1109], [0.2218, 1.1162]])
+B2 = np.array([[0.1052, 0.0053], [0.0, 0.1052]])
+C2 = np.array([[1.0, 2.0]])
+K2 = 4.2 * np.eye(2)
+F2 = np.array([[0.2757], [0.2134]])
+STAR = {0: [1, 2, 3], 1: [0], 2: [0], 3: [0]}
+
+
+def paper_model(storage="auto", **kw):
+    params = dict(gamma1=0.85, gamma2=1.4, theta0=2.0, sigma=0.5, R=5)
+    params.update(kw)
+    return qcdos.AgentModel(A2, B2, C2, K2, F2, storage=storage, **params)
+
+
+def run_network(model, graph, plants, steps, jammed, drop=None, rng=None):
+    """Drive firmware agents with real packet bytes; returns per-instant records."""
+    agents = {i: qcdos.Agent(model, i, nbs, [1.0] * len(nbs)) for i, nbs in graph.items()}
+    for i, a in agents.items():
+        a.start(plants[i].output)
+    u = {i: np.zeros(model.w) for i in agents}
+    packets_log, copies_ok, outcomes = [], True, []
+    for k in range(1, steps + 1):
+        packets = {}
+        for i, a in agents.items():
+            plants[i].step(u[i])
+            a.measure(plants[i].output)
+            a.prepare()
+            packets[i] = a.packet()
+        packets_log.append(packets)
+        if not jammed[k]:
+            for i, a in agents.items():
+                for j in graph[i]:
+                    if drop is None or not drop(k, i, j):
+                        try:
+                            a.receive(packets[j])
+                        except qcdos.PacketError as err:  # recorded, the agent stays consistent
+                            outcomes.append(err.status)
+        for i, a in agents.items():
+            outcome, u[i] = a.finish()
+            outcomes.append(outcome)
+        for i, a in agents.items():
+            for j in graph[i]:
+                copies_ok &= np.array_equal(a.decoded(j), agents[j].own_decoded)
+    return agents, packets_log, copies_ok, outcomes
+
+
+def plants_for(x0, storage="auto"):
+    return {i: qcdos.LinearPlant(A2, B2, C2, x0[i], storage=storage) for i in range(len(x0))}
+
+
+X0 = np.array([[1.0, -2.0], [-1.5, 0.5], [2.0, 1.0], [-0.5, -1.0]])
+
+
+def test_fixed_and_dynamic_give_identical_packets():
+    jammed = np.zeros(101, bool)
+    jammed[[5, 6, 7, 20, 21, 40, 41, 42, 43]] = True
+    fixed = paper_model("fixed")
+    dynamic = paper_model("dynamic")
+    assert type(fixed).fixed_size and not type(dynamic).fixed_size
+    _, log_f, ok_f, out_f = run_network(fixed, STAR, plants_for(X0, "fixed"), 100, jammed)
+    agents_d, log_d, ok_d, out_d = run_network(dynamic, STAR, plants_for(X0, "dynamic"), 100, jammed)
+    assert ok_f and ok_d
+    assert out_f == out_d
+    assert log_f == log_d  # byte-identical packet streams
+    assert all(a.overflow_count == 0 for a in agents_d.values())
+
+
+def test_scalar_fixed_and_dynamic_identical_measured_state():
+    graph = {0: [1], 1: [0, 2], 2: [1]}
+    x0 = [[1.0], [-0.7], [0.3]]
+    logs = []
+    for storage in ("fixed", "dynamic"):
+        m = qcdos.AgentModel(1.1, 1.0, 1.0, 0.44, None, gamma1=0.67, gamma2=1.0962, theta0=1.0, sigma=0.5, R=19,
+                             storage=storage)
+        assert m.measured_state
+        plants = {i: qcdos.LinearPlant(1.1, 1.0, 1.0, x0[i], storage=storage) for i in graph}
+        jammed = np.zeros(61, bool)
+        jammed[10:14] = True
+        agents, log, ok, _ = run_network(m, graph, plants, 60, jammed)
+        assert ok
+        # x^ = x in the measured-state variant
+        assert np.array_equal(agents[1].estimate, plants[1].state)
+        logs.append(log)
+    assert logs[0] == logs[1]
+
+
+def test_decoder_copies_identical_over_long_random_runs():
+    rng = np.random.default_rng(2024)
+    n_agents = 8
+    for trial in range(3):
+        # random connected graph: a ring plus random chords
+        graph = {i: {(i - 1) % n_agents, (i + 1) % n_agents} for i in range(n_agents)}
+        for _ in range(4):
+            i, j = rng.choice(n_agents, 2, replace=False)
+            graph[i].add(j), graph[j].add(i)
+        graph = {i: sorted(v) for i, v in graph.items()}
+        model = paper_model("dynamic", theta0=5.0, R=7)
+        x0 = rng.uniform(-3, 3, size=(n_agents, 2))
+        plants = {i: qcdos.LinearPlant(A2, B2, C2, x0[i]) for i in range(n_agents)}
+        jammed = rng.random(401) < 0.15
+        jammed[0] = False
+        agents, _, ok, outcomes = run_network(model, graph, plants, 400, jammed)
+        assert ok, f"trial {trial}: decoder copies diverged"
+        assert outcomes.count("jammed") == n_agents * int(jammed[1:].sum())
+        thetas = {a.theta for a in agents.values()}
+        assert len(thetas) == 1  # θ identical everywhere
+
+
+def test_partial_delivery_is_reported_and_copies_then_differ():
+    model = paper_model()
+    jammed = np.zeros(31, bool)
+    # drop only the packet from leaf 1 to the centre at instant 3
+    agents, log, ok, outcomes = run_network(model, STAR, plants_for(X0), 30, jammed,
+                                            drop=lambda k, i, j: (k, i, j) == (3, 0, 1))
+    assert "partial_delivery" in outcomes
+    assert agents[0].partial_count == 1
+    assert not ok  # the leaves updated their encoders, the centre predicted: copies differ
+    # From instant 4 on the centre's success count is one behind the leaves': every
+    # packet between them is refused for its sync byte instead of being misdecoded.
+    assert "packet_sync_mismatch" in outcomes
+    assert agents[0].sync_mismatch_count == 3 * 27 and agents[1].sync_mismatch_count == 27
+
+
+def test_admission_rejections_and_call_order():
+    model = paper_model()
+    a = qcdos.Agent(model, 0, [1, 2], [1.0, 2.0])
+    b = qcdos.Agent(model, 1, [0], [1.0])
+    c = qcdos.Agent(model, 7, [0], [1.0])
+    with pytest.raises(qcdos.AgentStateError) as e:
+        a.prepare()
+    assert e.value.status == "not_configured" or e.value.status == "wrong_phase"
+    for ag in (a, b, c):
+        ag.start([0.5])
+    with pytest.raises(qcdos.AgentStateError):
+        a.finish()
+    for ag in (a, b, c):
+        ag.measure([1.0])
+        ag.prepare()
+    with pytest.raises(qcdos.AgentStateError) as e:
+        a.measure([1.0])
+    assert e.value.status == "wrong_phase"
+    pb = b.packet()
+    checks = {
+        "packet_unknown_sender": c.packet(),
+        "packet_wrong_length": pb[:-1],
+        "packet_bad_crc": pb[:-1] + bytes([pb[-1] ^ 1]),
+        "packet_stale_step": qcdos.encode_packet(1, 5, b.outgoing_indices, 5, sync=b.sync_byte),
+        "packet_sync_mismatch": qcdos.encode_packet(1, 1, b.outgoing_indices, 5, sync=b.sync_byte + 1),
+    }
+    for status, data in checks.items():
+        with pytest.raises(qcdos.PacketError) as e:
+            a.receive(data)
+        assert e.value.status == status
+    a.receive(pb)
+    with pytest.raises(qcdos.PacketError) as e:
+        a.receive(pb)
+    assert e.value.status == "packet_repeated"
+    assert a.rejected_count == len(checks) + 1 and a.sync_mismatch_count == 1
+    outcome, u = a.finish()  # only 1 of 2 neighbours
+    assert outcome == "partial_delivery" and np.array_equal(u, np.zeros(2))
+
+
+def test_shapes_are_checked_at_the_boundary():
+    with pytest.raises(qcdos.ConfigError, match=r"A: expected shape \(2, 2\), got \(2, 3\)"):
+        qcdos.AgentModel(np.ones((2, 3)), B2, C2, K2, F2, gamma1=0.85, gamma2=1.4, theta0=1, sigma=1, R=3)
+    with pytest.raises(qcdos.ConfigError, match=r"B: expected shape \(2, any\), got \(3, 2\)"):
+        qcdos.AgentModel(A2, np.ones((3, 2)), C2, K2, F2, gamma1=0.85, gamma2=1.4, theta0=1, sigma=1, R=3,
+                         storage="dynamic")
+    with pytest.raises(qcdos.ConfigError, match=r"K: expected shape \(2, 2\)"):
+        qcdos.AgentModel(A2, B2, C2, np.ones((1, 2)), F2, gamma1=0.85, gamma2=1.4, theta0=1, sigma=1, R=3)
+    with pytest.raises(qcdos.ConfigError, match=r"F: expected shape \(2, 1\)"):
+        qcdos.AgentModel(A2, B2, C2, K2, np.ones((1, 2)), gamma1=0.85, gamma2=1.4, theta0=1, sigma=1, R=3)
+    with pytest.raises(qcdos.ConfigError, match="C must be the identity"):
+        qcdos.AgentModel(A2, B2, C2, K2, None, gamma1=0.85, gamma2=1.4, theta0=1, sigma=1, R=3)
+    with pytest.raises(qcdos.ConfigError) as e:
+        qcdos.AgentModel(A2, B2, C2, K2, F2, gamma1=1.2, gamma2=1.4, theta0=1, sigma=1, R=3)
+    assert e.value.field == "gamma1"
+    with pytest.raises(qcdos.ConfigError, match="NaN"):
+        qcdos.AgentModel(A2 * np.nan, B2, C2, K2, F2, gamma1=0.5, gamma2=1.4, theta0=1, sigma=1, R=3)
+    with pytest.raises(qcdos.ConfigError, match="storage"):
+        qcdos.AgentModel(np.eye(3), np.eye(3), np.eye(3), np.eye(3), None, gamma1=0.5, gamma2=1.4, theta0=1,
+                         sigma=1, R=3, storage="fixed")
+    model = paper_model()
+    agent = qcdos.Agent(model, 0, [1], [1.0])
+    with pytest.raises(qcdos.ConfigError, match=r"y0: expected shape \(1, 1\), got \(2, 1\)"):
+        agent.start([1.0, 2.0])
+    with pytest.raises(qcdos.ConfigError) as e:
+        qcdos.Agent(model, 0, [0], [1.0])
+    assert e.value.field == "neighbours"
+    with pytest.raises(qcdos.ConfigError) as e:
+        qcdos.Agent(model, 0, [1, 2], [1.0])
+    assert e.value.field == "weights"
+    with pytest.raises(qcdos.ConfigError, match="more than 16"):
+        qcdos.Agent(model, 0, list(range(1, 18)), [1.0] * 17)
+    plant = qcdos.LinearPlant(A2, B2, C2, [1.0, 0.0])
+    with pytest.raises(qcdos.ConfigError, match=r"u: expected shape \(2, 1\)"):
+        plant.step([1.0])
