@@ -182,8 +182,10 @@ class Scenario:
         set_("sigma", _positive_real("sigma", self.sigma))
         set_("delta_t", _positive_real("delta_t", self.delta_t))
         R = self.R
-        if isinstance(R, bool) or not isinstance(R, numbers.Integral):
-            if isinstance(R, numbers.Real) and float(R).is_integer():
+        if isinstance(R, bool):
+            raise ConfigError("R", f"expected an integer >= 1, got {self.R!r}")
+        if not isinstance(R, numbers.Integral):
+            if isinstance(R, numbers.Real) and math.isfinite(float(R)) and float(R).is_integer():
                 R = int(R)
             else:
                 raise ConfigError("R", f"expected an integer >= 1, got {self.R!r}")
