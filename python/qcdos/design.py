@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 import numbers
 from dataclasses import dataclass, field, fields
 from typing import Any, Mapping
@@ -193,7 +194,7 @@ def _infinite(reason: str, rho: float) -> TransientConstant:
 
 
 def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
-                       rank_tol: float = 1e-7, max_iter: int = 200_000,
+                       rank_tol: float = 1e-7, defect_tol: float = 1e-5, max_iter: int = 200_000,
                        max_period: int = 1000) -> TransientConstant:
     """Smallest C with ``||M^k|| <= C rho(M)^k`` for all k >= 0 (2-norm).
 
@@ -208,10 +209,15 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
     (one Sylvester solve). Then ``Mn^k = P(k) + N^k`` with ``P(k) = Mn^k E`` and
     ``N = Mn (I - E)``, ``rho(N) < 1``.
 
-    1. *Defective peripheral eigenvalue* (algebraic multiplicity of a cluster
-       of peripheral eigenvalues exceeds its geometric multiplicity, the rank
-       of ``Mn - mu I`` decided with ``rank_tol``): ``||Mn^k||`` grows like a
-       power of k, no finite constant exists -> ``inf`` with the reason.
+    1. *Defective peripheral eigenvalue*: eigenvalues of Mn with modulus
+       >= 1 - ``defect_tol`` are clustered (radius ``defect_tol``; a computed
+       Jordan block of size s splits by ~eps^(1/s)); if a cluster's size (the
+       algebraic multiplicity) exceeds its geometric multiplicity (nullity of
+       ``Mn - mu I`` decided with ``rank_tol``), ``||Mn^k||`` grows like a power
+       of k and no finite constant exists -> ``inf`` with the reason. A
+       non-defective matrix whose eigenvalues are closer than ``defect_tol``
+       to forming a Jordan block on the circle is also reported ``inf``
+       (its constant is >~ 1/defect_tol and not resolvable in double).
     2. Otherwise P is bounded. If all peripheral eigenvalues are q-th roots of
        unity (q <= ``max_period``; always q = 1 when rho(M) itself is the only
        one, as in the paper's examples) P(k) is q-periodic and
@@ -243,6 +249,8 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
         (computed eigenvalues are only that accurate).
     rank_tol : float
         Relative singular-value threshold of the geometric-multiplicity test.
+    defect_tol : float
+        Distance to the circle and cluster radius of the Jordan-structure test.
     max_iter : int
         Cap on powers evaluated.
     max_period : int
@@ -268,11 +276,15 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
     T, Z, p = sla.schur(Mn.astype(np.complex128), output="complex", sort=lambda x: abs(x) >= thr)
     mu = np.diag(T)[:p]
 
-    # 1. Jordan structure of the peripheral eigenvalues.
+    # 1. Jordan structure near the spectral circle. A computed Jordan block of size s splits
+    # into eigenvalues ~eps^(1/s) apart, some of them inside the circle, so clusters are
+    # formed among all eigenvalues within ``defect_tol`` of it, not just the peripheral ones.
+    ev = np.linalg.eigvals(Mn)
+    near = [complex(x) for x in ev if abs(x) >= 1.0 - defect_tol]
     clusters: list[list[complex]] = []
-    for x in mu:
+    for x in near:
         for c in clusters:
-            if abs(x - c[0]) < 1e-5:
+            if abs(x - c[0]) < defect_tol:
                 c.append(x)
                 break
         else:
@@ -286,14 +298,18 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
         if geometric < len(c):
             return _infinite(
                 f"defective eigenvalue {centre * rho:.6g} on the spectral circle (algebraic multiplicity "
-                f"{len(c)}, geometric {geometric}): ||M^k||/rho^k grows like k^{len(c) - geometric}, "
-                "no finite constant exists", rho)
+                f"{len(c)}, geometric {geometric}, eigenvalues within {defect_tol:g} relative counted as one): "
+                f"||M^k||/rho^k grows like k^{len(c) - geometric}, no finite constant exists", rho)
 
     # Spectral projector onto the peripheral invariant subspace (Schur coordinates).
     if p == m:
         Y = np.zeros((p, 0), dtype=np.complex128)
     else:
-        Y = sla.solve_sylvester(T[:p, :p], -T[p:, p:], -T[:p, p:])
+        with warnings.catch_warnings():
+            # Ill-conditioning (eigenvalues near the peripheral cut) shows up as a slow
+            # enclosure, not as a silent error: the stopping rule checks the result.
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            Y = sla.solve_sylvester(T[:p, :p], -T[p:, p:], -T[:p, p:])
     ET = np.zeros((m, m), dtype=np.complex128)
     ET[:p, :p] = np.eye(p)
     ET[:p, p:] = -Y
@@ -322,15 +338,15 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
             Pmax = max(Pmax, _norm2(Pk))
         Pexact = True
     else:
-        # Irrational rotation on the spectral circle: ||P(k)|| <= cond(V) ||[I, -Y]||.
-        _, V = np.linalg.eig(T[:p, :p])
-        Pmax = float(np.linalg.cond(V)) * _norm2(ET[:p, :])
-        Pexact = False
-        notes = ("peripheral eigenvalues are not roots of unity (quasi-periodic powers): "
-                 "the limsup is bounded by cond(V)*||[I,-Y]||, so the result is an enclosure")
+        Pmax, Pexact, notes = _quasi_periodic_sup(T[:p, :p], Z[:, :p], ET[:p, :] @ Z.conj().T, mu)
 
     # 3. Iterate with the certified tail bound.
-    lower = max(1.0, Pmax) if Pexact else 1.0
+    if isinstance(Pexact, float):
+        # quasi-periodic single-frequency case: Pexact is a certified lower bound of the limsup
+        lower = max(1.0, Pexact)
+        Pexact = False
+    else:
+        lower = max(1.0, Pmax) if Pexact else 1.0
     observed = 1.0
     k_max = 0
     Mk = np.eye(m)
@@ -359,7 +375,9 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
         if pstep and k >= pstep:
             window = max(nhist[k - pstep:k])
             upper = max(observed, Pmax + beta * window)
-            if upper - lower <= rtol * lower:
+            # Stop when the enclosure has closed, or when the tail can no longer move it
+            # (the remaining gap is then the quasi-periodic limsup enclosure, if any).
+            if upper - lower <= rtol * lower or beta * window <= rtol * lower:
                 break
     else:
         # 4. max_iter reached. With p found, ``upper`` already holds the certified window
@@ -375,6 +393,54 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
         notes = "enclosure did not close to rtol"
     return TransientConstant(float(upper), float(lower), float(upper), exact, True, "" if exact else notes,
                              k, k_max, rho)
+
+
+def _quasi_periodic_sup(T11, Z1, Wrows, mu, grid: int = 1 << 16):
+    """sup_k ||P(k)|| for peripheral eigenvalues that are not all roots of unity.
+
+    P(k) = Z1 T11^k Wrows. With T11 = V D V^{-1} (semisimple), P(k) is a sum of
+    unimodular phases times fixed matrices. When the phases are generated by a
+    single irrational angle phi (one conjugate pair mu, conj(mu), plus real
+    eigenvalues +-1), the orbit (k mod 2, k phi mod 2 pi) is dense in
+    {0, 1} x circle, so sup_k ||P(k)|| = max over parity s and theta of
+    ||E_+ + (-1)^s E_- + 2 Re(e^{i theta} E_mu)||. That function of theta is
+    Lipschitz with constant 2 ||E_mu||, so a grid of G points gives a value
+    attained in the limit (a lower bound, returned as the third item... see
+    caller) and an upper bound larger by 2 ||E_mu|| pi / G.
+    Otherwise fall back to ||P(k)|| <= cond(V) ||Z1|| ||Wrows||.
+
+    Returns (upper, lower_or_False, note).
+    """
+    d, V = np.linalg.eig(T11)
+    W = np.linalg.inv(V)
+    L = Z1 @ V
+    R = W @ Wrows
+    real_pos = np.abs(d - 1) < 1e-6
+    real_neg = np.abs(d + 1) < 1e-6
+    rest = ~(real_pos | real_neg)
+    if np.any(rest):
+        ref = d[rest][0]
+        upper_half = rest & (np.abs(d - ref) < 1e-5)
+        lower_half = rest & (np.abs(d - np.conj(ref)) < 1e-5)
+        single = abs(ref.imag) > 1e-9 and np.all(upper_half | lower_half | real_pos | real_neg)
+    else:
+        single = False
+    if not single:
+        bound = float(np.linalg.cond(V)) * _norm2(Z1) * _norm2(Wrows)
+        return bound, False, ("peripheral eigenvalues rotate with several incommensurate angles: the limsup is "
+                              "bounded by cond(V)||Z1|| ||W||, so the result is an enclosure")
+    part = lambda mask: (L[:, mask] @ R[mask, :])  # noqa: E731
+    Ep, En, Emu = part(real_pos), part(real_neg), part(upper_half)
+    th = np.linspace(0.0, 2 * np.pi, grid, endpoint=False)
+    best = 0.0
+    for sgn in ((1.0,) if not np.any(real_neg) else (1.0, -1.0)):
+        base = Ep + sgn * En
+        stack = base[None, :, :] + 2 * np.real(np.exp(1j * th)[:, None, None] * Emu[None, :, :])
+        vals = np.linalg.svd(stack, compute_uv=False)[:, 0]
+        best = max(best, float(vals.max()))
+    slack = 2 * _norm2(Emu) * np.pi / grid
+    return best + slack, best, (f"peripheral eigenvalues rotate by an irrational angle: limsup enclosed to "
+                                f"{slack:.2e} by a {grid}-point grid (Lipschitz bound)")
 
 
 def _block_transient_constant(blocks: list[np.ndarray], **kw) -> TransientConstant:
