@@ -5,7 +5,8 @@ pybind11_add_module(_core MODULE
   module.cpp
   bind_quantizer.cpp
   bind_packet.cpp
-  bind_agent.cpp)
+  bind_agent.cpp
+  bind_simulator.cpp)
 target_link_libraries(_core PRIVATE qcdos::qcdos)
 if(TARGET qcdos_host)
   target_link_libraries(_core PRIVATE qcdos_host)

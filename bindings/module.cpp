@@ -6,10 +6,12 @@ namespace py = pybind11;
 void bind_quantizer(py::module_& m);
 void bind_packet(py::module_& m);
 void bind_agent(py::module_& m);
+void bind_simulator(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "qcdos compiled core: firmware classes and the network simulator";
   bind_quantizer(m);
   bind_packet(m);
   bind_agent(m);
+  bind_simulator(m);
 }

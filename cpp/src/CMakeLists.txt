@@ -1,1 +1,12 @@
-# Host-only C++ (may allocate): the network simulator and the DoS timeline.
+# Host-only C++ (may allocate during setup): the network simulator and the DoS
+# timeline. A static library so that the Python extension, benchmarks and C++
+# tests share one build of the kernels.
+add_library(qcdos_host STATIC
+  dos_timeline.cpp
+  simulator.cpp)
+target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(qcdos_host PUBLIC qcdos::qcdos)
+# -ffp-contract=off: faithful and shared kernels, and the NumPy reference, must
+# round identically (see the top-level CMakeLists.txt).
+target_compile_options(qcdos_host PRIVATE ${QCDOS_FP_FLAGS})
+set_target_properties(qcdos_host PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -9,7 +9,7 @@ import numpy as np
 __all__ = ["Trace"]
 
 _ARRAY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
-                 "partial_deliveries", "sync_mismatches", "resolution_lost")
+                 "partial_deliveries", "sync_mismatches", "resolution_lost", "copy_mismatches")
 
 
 @dataclass(eq=False)
@@ -42,6 +42,11 @@ class Trace:
         (see :meth:`resolution_limit`); disagreement values there are noise.
     backend, mode : str
         Which implementation produced the trace.
+    copy_mismatches : ndarray of int64, shape (steps+1,)
+        Decoder copies x~_j (held by a neighbour i of j) that differ bitwise
+        from j's own encoder copy after instant k. Only the faithful C++
+        simulator checks this (zero under the paper's global DoS); other
+        producers leave it at zero.
     """
 
     x: np.ndarray
@@ -59,6 +64,7 @@ class Trace:
     backend: str = ""
     mode: str = ""
     meta: dict = field(default_factory=dict)
+    copy_mismatches: np.ndarray | None = None
 
     def __post_init__(self):
         steps1 = self.x.shape[0]
@@ -66,6 +72,8 @@ class Trace:
             self.partial_deliveries = np.zeros(steps1, dtype=np.int64)
         if self.sync_mismatches is None:
             self.sync_mismatches = np.zeros(steps1, dtype=np.int64)
+        if self.copy_mismatches is None:
+            self.copy_mismatches = np.zeros(steps1, dtype=np.int64)
         if self.resolution_lost is None:
             self.resolution_lost = resolution_lost(self.x)
 

@@ -1,0 +1,192 @@
+// Binding of the host network simulator (cpp/src): allocates the NumPy output
+// arrays, hands their buffers to qcdos::host::run_network (no copies), and
+// releases the GIL for the run. Argument validation with user-facing messages
+// lives in python/qcdos/simulate.py; the checks here protect the C++ side.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "qcdos/uniform_quantizer.hpp"
+#include "qcdos_host/simulator.hpp"
+
+namespace py = pybind11;
+using qcdos::bindings::raise_config;
+
+namespace {
+
+template <class T>
+using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+template <class T>
+CArray<T> as_array(py::handle obj, const char* name, py::ssize_t ndim) {
+  CArray<T> arr = CArray<T>::ensure(obj);
+  if (!arr) {
+    PyErr_Clear();
+    raise_config(name, "expected a numeric array");
+  }
+  if (arr.ndim() != ndim) raise_config(name, "expected a " + std::to_string(ndim) + "-D array");
+  return arr;
+}
+
+void check_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape) {
+  std::size_t d = 0;
+  for (py::ssize_t s : shape) {
+    if (a.shape(static_cast<py::ssize_t>(d)) != s)
+      raise_config(name, "dimension " + std::to_string(d) + " is " + std::to_string(a.shape(static_cast<py::ssize_t>(d))) +
+                             ", expected " + std::to_string(s));
+    ++d;
+  }
+}
+
+template <class Scalar>
+py::dict run(qcdos::host::SimProblem& p) {
+  const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
+  py::array_t<Scalar> x({S, N, py::ssize_t(p.n)}), xhat({S, N, py::ssize_t(p.n)}), xtilde({S, N, py::ssize_t(p.n)});
+  py::array_t<Scalar> u({S, N, py::ssize_t(p.w)}), theta(S);
+  py::array_t<std::int32_t> z({S, N, py::ssize_t(p.n)});
+  py::array_t<bool> jammed(S), overflow({S, N});
+  py::array_t<std::int64_t> partial(S), sync(S), copies(S);
+  qcdos::host::SimOutputs<Scalar> out;
+  out.x = x.mutable_data();
+  out.xhat = xhat.mutable_data();
+  out.xtilde = xtilde.mutable_data();
+  out.u = u.mutable_data();
+  out.theta = theta.mutable_data();
+  out.z = z.mutable_data();
+  out.jammed = jammed.mutable_data();
+  out.overflow = overflow.mutable_data();
+  out.partial_deliveries = partial.mutable_data();
+  out.sync_mismatches = sync.mutable_data();
+  out.copy_mismatches = copies.mutable_data();
+  qcdos::host::SimReport rep;
+  {
+    py::gil_scoped_release release;
+    rep = qcdos::host::run_network(p, out);
+  }
+  using qcdos::host::SimStatus;
+  switch (rep.status) {
+    case SimStatus::ok: break;
+    case SimStatus::dos_mismatch: raise_config("dos", rep.message);
+    case SimStatus::link_loss_shared: raise_config("link_loss", rep.message);
+    case SimStatus::too_many_agents: raise_config("mode", rep.message);
+    case SimStatus::model_refused: raise_config("scenario", rep.message);
+    case SimStatus::agent_refused: raise_config("laplacian", rep.message);
+    case SimStatus::invalid_argument: raise_config("simulate", rep.message);
+    case SimStatus::firmware_error:
+      qcdos::bindings::raise_error("AgentStateError", rep.message + " at instant " + std::to_string(rep.instant),
+                                   qcdos::Status::invalid_argument);
+  }
+  py::dict d;
+  d["x"] = x;
+  d["xhat"] = xhat;
+  d["xtilde"] = xtilde;
+  d["u"] = u;
+  d["theta"] = theta;
+  d["z"] = z;
+  d["jammed"] = jammed;
+  d["overflow"] = overflow;
+  d["partial_deliveries"] = partial;
+  d["sync_mismatches"] = sync;
+  d["copy_mismatches"] = copies;
+  py::dict meta;
+  meta["kernel"] = rep.kernel;
+  meta["dos_events"] = rep.dos_events;
+  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
+  meta["rejected_packets"] = rep.rejected_packets;
+  meta["theta_mismatches"] = rep.theta_mismatches;
+  meta["wire_id_colours"] = rep.wire_id_colours;
+  meta["short_addresses"] = rep.short_addresses;
+  meta["bytes_per_agent"] = rep.bytes_per_agent;
+  d["meta"] = meta;
+  return d;
+}
+
+py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::object F_o, py::object K_o, double gamma1,
+                          double gamma2, double theta0, double sigma, long long R, py::object indptr_o,
+                          py::object indices_o, py::object weights_o, py::object x0_o, long long steps,
+                          py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
+                          double link_loss, unsigned long long seed, bool wire_bytes, const std::string& dtype,
+                          bool force_dynamic) {
+  auto A = as_array<double>(A_o, "A", 2);
+  const py::ssize_t n = A.shape(0);
+  check_shape(A, "A", {n, n});
+  auto B = as_array<double>(B_o, "B", 2);
+  const py::ssize_t w = B.shape(1);
+  check_shape(B, "B", {n, w});
+  auto C = as_array<double>(C_o, "C", 2);
+  const py::ssize_t v = C.shape(0);
+  check_shape(C, "C", {v, n});
+  auto K = as_array<double>(K_o, "K", 2);
+  check_shape(K, "K", {w, n});
+  CArray<double> F;
+  if (!F_o.is_none()) {
+    F = as_array<double>(F_o, "F", 2);
+    check_shape(F, "F", {n, v});
+  }
+  auto indptr = as_array<std::int64_t>(indptr_o, "indptr", 1);
+  const py::ssize_t N = indptr.shape(0) - 1;
+  if (N < 1) raise_config("indptr", "expected N + 1 >= 2 entries");
+  auto indices = as_array<std::int64_t>(indices_o, "indices", 1);
+  auto weights = as_array<double>(weights_o, "weights", 1);
+  const std::int64_t nnz = indptr.data()[N];
+  if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("indices", "indices/weights must have indptr[-1] entries");
+  auto x0 = as_array<double>(x0_o, "x0", 2);
+  check_shape(x0, "x0", {N, n});
+  if (steps < 0) raise_config("steps", "expected an integer >= 0");
+  auto jammed = as_array<bool>(jammed_o, "jammed", 1);
+  check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
+  auto intervals = as_array<double>(intervals_o, "intervals", 2);
+  if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
+
+  qcdos::host::SimProblem p;
+  p.n = static_cast<int>(n);
+  p.w = static_cast<int>(w);
+  p.v = static_cast<int>(v);
+  p.N = N;
+  p.A = A.data();
+  p.B = B.data();
+  p.C = C.data();
+  p.F = F_o.is_none() ? nullptr : F.data();
+  p.K = K.data();
+  p.gamma1 = gamma1;
+  p.gamma2 = gamma2;
+  p.theta0 = theta0;
+  p.sigma = sigma;
+  if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("R", "out of range");
+  p.R = static_cast<std::int32_t>(R);
+  p.indptr = indptr.data();
+  p.indices = indices.data();
+  p.weights = weights.data();
+  p.x0 = x0.data();
+  p.steps = steps;
+  p.delta_t = delta_t;
+  p.jammed = jammed.data();
+  p.intervals = intervals.data();
+  p.n_intervals = intervals.shape(0);
+  if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
+  else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
+  else raise_config("mode", "expected 'faithful' or 'shared'");
+  p.link_loss = link_loss;
+  p.seed = seed;
+  p.wire_bytes = wire_bytes;
+  p.force_dynamic = force_dynamic;
+  if (dtype == "float64") return run<double>(p);
+  if (dtype == "float32") return run<float>(p);
+  raise_config("dtype", "expected 'float64' or 'float32'");
+}
+
+}  // namespace
+
+void bind_simulator(py::module_& m) {
+  m.def("simulate_network", &simulate_network, py::arg("A"), py::arg("B"), py::arg("C"), py::arg("F"), py::arg("K"),
+        py::arg("gamma1"), py::arg("gamma2"), py::arg("theta0"), py::arg("sigma"), py::arg("R"), py::arg("indptr"),
+        py::arg("indices"), py::arg("weights"), py::arg("x0"), py::arg("steps"), py::arg("jammed"),
+        py::arg("intervals"), py::arg("delta_t"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
+        py::arg("seed") = 0, py::arg("wire_bytes") = false, py::arg("dtype") = "float64",
+        py::arg("force_dynamic") = false,
+        "Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. "
+        "Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.");
+}

@@ -1,0 +1,74 @@
+// The DoS signal as a time-ordered list of on/off events over sampling instants.
+//
+// A schedule is a set of intervals H_q = {h_q} ∪ [h_q, h_q + τ_q) in seconds
+// (python/qcdos/dos.py). The algorithm only sees it at the sampling instants
+// kΔ: the attempt at k fails iff kΔ ∈ some H_q. This class maps every interval
+// to the half-open range [first, stop) of instants it jams, with exactly the
+// rule of DosSchedule._instant_ranges (comparison in units of Δ, tolerance
+// kGridTol, pulses hit the instant they sit on), and turns each range into two
+// events, "on" at `first` and "off" at `stop`. The simulator sweeps the events
+// in time order alongside the instants (a merged sweep: no priority queue is
+// needed because both streams are sorted), so the channel state at instant k is
+// known in O(1) amortised, without allocating inside the instant loop.
+//
+// Python passes both the intervals and the per-instant mask dos.py computed;
+// first_disagreement() checks that the two rules agree instant by instant.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+namespace qcdos::host {
+
+/// Same value as dos.GRID_TOL: an instant within 1e-9 Δ of an interval end is on it.
+inline constexpr double kGridTol = 1e-9;
+
+struct DosEvent {
+  std::int64_t instant = 0;  ///< first sampling instant at which the event is in effect
+  double time = 0.0;         ///< the event's time in seconds (start or open end of the interval)
+  bool on = false;           ///< true: DoS switches on; false: switches off
+};
+
+class DosTimeline {
+ public:
+  /// Builds the events of `count` intervals given as (start, length) pairs in
+  /// seconds (row-major, count × 2) for instants 1..steps. Intervals that jam
+  /// no instant of the horizon produce no event. Returns false (and leaves the
+  /// timeline empty) when an interval is not finite/non-negative or Δ ≤ 0.
+  bool build(const double* intervals, std::int64_t count, double delta_t, std::int64_t steps);
+
+  /// First instant k in 0..steps where the events disagree with mask[k]
+  /// (dos.py's DosSchedule.jammed), or -1 when they agree everywhere.
+  std::int64_t first_disagreement(const bool* mask, std::int64_t steps) const;
+
+  /// Restarts the sweep before instant 0.
+  void rewind() noexcept {
+    next_ = 0;
+    active_ = 0;
+    processed_ = 0;
+  }
+
+  /// Processes every event that takes effect at or before instant k (k must
+  /// not decrease between calls) and returns whether instant k is jammed.
+  bool advance_to(std::int64_t k) noexcept {
+    while (next_ < events_.size() && events_[next_].instant <= k) {
+      active_ += events_[next_].on ? 1 : -1;
+      ++next_;
+      ++processed_;
+    }
+    return active_ > 0 && k > 0;  // instant 0 carries no transmission attempt
+  }
+
+  const std::vector<DosEvent>& events() const noexcept { return events_; }
+  /// Number of events processed so far by advance_to().
+  std::size_t processed() const noexcept { return processed_; }
+
+ private:
+  std::vector<DosEvent> events_;
+  std::size_t next_ = 0;
+  std::int64_t active_ = 0;
+  std::size_t processed_ = 0;
+};
+
+}  // namespace qcdos::host

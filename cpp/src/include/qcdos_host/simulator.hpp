@@ -1,0 +1,124 @@
+// Host-side discrete-event network simulator (issue "Network simulator").
+//
+// run_network() runs one scenario for instants 0..steps and writes every
+// recorded quantity into caller-provided buffers (the Python binding hands it
+// NumPy arrays; a C++ caller or a later "summary" recorder can pass its own).
+// Everything that may allocate (agents, plants, neighbour tables, the DoS
+// timeline, packet buffers) is set up before the instant loop; the loop itself
+// allocates nothing for the fixed-size instantiations.
+//
+// Modes
+//   faithful  every agent is a qcdos::Agent (the firmware class) with its own
+//             decoder copies of its neighbours, driving a qcdos::LinearPlant;
+//             packets are delivered with Agent::receive (header + indices) or,
+//             with wire_bytes, serialised and parsed (receive_packet). After
+//             every instant each decoder copy is compared bitwise with the
+//             sender's own encoder copy (copy_mismatches).
+//   shared    each agent's decoded state is computed once, by its own
+//             StateEncoder, and read by all neighbours: valid only when every
+//             copy is identical, i.e. under the paper's global DoS. Same
+//             floating-point operations in the same order as faithful mode, so
+//             the traces are bit-identical.
+//
+// Channels
+//   global DoS      every transmission at a jammed instant fails (the paper).
+//   per-link loss   out of the paper's model, faithful mode only: at a
+//                   non-jammed instant each directed link j→i drops the packet
+//                   with probability link_loss, drawn from std::mt19937_64(seed)
+//                   with a 53-bit uniform conversion written here (portable,
+//                   unlike std::uniform_real_distribution), in the order
+//                   receiver i ascending, neighbour j ascending.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace qcdos::host {
+
+enum class SimMode : std::uint8_t { faithful, shared };
+
+enum class SimStatus : std::uint8_t {
+  ok = 0,
+  invalid_argument,   ///< a size, pointer or parameter is out of its domain
+  model_refused,      ///< AgentModel::configure refused the matrices/parameters
+  agent_refused,      ///< Agent::configure refused an agent's neighbour list
+  dos_mismatch,       ///< the intervals and the per-instant mask disagree
+  link_loss_shared,   ///< per-link loss requested in shared mode
+  too_many_agents,    ///< faithful mode: no 16-bit wire addressing exists for this graph
+  firmware_error,     ///< a firmware call returned an error status inside the loop
+};
+
+const char* to_string(SimStatus s) noexcept;
+
+/// Everything a run needs. Matrices are row-major doubles (converted once to
+/// the working Scalar, as the NumPy reference does with astype).
+struct SimProblem {
+  int n = 0, w = 0, v = 0;  ///< state, input, output sizes
+  std::int64_t N = 0;       ///< number of agents
+  const double* A = nullptr;  ///< n × n
+  const double* B = nullptr;  ///< n × w
+  const double* C = nullptr;  ///< v × n
+  const double* F = nullptr;  ///< n × v, or nullptr: measured state (x̂ = y, C = I)
+  const double* K = nullptr;  ///< w × n
+  double gamma1 = 0.5, gamma2 = 2.0, theta0 = 1.0, sigma = 1.0;
+  std::int32_t R = 1;
+  // Graph: CSR neighbour lists sorted by j (Scenario.adjacency_lists()).
+  const std::int64_t* indptr = nullptr;   ///< N + 1
+  const std::int64_t* indices = nullptr;  ///< indptr[N]
+  const double* weights = nullptr;        ///< a_ij > 0, indptr[N]
+  const double* x0 = nullptr;             ///< N × n
+  std::int64_t steps = 0;
+  double delta_t = 0.1;
+  const bool* jammed = nullptr;           ///< steps + 1, the schedule's mask (authoritative source: dos.py)
+  const double* intervals = nullptr;      ///< n_intervals × 2 (start, length) in seconds
+  std::int64_t n_intervals = 0;
+  SimMode mode = SimMode::faithful;
+  double link_loss = 0.0;
+  std::uint64_t seed = 0;
+  bool wire_bytes = false;     ///< faithful: send serialised packets (encode/CRC/decode)
+  bool force_dynamic = false;  ///< use the run-time-size instantiation even for a fixed size
+};
+
+/// Output buffers, C order, indexed by instant k = 0..steps first.
+/// Shapes: x, xhat, xtilde, z: (steps+1, N, n); u: (steps+1, N, w);
+/// theta, jammed, partial/sync/copy counters: (steps+1); overflow: (steps+1, N).
+template <class Scalar>
+struct SimOutputs {
+  Scalar* x = nullptr;
+  Scalar* xhat = nullptr;
+  Scalar* xtilde = nullptr;  ///< each agent's own encoder copy x̃_i
+  Scalar* u = nullptr;
+  Scalar* theta = nullptr;   ///< θ of agent 0 (all agents agree under global DoS)
+  std::int32_t* z = nullptr;
+  bool* jammed = nullptr;
+  bool* overflow = nullptr;
+  std::int64_t* partial_deliveries = nullptr;
+  std::int64_t* sync_mismatches = nullptr;
+  std::int64_t* copy_mismatches = nullptr;
+};
+
+struct SimReport {
+  SimStatus status = SimStatus::ok;
+  std::string message;           ///< what went wrong (empty on success)
+  std::int64_t instant = -1;     ///< instant of the failure / first disagreement, if any
+  std::string kernel;            ///< instantiation used, e.g. "faithful<double,2,2,1,nb4>"
+  std::size_t dos_events = 0;    ///< on/off events processed within the horizon
+  std::int64_t zoom_guard_from = -1;  ///< first instant θ was clamped (agent 0), -1 if never
+  std::int64_t rejected_packets = 0;  ///< packets refused for reasons other than the sync byte
+  std::int64_t theta_mismatches = 0;  ///< agent-instants whose θ differed from agent 0's
+  std::int64_t wire_id_colours = 0;   ///< faithful: distinct 16-bit wire ids in use
+  bool short_addresses = false;       ///< faithful, N > 65536: ids from a distance-2 colouring
+  std::size_t bytes_per_agent = 0;    ///< state held per agent by the kernel (sizeof of its objects)
+};
+
+SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
+SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
+
+/// 16-bit wire ids such that no agent shares its id with a neighbour and no two
+/// neighbours of an agent share one (a greedy distance-2 colouring). Identity
+/// when N ≤ 65536. Returns false if more than 65536 ids would be needed.
+bool wire_ids(std::int64_t N, const std::int64_t* indptr, const std::int64_t* indices, std::uint16_t* ids,
+              std::int64_t& colours);
+
+}  // namespace qcdos::host

@@ -1,0 +1,472 @@
+// Discrete-event network simulator: see qcdos_host/simulator.hpp for the model.
+//
+// Event order within one instant k (time kΔ), identical in both modes:
+//   1. DoS on/off events with effect at or before k (DosTimeline sweep);
+//   2. every plant steps with u(k−1) and every agent measures y(k), advances its
+//      observer and encodes z(k)  (all transmissions of instant k are formed
+//      before any delivery: the paper's synchronous sampling);
+//   3. deliveries (zero latency): none if k is jammed, otherwise every directed
+//      link j→i in receiver-then-neighbour order, minus per-link losses;
+//   4. every agent closes the instant (decoders, θ, u(k));
+//   5. recording and, in faithful mode, the bitwise copy-consistency check.
+// No heap allocation happens inside the loop for the fixed-size kernels: all
+// agents, plants, scratch vectors and packet buffers live in vectors sized
+// during setup. Run-time-size (Eigen::Dynamic) kernels allocate Eigen
+// temporaries inside the firmware calls; they exist for generality, not speed.
+#include "qcdos_host/simulator.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <type_traits>
+#include <vector>
+
+#include "qcdos/agent.hpp"
+#include "qcdos/linear_plant.hpp"
+#include "qcdos/observer.hpp"
+#include "qcdos/packet.hpp"
+#include "qcdos/state_coder.hpp"
+#include "qcdos_host/dos_timeline.hpp"
+
+namespace qcdos::host {
+
+const char* to_string(SimStatus s) noexcept {
+  switch (s) {
+    case SimStatus::ok: return "ok";
+    case SimStatus::invalid_argument: return "invalid_argument";
+    case SimStatus::model_refused: return "model_refused";
+    case SimStatus::agent_refused: return "agent_refused";
+    case SimStatus::dos_mismatch: return "dos_mismatch";
+    case SimStatus::link_loss_shared: return "link_loss_shared";
+    case SimStatus::too_many_agents: return "too_many_agents";
+    case SimStatus::firmware_error: return "firmware_error";
+  }
+  return "unknown";
+}
+
+bool wire_ids(std::int64_t N, const std::int64_t* indptr, const std::int64_t* indices, std::uint16_t* ids,
+              std::int64_t& colours) {
+  constexpr std::int64_t kIds = 65536;
+  if (N <= kIds) {
+    for (std::int64_t i = 0; i < N; ++i) ids[i] = static_cast<std::uint16_t>(i);
+    colours = N;
+    return true;
+  }
+  // Greedy distance-2 colouring: an agent only has to tell its neighbours
+  // apart (and from itself), like short link-layer addresses in a real mesh.
+  std::vector<std::int64_t> colour(static_cast<std::size_t>(N), -1);
+  std::vector<std::int64_t> stamp(kIds, -1);
+  std::int64_t used = 0;
+  for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
+      const std::int64_t j = indices[e];
+      if (colour[j] >= 0) stamp[colour[j]] = i;
+      for (std::int64_t f = indptr[j]; f < indptr[j + 1]; ++f) {
+        const std::int64_t l = indices[f];
+        if (l != i && colour[l] >= 0) stamp[colour[l]] = i;
+      }
+    }
+    std::int64_t c = 0;
+    while (c < kIds && stamp[c] == i) ++c;
+    if (c == kIds) return false;
+    colour[i] = c;
+    ids[i] = static_cast<std::uint16_t>(c);
+    used = std::max(used, c + 1);
+  }
+  colours = used;
+  return true;
+}
+
+namespace {
+
+/// Portable uniform [0, 1) from the top 53 bits (std::uniform_real_distribution
+/// is implementation-defined, so traces would differ between standard libraries).
+struct LinkRng {
+  explicit LinkRng(std::uint64_t seed) : engine(seed) {}
+  double next() noexcept { return static_cast<double>(engine() >> 11) * 0x1.0p-53; }
+  std::mt19937_64 engine;
+};
+
+template <class M>
+void load(M& m, const double* p, Eigen::Index rows, Eigen::Index cols) {
+  m.setZero(rows, cols);
+  for (Eigen::Index r = 0; r < rows; ++r)
+    for (Eigen::Index c = 0; c < cols; ++c) m(r, c) = static_cast<typename M::Scalar>(p[r * cols + c]);
+}
+
+template <class Scalar, class Derived>
+inline void put(Scalar* dst, const Eigen::MatrixBase<Derived>& v) noexcept {
+  for (Eigen::Index c = 0; c < v.size(); ++c) dst[c] = v(c);
+}
+
+template <class A, class B>
+inline bool bitwise_differ(const A& a, const B& b) noexcept {
+  return std::memcmp(a.data(), b.data(), sizeof(typename A::Scalar) * static_cast<std::size_t>(a.size())) != 0;
+}
+
+template <class Scalar, int N_, int W_, int V_>
+struct Types {
+  using Model = AgentModel<Scalar, N_, W_, V_>;
+  using Plant = LinearPlant<Scalar, N_, W_, V_>;
+  using Obs = Observer<Scalar, N_, W_, V_>;
+  using Encoder = StateEncoder<Scalar, N_>;
+  using State = Eigen::Matrix<Scalar, N_, 1>;
+  using Input = Eigen::Matrix<Scalar, W_, 1>;
+  using Output = Eigen::Matrix<Scalar, V_, 1>;
+
+  static Status make_model(const SimProblem& p, Model& model) {
+    typename Model::StateMatrix A;
+    typename Model::InputMatrix B;
+    typename Model::OutputMatrix C;
+    typename Model::ObserverGain F;
+    typename Model::FeedbackGain K;
+    load(A, p.A, p.n, p.n);
+    load(B, p.B, p.n, p.w);
+    load(C, p.C, p.v, p.n);
+    load(K, p.K, p.w, p.n);
+    ObserverKind kind = ObserverKind::luenberger;
+    if (p.F == nullptr) {
+      kind = ObserverKind::measured_state;
+      F.setZero(p.n, p.v);
+    } else {
+      load(F, p.F, p.n, p.v);
+    }
+    return model.configure(A, B, C, F, K, kind, static_cast<Scalar>(p.gamma1), static_cast<Scalar>(p.gamma2),
+                           static_cast<Scalar>(p.theta0), static_cast<Scalar>(p.sigma), p.R);
+  }
+
+  static State initial_state(const SimProblem& p, std::int64_t i) {
+    State x;
+    x.setZero(p.n);
+    for (Eigen::Index c = 0; c < p.n; ++c) x(c) = static_cast<Scalar>(p.x0[i * p.n + c]);
+    return x;
+  }
+};
+
+template <class Scalar>
+void record_zero_counters(const SimOutputs<Scalar>& out, std::int64_t k) {
+  out.partial_deliveries[k] = 0;
+  out.sync_mismatches[k] = 0;
+  out.copy_mismatches[k] = 0;
+}
+
+SimReport failure(SimReport rep, SimStatus s, std::string message, std::int64_t instant = -1) {
+  rep.status = s;
+  rep.message = std::move(message);
+  rep.instant = instant;
+  return rep;
+}
+
+// ---------------------------------------------------------------- faithful mode
+
+template <class Scalar, int N_, int W_, int V_, int MaxNb>
+SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, SimReport rep) {
+  using T = Types<Scalar, N_, W_, V_>;
+  using AgentT = Agent<Scalar, N_, W_, V_, MaxNb>;
+  typename T::Model model;  // one shared copy: agents keep a pointer to it
+  if (T::make_model(p, model) != Status::ok) return failure(rep, SimStatus::model_refused, "AgentModel::configure refused the model");
+
+  const std::int64_t N = p.N, steps = p.steps;
+  const Eigen::Index n = p.n, w = p.w;
+  const std::int64_t* indptr = p.indptr;
+  const std::int64_t* indices = p.indices;
+  const std::int64_t nnz = indptr[N];
+
+  std::vector<std::uint16_t> ids(static_cast<std::size_t>(N));
+  if (!wire_ids(N, indptr, indices, ids.data(), rep.wire_id_colours))
+    return failure(rep, SimStatus::too_many_agents,
+                   "faithful mode: packets carry 16-bit sender ids and no distance-2 colouring of this graph fits in "
+                   "65536 ids; use mode='shared'");
+  rep.short_addresses = N > 65536;
+  std::vector<std::uint16_t> nb_ids(static_cast<std::size_t>(nnz));
+  std::vector<Scalar> nb_w(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) {
+    nb_ids[e] = ids[indices[e]];
+    nb_w[e] = static_cast<Scalar>(p.weights[e]);
+  }
+
+  std::vector<AgentT> agents(static_cast<std::size_t>(N));
+  std::vector<typename T::Plant> plants(static_cast<std::size_t>(N));
+  for (std::int64_t i = 0; i < N; ++i) {
+    const Status s = agents[i].configure(&model, ids[i], nb_ids.data() + indptr[i], nb_w.data() + indptr[i],
+                                         static_cast<std::size_t>(indptr[i + 1] - indptr[i]));
+    if (s != Status::ok) return failure(rep, SimStatus::agent_refused, std::string("Agent::configure: ") + qcdos::to_string(s));
+    if (plants[i].configure(model.A, model.B, model.C, T::initial_state(p, i)) != Status::ok)
+      return failure(rep, SimStatus::model_refused, "LinearPlant::configure refused the plant");
+  }
+  const std::size_t pkt = p.wire_bytes ? packet_size(static_cast<std::size_t>(n), p.R) : 0;
+  std::vector<std::uint8_t> buffers(static_cast<std::size_t>(N) * pkt);
+  std::vector<std::size_t> lengths(p.wire_bytes ? static_cast<std::size_t>(N) : 0);
+  rep.bytes_per_agent = sizeof(AgentT) + sizeof(typename T::Plant) + pkt + (p.wire_bytes ? sizeof(std::size_t) : 0);
+
+  LinkRng rng(p.seed);
+  const bool lossy = p.link_loss > 0.0;
+  typename T::Input u_scratch;
+  u_scratch.setZero(w);
+
+  // Instant 0.
+  tl.rewind();
+  out.jammed[0] = tl.advance_to(0);
+  for (std::int64_t i = 0; i < N; ++i) {
+    const Status s = agents[i].start(plants[i].output());
+    if (s != Status::ok) return failure(rep, SimStatus::firmware_error, std::string("Agent::start: ") + qcdos::to_string(s), 0);
+    put(out.x + i * n, plants[i].state());
+    put(out.xhat + i * n, agents[i].estimate());
+    put(out.xtilde + i * n, agents[i].own_decoded());
+    put(out.z + i * n, agents[i].outgoing_indices());
+    put(out.u + i * w, agents[i].input());
+    out.overflow[i] = false;
+  }
+  out.theta[0] = agents[0].theta();
+  record_zero_counters(out, 0);
+
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    const bool jam = tl.advance_to(k);
+    out.jammed[k] = jam;
+    // 2. sample, observe, encode, transmit.
+    for (std::int64_t i = 0; i < N; ++i) {
+      AgentT& a = agents[i];
+      plants[i].step(a.input());
+      Status s = a.measure(plants[i].output());
+      if (s != Status::ok) return failure(rep, SimStatus::firmware_error, std::string("measure: ") + qcdos::to_string(s), k);
+      s = a.prepare();
+      if (is_error(s)) return failure(rep, SimStatus::firmware_error, std::string("prepare: ") + qcdos::to_string(s), k);
+      out.overflow[k * N + i] = s == Status::quantizer_overflow;
+      if (p.wire_bytes) {
+        s = a.write_packet(buffers.data() + i * pkt, pkt, lengths[i]);
+        if (s != Status::ok) return failure(rep, SimStatus::firmware_error, std::string("write_packet: ") + qcdos::to_string(s), k);
+      }
+    }
+    // 3. deliveries.
+    std::int64_t sync = 0, partial = 0, copies = 0;
+    if (!jam) {
+      for (std::int64_t i = 0; i < N; ++i) {
+        AgentT& a = agents[i];
+        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
+          if (lossy && rng.next() < p.link_loss) continue;
+          const std::int64_t j = indices[e];
+          const Status s = p.wire_bytes ? a.receive_packet(buffers.data() + j * pkt, lengths[j])
+                                        : a.receive(agents[j].outgoing_header(), agents[j].outgoing_indices().data());
+          if (s == Status::packet_sync_mismatch) ++sync;
+          else if (s != Status::ok) ++rep.rejected_packets;
+        }
+      }
+    }
+    // 4. close the instant.
+    for (std::int64_t i = 0; i < N; ++i) {
+      const Status s = agents[i].finish(u_scratch);
+      if (s == Status::partial_delivery) ++partial;
+      else if (is_error(s)) return failure(rep, SimStatus::firmware_error, std::string("finish: ") + qcdos::to_string(s), k);
+    }
+    // 5. record; every decoder copy must equal the sender's own copy, bit for bit.
+    const std::int64_t row = k * N;
+    const Scalar theta0 = agents[0].theta();
+    for (std::int64_t i = 0; i < N; ++i) {
+      const AgentT& a = agents[i];
+      put(out.x + (row + i) * n, plants[i].state());
+      put(out.xhat + (row + i) * n, a.estimate());
+      put(out.xtilde + (row + i) * n, a.own_decoded());
+      put(out.z + (row + i) * n, a.outgoing_indices());
+      put(out.u + (row + i) * w, a.input());
+      const std::int64_t base = indptr[i];
+      for (std::size_t s = 0; s < a.neighbour_count(); ++s)
+        copies += bitwise_differ(a.neighbour(s).decoder.value(), agents[indices[base + s]].own_decoded()) ? 1 : 0;
+      rep.theta_mismatches += a.theta() != theta0 ? 1 : 0;
+    }
+    out.theta[k] = theta0;
+    out.partial_deliveries[k] = partial;
+    out.sync_mismatches[k] = sync;
+    out.copy_mismatches[k] = copies;
+    if (rep.zoom_guard_from < 0 && agents[0].zoom().guard_engaged()) rep.zoom_guard_from = k;
+  }
+  rep.dos_events = tl.processed();
+  return rep;
+}
+
+// ---------------------------------------------------------------- shared mode
+
+template <class Scalar, int N_, int W_, int V_>
+SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, SimReport rep) {
+  using T = Types<Scalar, N_, W_, V_>;
+  typename T::Model model;
+  if (T::make_model(p, model) != Status::ok) return failure(rep, SimStatus::model_refused, "AgentModel::configure refused the model");
+
+  const std::int64_t N = p.N, steps = p.steps;
+  const Eigen::Index n = p.n, w = p.w, v = p.v;
+  const std::int64_t* indptr = p.indptr;
+  const std::int64_t* indices = p.indices;
+  const std::int64_t nnz = indptr[N];
+  std::vector<Scalar> nb_w(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) nb_w[e] = static_cast<Scalar>(p.weights[e]);
+
+  // Contiguous per-agent state: plant x, observer, encoder (= every copy of the
+  // agent's decoder under global DoS), input. θ is one value for the network.
+  std::vector<typename T::State> x(static_cast<std::size_t>(N));
+  std::vector<typename T::Obs> obs(static_cast<std::size_t>(N));
+  std::vector<typename T::Encoder> enc(static_cast<std::size_t>(N));
+  std::vector<typename T::Input> u(static_cast<std::size_t>(N));
+  ZoomParameter<Scalar> zoom = model.zoom;
+  zoom.reset();
+  rep.bytes_per_agent = sizeof(typename T::State) + sizeof(typename T::Obs) + sizeof(typename T::Encoder) +
+                        sizeof(typename T::Input);
+  typename T::State next, coupling;
+  next.setZero(n);
+  coupling.setZero(n);
+  typename T::Output y;
+  y.setZero(v);
+
+  tl.rewind();
+  out.jammed[0] = tl.advance_to(0);
+  for (std::int64_t i = 0; i < N; ++i) {
+    x[i] = T::initial_state(p, i);
+    obs[i].resize(n, v);
+    enc[i].resize(n);
+    u[i].setZero(w);
+    y = model.C * x[i];  // as LinearPlant::output()
+    obs[i].start(model, y);
+    put(out.x + i * n, x[i]);
+    put(out.xhat + i * n, obs[i].estimate());
+    put(out.xtilde + i * n, enc[i].value());
+    put(out.z + i * n, enc[i].indices());
+    put(out.u + i * w, u[i]);
+    out.overflow[i] = false;
+  }
+  out.theta[0] = zoom.theta();
+  record_zero_counters(out, 0);
+
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    const bool jam = tl.advance_to(k);
+    out.jammed[k] = jam;
+    const Scalar theta_prev = zoom.theta();
+    const std::int64_t row = k * N;
+    // Plant, observer and encoder: the same expressions as LinearPlant::step,
+    // Agent::measure/prepare (so the rounding is the same).
+    for (std::int64_t i = 0; i < N; ++i) {
+      next.noalias() = model.A * x[i];
+      next.noalias() += model.B * u[i];
+      x[i] = next;
+      y.noalias() = model.C * x[i];
+      obs[i].advance(model, y, u[i]);
+      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
+    }
+    // Decoders: one copy per sender (as in Agent::finish).
+    if (!jam) {
+      const Scalar step = theta_prev * model.two_sigma;
+      for (std::int64_t i = 0; i < N; ++i) enc[i].update(model.A, step);
+    } else {
+      for (std::int64_t i = 0; i < N; ++i) enc[i].predict(model.A);
+    }
+    // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
+    for (std::int64_t i = 0; i < N; ++i) {
+      if (!jam) {
+        coupling.setZero();
+        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e)
+          coupling += nb_w[e] * (enc[indices[e]].value() - enc[i].value());
+        u[i].noalias() = model.K * coupling;
+      } else {
+        u[i].setZero();
+      }
+      put(out.x + (row + i) * n, x[i]);
+      put(out.xhat + (row + i) * n, obs[i].estimate());
+      put(out.xtilde + (row + i) * n, enc[i].value());
+      put(out.z + (row + i) * n, enc[i].indices());
+      put(out.u + (row + i) * w, u[i]);
+    }
+    zoom.update(!jam);
+    out.theta[k] = zoom.theta();
+    record_zero_counters(out, k);
+    if (rep.zoom_guard_from < 0 && zoom.guard_engaged()) rep.zoom_guard_from = k;
+  }
+  rep.dos_events = tl.processed();
+  return rep;
+}
+
+// ---------------------------------------------------------------- dispatch
+
+std::string size_name(int N_) { return N_ == Eigen::Dynamic ? std::string("X") : std::to_string(N_); }
+
+template <class Scalar, int N_, int W_, int V_>
+SimReport by_mode(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, std::int64_t max_degree) {
+  SimReport rep;
+  const std::string scalar = std::is_same<Scalar, double>::value ? "double" : "float";
+  const std::string sizes = size_name(N_) + "," + size_name(W_) + "," + size_name(V_);
+  if (p.mode == SimMode::shared) {
+    rep.kernel = "shared<" + scalar + "," + sizes + ">";
+    return run_shared<Scalar, N_, W_, V_>(p, out, tl, rep);
+  }
+  if constexpr (N_ != Eigen::Dynamic) {
+    // Neighbour slots live inside the agent: pick the smallest capacity that fits.
+    if (max_degree <= 4) {
+      rep.kernel = "faithful<" + scalar + "," + sizes + ",nb4>";
+      return run_faithful<Scalar, N_, W_, V_, 4>(p, out, tl, rep);
+    }
+    if (max_degree <= 16) {
+      rep.kernel = "faithful<" + scalar + "," + sizes + ",nb16>";
+      return run_faithful<Scalar, N_, W_, V_, 16>(p, out, tl, rep);
+    }
+  }
+  rep.kernel = "faithful<" + scalar + "," + sizes + ",nbX>";
+  return run_faithful<Scalar, N_, W_, V_, kDynamic>(p, out, tl, rep);
+}
+
+SimReport validate(const SimProblem& p) {
+  SimReport rep;
+  auto bad = [&](const char* what) { return failure(rep, SimStatus::invalid_argument, what); };
+  if (p.n < 1 || p.w < 1 || p.v < 1) return bad("sizes n, w, v must be >= 1");
+  if (p.N < 1) return bad("N must be >= 1");
+  if (!p.A || !p.B || !p.C || !p.K || !p.indptr || !p.indices || !p.weights || !p.x0 || !p.jammed)
+    return bad("a required input is missing");
+  if (p.steps < 0 || p.steps >= static_cast<std::int64_t>(std::numeric_limits<std::uint32_t>::max()))
+    return bad("steps must be in [0, 2^32 - 1) (the packet's instant counter is 32-bit)");
+  if (p.indptr[0] != 0) return bad("indptr[0] must be 0");
+  for (std::int64_t i = 0; i < p.N; ++i) {
+    if (p.indptr[i + 1] < p.indptr[i]) return bad("indptr must be non-decreasing");
+    for (std::int64_t e = p.indptr[i]; e < p.indptr[i + 1]; ++e) {
+      const std::int64_t j = p.indices[e];
+      if (j < 0 || j >= p.N || j == i) return bad("neighbour index out of range or a self loop");
+      if (e > p.indptr[i] && !(p.indices[e - 1] < j)) return bad("neighbour lists must be sorted by j without repeats");
+      if (!(p.weights[e] > 0.0) || !std::isfinite(p.weights[e])) return bad("weights must be finite and > 0");
+    }
+  }
+  if (!(p.link_loss >= 0.0 && p.link_loss <= 1.0)) return bad("link_loss must be in [0, 1]");
+  if (p.mode == SimMode::shared && p.link_loss > 0.0)
+    return failure(rep, SimStatus::link_loss_shared,
+                   "shared mode keeps one decoder copy per sender, which is only valid under global DoS; "
+                   "per-link loss needs mode='faithful'");
+  if (p.mode == SimMode::shared && p.wire_bytes) return bad("wire_bytes needs mode='faithful'");
+  if (p.jammed[0]) return bad("jammed[0] must be False (no transmission at instant 0)");
+  return rep;
+}
+
+template <class Scalar>
+SimReport run_any(const SimProblem& p, const SimOutputs<Scalar>& out) {
+  SimReport rep = validate(p);
+  if (rep.status != SimStatus::ok) return rep;
+  DosTimeline tl;
+  if (!tl.build(p.intervals, p.n_intervals, p.delta_t, p.steps))
+    return failure(rep, SimStatus::invalid_argument, "DoS intervals must be finite, non-negative (start, length) pairs and delta_t > 0");
+  const std::int64_t bad = tl.first_disagreement(p.jammed, p.steps);
+  if (bad >= 0)
+    return failure(rep, SimStatus::dos_mismatch,
+                   "the DoS intervals and the per-instant jammed mask disagree at instant " + std::to_string(bad), bad);
+  std::int64_t max_degree = 0;
+  for (std::int64_t i = 0; i < p.N; ++i) max_degree = std::max(max_degree, p.indptr[i + 1] - p.indptr[i]);
+
+  if constexpr (std::is_same<Scalar, double>::value) {
+    if (!p.force_dynamic) {
+      if (p.n == 1 && p.w == 1 && p.v == 1) return by_mode<Scalar, 1, 1, 1>(p, out, tl, max_degree);
+      if (p.n == 2 && p.w == 2 && p.v == 1) return by_mode<Scalar, 2, 2, 1>(p, out, tl, max_degree);
+      if (p.n == 2 && p.w == 1 && p.v == 1) return by_mode<Scalar, 2, 1, 1>(p, out, tl, max_degree);
+    }
+  }
+  return by_mode<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic>(p, out, tl, max_degree);
+}
+
+}  // namespace
+
+SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out) { return run_any(problem, out); }
+SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out) { return run_any(problem, out); }
+
+}  // namespace qcdos::host

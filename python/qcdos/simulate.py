@@ -1,0 +1,202 @@
+"""Network simulation: the compiled discrete-event simulator or the NumPy oracle.
+
+:func:`simulate` is the one entry point. ``backend="cpp"`` runs the C++
+simulator of ``cpp/src`` (the firmware's own ``Agent``/``LinearPlant``
+classes, see ``docs/simulator.md``); ``backend="reference"`` runs
+:func:`qcdos.reference.simulate_reference`, an independent NumPy model of the
+paper's equations. Both return a :class:`~qcdos.trace.Trace`.
+
+Event model (C++ backend). Sampling instants are ``k * delta_t``; DoS on/off
+transitions happen at the schedule's interval ends, at arbitrary times. The
+simulator turns every interval into an "on" and an "off" event at the first
+instant they affect, using the same rule as
+:meth:`qcdos.dos.DosSchedule.jammed` (comparison in units of Delta with a
+``1e-9`` tolerance), and sweeps events and instants in time order. Python
+passes both the intervals and the mask ``DosSchedule.jammed(steps, delta_t)``;
+the C++ side checks that its events reproduce the mask at every instant and
+refuses to run otherwise (``ConfigError("dos", ...)``), so ``trace.jammed`` is
+always exactly the schedule's mask.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+from .errors import ConfigError
+from .scenario import Scenario
+from .trace import Trace
+
+__all__ = ["simulate", "BACKENDS", "MODES"]
+
+BACKENDS = ("cpp", "reference")
+MODES = ("faithful", "shared")
+_WIRES = ("indices", "bytes")
+_STORAGES = ("auto", "dynamic")
+
+
+def _steps(steps) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 0:
+        raise ConfigError("steps", f"expected an integer >= 0, got {steps!r}")
+    if steps >= 2**32 - 1:
+        raise ConfigError("steps", "must be < 2^32 - 1 (the packet's instant counter is 32-bit)")
+    return int(steps)
+
+
+def _dos(dos, steps: int, delta_t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-instant mask (length steps+1) and (Q, 2) intervals in seconds."""
+    from .dos import DosSchedule  # local: dos.py is optional for the reference path
+
+    if dos is None:
+        return np.zeros(steps + 1, dtype=bool), np.zeros((0, 2))
+    if hasattr(dos, "jammed") and hasattr(dos, "intervals") and not isinstance(dos, np.ndarray):
+        mask = np.asarray(dos.jammed(steps, delta_t), dtype=bool)
+        intervals = np.asarray(dos.intervals, dtype=np.float64).reshape(-1, 2)
+        return mask, intervals
+    arr = np.asarray(dos)
+    if arr.dtype != np.bool_:
+        raise ConfigError("dos", f"expected a DosSchedule, a boolean mask or None, got an array of dtype {arr.dtype}")
+    if arr.ndim != 1 or arr.size != steps + 1:
+        raise ConfigError("dos", f"a boolean mask must have shape (steps+1,) = ({steps + 1},), got {arr.shape}")
+    if arr[0]:
+        raise ConfigError("dos", "mask[0] must be False: there is no transmission attempt at instant 0")
+    # The equivalent schedule gives the C++ event sweep its on/off transitions;
+    # DosSchedule.from_steps reproduces the mask exactly (checked again in C++).
+    intervals = DosSchedule.from_steps(arr, delta_t).intervals
+    return arr.copy(), intervals
+
+
+def _choice(field: str, value, allowed) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        raise ConfigError(field, f"expected one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
+             link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
+             storage: str = "auto") -> Trace:
+    """Simulate a network of agents running the paper's scheme.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Dynamics, gains, graph (dense or sparse Laplacian), quantizer, zoom.
+    dos : DosSchedule, array_like of bool, or None
+        The attacker. A schedule is evaluated at the instants with
+        ``dos.jammed(steps, scenario.delta_t)``; a boolean mask must have
+        length ``steps + 1`` with ``mask[0]`` False; ``None`` means no DoS.
+    steps : int
+        Number of instants after k = 0.
+    backend : {"cpp", "reference"}
+        Compiled simulator or the NumPy oracle.
+    mode : {"faithful", "shared"}
+        C++ only. ``"faithful"``: every agent is a firmware ``Agent`` with its
+        own decoder copies, fed real packets; every copy is checked bitwise
+        against the sender's encoder after each instant. ``"shared"``: one
+        decoded state per sender (valid under global DoS only); faster, and
+        bit-identical to faithful mode.
+    link_loss : float in [0, 1]
+        Out-of-model per-link loss: at every non-jammed instant each directed
+        link drops its packet with this probability. Faithful C++ mode only.
+    seed : int
+        Seed of the per-link loss generator (``std::mt19937_64``).
+    dtype : {numpy.float64, numpy.float32}
+        Working precision. The C++ backend runs float32 with run-time-size
+        (Eigen::Dynamic) kernels only.
+    wire : {"indices", "bytes"}, keyword-only
+        Faithful mode: hand each receiver the packet header and indices
+        (``Agent.receive``), or serialise and parse real packet bytes with CRC
+        (``Agent.receive_packet``). The results are the same.
+    storage : {"auto", "dynamic"}, keyword-only
+        ``"auto"`` picks a fixed-size kernel for (n, w, v) in {(1,1,1),
+        (2,2,1), (2,1,1)} (double); ``"dynamic"`` forces run-time sizes.
+
+    Returns
+    -------
+    Trace
+        All arrays of :class:`~qcdos.trace.Trace` plus ``copy_mismatches``.
+        ``theta`` is agent 0's scale (all agents agree unless per-link loss
+        desynchronised them; ``meta["theta_mismatches"]`` counts agent-instants
+        that differed). ``meta["resolution_lost_from"]`` is the first instant
+        at which the float type no longer resolves delta = x - mean(x)
+        (:func:`qcdos.trace.resolution_lost`; it happens with rho(A) > 1 as
+        the common mode grows like rho(A)^k), or None. It is reported in the
+        trace rather than as a warning so that long runs stay quiet; check it
+        before reading disagreement values. Other ``meta`` keys (C++):
+        ``kernel`` (instantiation used), ``dos_events``, ``zoom_guard`` (first
+        instant theta was clamped, or None), ``rejected_packets``,
+        ``wire_id_colours``, ``short_addresses``, ``bytes_per_agent``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the offending argument: ``scenario``, ``dos``, ``steps``,
+        ``backend``, ``mode``, ``link_loss``, ``seed``, ``dtype``, ``wire``,
+        ``storage``.
+
+    Notes
+    -----
+    Packets carry 16-bit sender ids. For N <= 65536 an agent's id is its index;
+    beyond, faithful mode assigns ids by a greedy distance-2 colouring (an agent
+    must only tell its neighbours apart), and refuses graphs that would need
+    more than 65536 ids (e.g. a huge star): use ``mode="shared"`` there.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
+    steps = _steps(steps)
+    backend = _choice("backend", backend, BACKENDS)
+    mode = _choice("mode", mode, MODES)
+    wire = _choice("wire", wire, _WIRES)
+    storage = _choice("storage", storage, _STORAGES)
+    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
+        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
+    link_loss = float(link_loss)
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
+        raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
+    try:
+        dt_ = np.dtype(dtype)
+    except TypeError as exc:
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
+    if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt_}")
+    mask, intervals = _dos(dos, steps, scenario.delta_t)
+
+    if backend == "reference":
+        if link_loss > 0:
+            raise ConfigError("link_loss", "the reference model has only the paper's global DoS; use backend='cpp'")
+        trace = _reference(scenario, mask, steps, dt_)
+    else:
+        if mode == "shared" and link_loss > 0:
+            raise ConfigError("link_loss", "shared mode keeps one decoder copy per sender, valid only under "
+                                           "global DoS; per-link loss needs mode='faithful'")
+        if mode == "shared" and wire == "bytes":
+            raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage)
+    lost = np.flatnonzero(trace.resolution_lost)
+    trace.meta["resolution_lost_from"] = int(lost[0]) if lost.size else None
+    return trace
+
+
+def _reference(scenario, mask, steps, dt_) -> Trace:
+    from .reference import simulate_reference
+
+    return simulate_reference(scenario, mask, steps, dtype=dt_.type)
+
+
+def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage) -> Trace:
+    from . import _core
+
+    indptr, indices, weights = scenario.adjacency_lists()
+    F = None if scenario.F is None else np.ascontiguousarray(scenario.F, dtype=np.float64)
+    out = _core.simulate_network(
+        np.ascontiguousarray(scenario.A), np.ascontiguousarray(scenario.B), np.ascontiguousarray(scenario.C), F,
+        np.ascontiguousarray(scenario.K), scenario.gamma1, scenario.gamma2, scenario.theta0, scenario.sigma,
+        scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
+        np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
+        scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
+        dtype=dt_.name, force_dynamic=(storage == "dynamic"))
+    meta = dict(out.pop("meta"))
+    meta["dtype"] = dt_.name
+    meta["wire"] = wire
+    return Trace(**out, delta_t=scenario.delta_t, backend="cpp", mode=mode, meta=meta)
