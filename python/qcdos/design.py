@@ -404,12 +404,15 @@ def _quasi_periodic_sup(T11, Z1, Wrows, mu, grid: int = 1 << 16):
     eigenvalues +-1), the orbit (k mod 2, k phi mod 2 pi) is dense in
     {0, 1} x circle, so sup_k ||P(k)|| = max over parity s and theta of
     ||E_+ + (-1)^s E_- + 2 Re(e^{i theta} E_mu)||. That function of theta is
-    Lipschitz with constant 2 ||E_mu||, so a grid of G points gives a value
-    attained in the limit (a lower bound, returned as the third item... see
-    caller) and an upper bound larger by 2 ||E_mu|| pi / G.
-    Otherwise fall back to ||P(k)|| <= cond(V) ||Z1|| ||Wrows||.
+    Lipschitz with constant 2 ||E_mu||, so the best of a G-point grid is a
+    value the orbit approaches (a lower bound of the limsup) and adding
+    2 ||E_mu|| pi / G gives an upper bound.
+    Otherwise fall back to ||P(k)|| <= cond(V) ||Z1|| ||Wrows|| (no lower bound).
 
-    Returns (upper, lower_or_False, note).
+    Returns
+    -------
+    (upper, lower, note) : (float, float or False, str)
+        ``lower`` is False when only the cond(V) upper bound is available.
     """
     d, V = np.linalg.eig(T11)
     W = np.linalg.inv(V)
