@@ -7,7 +7,7 @@ model, the design calculator, a NumPy reference model, simulation, figures.
 
 from __future__ import annotations
 
-from . import _core
+from . import _core, design, dos, reference
 from ._core import (
     Packet,
     Quantizer,
