@@ -50,6 +50,7 @@ import scipy.linalg as sla
 import scipy.signal
 import scipy.sparse as sp
 
+from .scenario import _matrix
 from .errors import ConfigError, DesignError
 
 __all__ = [
@@ -92,19 +93,8 @@ def _norm_inf(M) -> float:
 
 
 def _as_matrix(name: str, value) -> np.ndarray:
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.ndim != 2:
-        raise ConfigError(name, f"expected a 2-D matrix, got {arr.ndim} dimensions")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(name, "contains NaN or Inf")
-    return arr
+    """Finite float64 2-D matrix of any shape (the Scenario's converter)."""
+    return _matrix(name, value, (None, None))
 
 
 def laplacian_eigenvalues(laplacian) -> np.ndarray:
