@@ -1,0 +1,201 @@
+"""The ``qcdos`` command line: reproduce the paper, run or design a TOML scenario.
+
+Exit codes: 0 success, 1 a configuration error (the message names the file,
+the key and what was expected), 2 matplotlib missing (``pip install "qcdos[plot]"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import ConfigError, QcdosError
+
+__all__ = ["main", "build_parser"]
+
+_MAIN_EPILOG = """\
+examples:
+  qcdos reproduce all --out results/        # the paper's Fig. 1 and Fig. 2, report.md, report.json
+  qcdos run examples/ring_double_integrator.toml --out ring/
+  qcdos design examples/paper_general.toml  # the design calculator's table
+
+Scenario files: see examples/*.toml and docs/reproduce.md.
+"""
+
+_REPRODUCE_EPILOG = """\
+Simulates the two numerical examples of the paper's Section IV (qcdos.examples),
+writes <out>/paper_general.png (Fig. 1: delta_i^1, delta_i^2, theta, Q^_i with DoS
+shaded), <out>/paper_scalar.png (Fig. 2: |delta_i|, theta, Q^_i), report.md and
+report.json (design numbers, DoS statistics, measured outcome, theoretical bounds).
+
+example:
+  qcdos reproduce all --out results/ --seed 0
+"""
+
+_RUN_EPILOG = """\
+Simulates the scenario of a TOML file (matrices, graph as edge list or Laplacian,
+gains, quantizer, zoom, DoS as intervals, random/periodic generator or mask) and
+writes <out>/<name>.npz (qcdos.Trace.to_npz), <out>/<name>.png, report.md and
+report.json.
+
+example:
+  qcdos run examples/paper_general_strong_dos.toml --out strong/
+"""
+
+_DESIGN_EPILOG = """\
+Prints qcdos.design.analyze for the scenario and DoS of a TOML file: spectral
+radii, transient constants, the DoS bounds of Lemma 3 / Theorem 1 (or Prop. 2 for
+scalar agents), the quantizer range Theorem 1 requires, and every violated condition.
+
+example:
+  qcdos design examples/paper_scalar.toml
+  qcdos design examples/paper_general.toml --json
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="qcdos",
+        description="Dynamic quantized consensus of multi-agent systems under DoS: reproduce the paper's "
+                    "Section IV, simulate a TOML scenario, or print its design report.",
+        epilog=_MAIN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    r = sub.add_parser("reproduce", help="reproduce the paper's numerical examples (figures + report)",
+                       description="Reproduce the paper's Section IV examples.", epilog=_REPRODUCE_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    r.add_argument("which", nargs="?", default="all", choices=["general", "scalar", "all"],
+                   help="which example (default: all)")
+    r.add_argument("--out", default="qcdos-reproduce", type=Path, help="output directory (default: %(default)s)")
+    r.add_argument("--seed", default=0, type=int, help="seed of the random DoS generator (default: 0)")
+
+    q = sub.add_parser("run", help="simulate a TOML scenario (trace, figure, report)",
+                       description="Simulate a TOML scenario file.", epilog=_RUN_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    q.add_argument("config", type=Path, help="scenario file (TOML)")
+    q.add_argument("--out", default=None, type=Path, help="output directory (default: ./<name>)")
+    q.add_argument("--no-figure", action="store_true", help="skip the figure (no matplotlib needed)")
+
+    d = sub.add_parser("design", help="print the design report of a TOML scenario",
+                       description="Print the design calculator's report for a TOML scenario.",
+                       epilog=_DESIGN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    d.add_argument("config", type=Path, help="scenario file (TOML)")
+    d.add_argument("--json", action="store_true", help="print JSON instead of the table")
+    return p
+
+
+def _progress(items, desc):
+    from tqdm import tqdm
+
+    return tqdm(items, desc=desc, disable=not sys.stderr.isatty(), leave=False)
+
+
+def _save(fig, path: Path):
+    fig.savefig(path, dpi=130)
+
+
+def _write_reports(out: Path, reports: dict, figures: dict, title: str):
+    from .report import dump_json, to_markdown
+
+    (out / "report.json").write_text(dump_json(reports) + "\n")
+    (out / "report.md").write_text(to_markdown(reports, figures, title) + "\n")
+
+
+def _cmd_reproduce(args) -> int:
+    from . import examples, plot
+    from .report import run_example
+
+    makers = {"general": (examples.paper_general, plot.figure_general),
+              "scalar": (examples.paper_scalar, plot.figure_scalar)}
+    keys = ["general", "scalar"] if args.which == "all" else [args.which]
+    plot._figure_class()  # fail early (exit 2) when matplotlib is missing
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    reports, figures = {}, {}
+    for key in _progress(keys, "examples"):
+        make, fig_fn = makers[key]
+        ex = make(seed=args.seed)
+        trace, rep, _ = run_example(ex)
+        fig = fig_fn(trace, ex.scenario, ex.dos, title=_title(ex, rep))
+        name = f"{ex.name}.png"
+        _save(fig, out / name)
+        reports[key] = rep
+        figures[key] = [name]
+    _write_reports(out, reports, figures, "qcdos: reproduction of the paper's Section IV")
+    for key, rep in reports.items():
+        print(f"{key}: " + " ".join(rep["verdict"][:1]))
+    print(f"wrote {', '.join(f for fs in figures.values() for f in fs)}, report.md, report.json to {out}")
+    return 0
+
+
+def _title(ex, rep):
+    o, d = rep["outcome"], rep["dos"]
+    return (f"{ex.name}: n={d['n']}, |Ξ|={d['jammed_time']:.3g} s, level {d['level']:.3g}, "
+            f"{d['jammed_instants']}/{d['steps']} instants jammed; final/initial max|δ| = "
+            f"{o['disagreement_ratio']:.2g}")
+
+
+def _cmd_run(args) -> int:
+    from .config import load_config
+    from .report import run_example
+
+    ex = load_config(args.config)
+    if not args.no_figure:
+        from . import plot
+
+        plot._figure_class()
+    out = args.out or Path(ex.name)
+    out.mkdir(parents=True, exist_ok=True)
+    stages = ["simulate", "trace"] + ([] if args.no_figure else ["figure"]) + ["report"]
+    figures = []
+    trace = rep = None
+    for stage in _progress(stages, ex.name):
+        if stage == "simulate":
+            trace, rep, _ = run_example(ex)
+        elif stage == "trace":
+            trace.to_npz(out / f"{ex.name}.npz")
+        elif stage == "figure":
+            from . import plot
+
+            _save(plot.figure_run(trace, ex.scenario, ex.dos, title=_title(ex, rep)), out / f"{ex.name}.png")
+            figures.append(f"{ex.name}.png")
+        else:
+            _write_reports(out, {ex.name: rep}, {ex.name: figures}, f"qcdos run: {args.config}")
+    for line in rep["verdict"]:
+        print(line)
+    print(f"wrote {ex.name}.npz{', ' + figures[0] if figures else ''}, report.md, report.json to {out}")
+    return 0
+
+
+def _cmd_design(args) -> int:
+    from .config import load_config
+    from .design import analyze
+
+    ex = load_config(args.config)
+    rep = analyze(ex.scenario, ex.dos, C_x0=ex.C_x0, horizon=ex.horizon)
+    print(rep.to_json(indent=2) if args.json else rep.to_table())
+    return 0
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``qcdos`` console script; returns the exit code."""
+    from .plot import PlotUnavailableError
+
+    args = build_parser().parse_args(argv)
+    try:
+        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design}[args.command](args)
+    except PlotUnavailableError as exc:
+        print(f"qcdos: {exc}", file=sys.stderr)
+        return 2
+    except ConfigError as exc:
+        print(f"qcdos: error: {exc}", file=sys.stderr)
+        return 1
+    except QcdosError as exc:
+        print(f"qcdos: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

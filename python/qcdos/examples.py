@@ -1,0 +1,131 @@
+"""The two numerical examples of the paper's Section IV, with every open choice stated.
+
+The paper prints the dynamics, gains, zoom factors, quantizer range and the
+DoS statistics it generated, but not the graph, the initial states, θ0, σ,
+C_x0 or the DoS signal itself. :func:`paper_general` and :func:`paper_scalar`
+fill those in with the values below and return an :class:`Example`: the
+:class:`~qcdos.scenario.Scenario`, its :class:`~qcdos.dos.DosSchedule` and the
+horizon. ``docs/reproduce.md`` says how the values were chosen and what they give.
+
+Choices (both examples)
+-----------------------
+* Graph: the star on 4 agents (agent 0 the hub), Laplacian spectrum
+  {0, 1, 1, 4}; it reproduces the printed ρ(J) = 0.8146 and 0.66.
+* Initial states: fixed, hand-picked numbers with ||x_i(0)||_inf <= 1, so
+  C_x0 = 1 (exactly attained).
+* σ = 0.5, so the transmitted value 2σ·z equals the index z and the bottom
+  panel of the figures reads directly as the quantizer range used.
+* θ0: only the product θ0·σ/C_x0 matters for the indices (the scheme is
+  scale-invariant). It was picked from a sweep over seeds 0–49 of the DoS
+  generator (not a seed search): θ0·σ = 0.4 gave the fewest general-example
+  runs with an overflow at R = 5 (7 of 50), θ0·σ = 0.5 the fewest scalar
+  runs with an overflow at R = 19 (3 of 50).
+* DoS: :func:`qcdos.dos.random_schedule` with ``placement="continuous"`` (the
+  default; arbitrary real start times, as a physical jammer), ``delta_t=Δ``
+  (so h_0 >= Δ) and the given seed, default 0. The seed is never tuned.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dos import DosSchedule, random_schedule
+from .scenario import Scenario
+
+__all__ = ["Example", "STAR_LAPLACIAN", "paper_general", "paper_scalar"]
+
+#: Star graph on 4 agents (hub 0); spectrum {0, 1, 1, 4}.
+STAR_LAPLACIAN = np.array([[3.0, -1.0, -1.0, -1.0],
+                           [-1.0, 1.0, 0.0, 0.0],
+                           [-1.0, 0.0, 1.0, 0.0],
+                           [-1.0, 0.0, 0.0, 1.0]])
+
+#: Initial states of the general example (4 agents x 2 states), ||.||_inf <= 1.
+GENERAL_X0 = np.array([[1.0, -0.6], [-0.8, 0.9], [0.5, 1.0], [-1.0, -0.4]])
+
+#: Initial states of the scalar example (4 agents), |.| <= 1.
+SCALAR_X0 = np.array([1.0, -0.6, 0.3, -0.9])
+
+
+@dataclass(frozen=True, eq=False)
+class Example:
+    """A scenario with its DoS signal and horizon, ready to simulate.
+
+    Attributes
+    ----------
+    name : str
+        Short name (``"paper_general"``...), used for file names.
+    scenario : Scenario
+    dos : DosSchedule
+    steps : int
+        Instants simulated after k = 0 (``round(horizon / Δ)``).
+    horizon : float
+        Seconds; the DoS statistics are averaged over [0, horizon].
+    C_x0 : float
+        Bound ||x_i(0)||_inf <= C_x0 given to the design calculator.
+    description : str
+        One paragraph: what the example is and which choices were made.
+    dos_spec : dict
+        How the DoS was generated (kind, seed, targets, placement...).
+    """
+
+    name: str
+    scenario: Scenario
+    dos: DosSchedule
+    steps: int
+    horizon: float
+    C_x0: float
+    description: str = ""
+    dos_spec: dict = field(default_factory=dict)
+
+
+def paper_general(seed: int = 0) -> Example:
+    """Section IV, first example: 4 second-order agents with an observer, 10 s.
+
+    DoS: 15 bursts, |Ξ(0, 10)| = 1.9 s (level Δ/τ_D + 1/T = 0.34), random
+    with ``seed``. θ0 = 0.8, σ = 0.5, R = 5, C_x0 = 1.
+    """
+    dt, horizon = 0.1, 10.0
+    sc = Scenario(
+        A=[[1.1162, 0.1109], [0.2218, 1.1162]],
+        B=[[0.1052, 0.0053], [0.0, 0.1052]],
+        C=[[1.0, 2.0]],
+        K=np.diag([4.2, 4.2]),
+        F=[[0.2757], [0.2134]],
+        laplacian=STAR_LAPLACIAN,
+        x0=GENERAL_X0,
+        gamma1=0.85, gamma2=1.4, theta0=0.8, sigma=0.5, R=5, delta_t=dt,
+        name="paper_general",
+    )
+    spec = {"kind": "random", "n_intervals": 15, "jammed_time": 1.9, "seed": int(seed),
+            "placement": "continuous"}
+    dos = random_schedule(horizon, 15, 1.9, int(seed), delta_t=dt, placement="continuous")
+    return Example("paper_general", sc, dos, int(round(horizon / dt)), horizon, 1.0,
+                   "Paper Sec. IV general example: N=4 (star, spectrum {0,1,1,4}), n=2, observer F, "
+                   f"K=diag(4.2,4.2), gamma1=0.85, gamma2=1.4, R=5; theta0=0.8, sigma=0.5, C_x0=1; "
+                   f"random DoS (15 bursts, 1.9 s in 10 s, continuous placement, seed {int(seed)}).",
+                   spec)
+
+
+def paper_scalar(seed: int = 0) -> Example:
+    """Section IV, scalar example: 4 agents x(k+1) = 1.1 x(k) + u(k), state measured, 25 s.
+
+    DoS: 28 bursts, |Ξ(0, 25)| = 20.5 s (level 0.932), random with ``seed``.
+    θ0 = 1, σ = 0.5, R = 19, C_x0 = 1. About 82% of the instants are jammed,
+    right at the edge of what even unquantized consensus survives (0.813);
+    see ``docs/reproduce.md``.
+    """
+    dt, horizon = 0.1, 25.0
+    sc = Scenario(A=1.1, B=1.0, C=1.0, K=0.44, F=None, laplacian=STAR_LAPLACIAN, x0=SCALAR_X0,
+                  gamma1=0.67, gamma2=1.0962, theta0=1.0, sigma=0.5, R=19, delta_t=dt,
+                  name="paper_scalar")
+    spec = {"kind": "random", "n_intervals": 28, "jammed_time": 20.5, "seed": int(seed),
+            "placement": "continuous"}
+    dos = random_schedule(horizon, 28, 20.5, int(seed), delta_t=dt, placement="continuous")
+    return Example("paper_scalar", sc, dos, int(round(horizon / dt)), horizon, 1.0,
+                   "Paper Sec. IV scalar example: N=4 (star), a=1.1, b=1, K=0.44, state measured, "
+                   "gamma1=0.67, gamma2=1.0962, R=19; theta0=1, sigma=0.5, C_x0=1; random DoS "
+                   f"(28 bursts, 20.5 s in 25 s, continuous placement, seed {int(seed)}).",
+                   spec)

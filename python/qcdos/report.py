@@ -1,0 +1,253 @@
+"""Run an :class:`~qcdos.examples.Example` and report what it shows, beside the theory.
+
+:func:`run_example` simulates (through :func:`_run`) and returns
+``(trace, report_dict)``; :func:`to_markdown` turns the dict into the
+``report.md`` the CLI writes. The dict is JSON-ready (``inf`` as ``"inf"``).
+
+Sections of the dict
+--------------------
+``choices``   the values the paper leaves open (θ0, σ, R, x0, C_x0, graph, DoS seed/placement)
+``dos``       statistics of the DoS actually generated (n, |Ξ|, τ_D, T, level, jammed instants)
+``design``    headline numbers of :func:`qcdos.design.analyze` (full table in ``design_full``)
+``outcome``   what the simulation shows (disagreement ratio, indices used, overflows, bits)
+``unquantized`` the instant-count criterion: the disagreement along the slowest mode of
+              unquantized consensus evolves as ρ(J)^S ρ(A)^U (S successful, U jammed
+              instants), so consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and
+              the predicted factor final/initial is ρ(J)^S ρ(A)^U (exact per mode for
+              scalar agents, a spectral-radius estimate otherwise)
+``verdict``   plain sentences
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from .trace import Trace
+
+__all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json"]
+
+#: Consensus is "reached" when max_i ||δ_i||_inf at the end is below this fraction of its
+#: initial value (and no float resolution was lost); it "fails" when it ends above 1.
+CONSENSUS_RATIO = 1e-2
+
+
+def _run(scenario, dos, steps) -> Trace:
+    """Simulate with the compiled simulator when it exists, else the NumPy reference model."""
+    try:
+        from .simulate import simulate  # type: ignore[attr-defined]
+    except ImportError:
+        simulate = None
+    if simulate is not None:
+        return simulate(scenario, dos, steps, backend="cpp")
+    from .reference import simulate_reference
+
+    return simulate_reference(scenario, dos.jammed(steps, scenario.delta_t), steps)
+
+
+def _j(v):
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return v
+    if isinstance(v, dict):
+        return {str(k): _j(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_j(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _j(v.tolist())
+    return v
+
+
+def _design(example):
+    from .design import analyze
+
+    try:
+        return analyze(example.scenario, example.dos, C_x0=example.C_x0, horizon=example.horizon), None
+    except Exception as exc:  # noqa: BLE001 - the report says what failed instead of dying
+        return None, f"{type(exc).__name__}: {exc}"
+
+
+_DESIGN_KEYS = ("route", "rho_A", "rho_J", "rho_observer", "C_A", "C_J", "gamma1", "gamma2", "gamma0",
+                "lemma3_bound", "theorem1_bound", "scalar_dos_bound", "scalar_consensus_bound",
+                "eta", "kappa", "tau_D", "T", "dos_level", "M_bound", "M_observed", "quantizer_rhs",
+                "R_required", "bits_required")
+
+
+def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
+    """The report dict of one run (see the module docstring)."""
+    sc = example.scenario
+    dt = sc.delta_t
+    st = example.dos.statistics(example.horizon, dt)
+    steps = trace.steps
+    jam = np.asarray(trace.jammed, bool)
+    U = int(jam[1:].sum())
+    S = steps - U
+
+    d = trace.disagreement()
+    d0 = float(d[0])
+    dT = float(d[-1])
+    ratio = dT / d0 if d0 > 0 else float("nan")
+    lost = bool(np.asarray(trace.resolution_lost).any())
+    finite = bool(np.all(np.isfinite(trace.x)))
+    zmax = int(np.abs(trace.z).max())
+    ovf = np.asarray(trace.overflow, bool)
+    ovf_instants = np.flatnonzero(ovf.any(axis=1))
+    bits = int(math.ceil(math.log2(2 * sc.R + 1)))
+    consensus = bool(finite and not lost and ratio <= CONSENSUS_RATIO)
+    diverged = bool((not finite) or ratio > 1.0)
+
+    rho_A = float(np.max(np.abs(np.linalg.eigvals(sc.A))))
+    lam = np.linalg.eigvalsh(sc.laplacian.toarray() if hasattr(sc.laplacian, "toarray") else sc.laplacian)
+    BK = sc.B @ sc.K
+    rho_J = max(float(np.max(np.abs(np.linalg.eigvals(sc.A - li * BK)))) for li in lam[1:])
+    if 0 < rho_J < 1 < rho_A:
+        crit = -math.log(rho_J) / (math.log(rho_A) - math.log(rho_J))
+    else:
+        crit = float("inf") if rho_A <= 1 and rho_J < 1 else float("nan")
+    frac = U / steps if steps else 0.0
+    log_pred = S * math.log(rho_J) + U * math.log(rho_A) if rho_J > 0 else float("-inf")
+    predicted = math.exp(log_pred) if log_pred < 700 else float("inf")
+    permits = bool(frac < crit) if not math.isnan(crit) else None
+    exact = sc.n == 1
+
+    rep = {
+        "name": example.name,
+        "description": example.description,
+        "backend": trace.backend, "mode": trace.mode,
+        "choices": {
+            "theta0": sc.theta0, "sigma": sc.sigma, "R": sc.R, "C_x0": example.C_x0,
+            "x0": sc.x0.tolist(), "gamma1": sc.gamma1, "gamma2": sc.gamma2, "delta_t": dt,
+            "N": sc.N, "laplacian_spectrum": [round(float(x), 10) for x in lam],
+            "horizon": example.horizon, "steps": steps, "dos_spec": dict(example.dos_spec),
+        },
+        "dos": {
+            "n": int(st.n), "jammed_time": float(st.jammed_time), "tau_D": float(st.tau_D),
+            "T": float(st.T), "delta_over_tau_D": dt / float(st.tau_D), "level": float(st.level),
+            "steps": int(st.steps), "jammed_instants": int(st.jammed_instants),
+            "jammed_fraction": float(st.jammed_fraction),
+            "max_consecutive_jammed": int(st.max_consecutive_jammed),
+            "intervals": example.dos.to_dict()["intervals"],
+        },
+        "outcome": {
+            "initial_disagreement": d0, "final_disagreement": dT, "disagreement_ratio": ratio,
+            "consensus": consensus, "diverged": diverged, "resolution_lost": lost,
+            "max_abs_index": zmax, "R": sc.R, "index_fraction_of_R": zmax / sc.R,
+            "overflow_count": int(ovf.sum()), "overflow_instants": ovf_instants.tolist(),
+            "bits_per_component": bits, "bits_per_transmission": bits * sc.n,
+            "successful_instants": S, "jammed_instants": U,
+            "consensus_threshold": CONSENSUS_RATIO,
+        },
+        "unquantized": {
+            "rho_J": rho_J, "rho_A": rho_A, "successful": S, "jammed": U, "jammed_fraction": frac,
+            "critical_fraction": crit, "permits_consensus": permits, "predicted_factor": predicted,
+            "predicted_log10_factor": log_pred / math.log(10) if math.isfinite(log_pred) else log_pred,
+            "exact_per_mode": exact,
+        },
+    }
+    if design is not None:
+        dd = design.to_dict()
+        rep["design"] = {k: dd.get(k) for k in _DESIGN_KEYS if k in dd}
+        rep["design"]["conditions"] = dd.get("conditions", {})
+        rep["design"]["violations"] = dd.get("violations", [])
+        rep["design_full"] = dd
+        rr = dd.get("R_required")
+        if isinstance(rr, (int, float)) and rr:
+            rep["design"]["R_below_theorem1_factor"] = float(rr) / sc.R
+    else:
+        rep["design"] = {"error": design_error}
+    rep["verdict"] = _verdict(rep)
+    return _j(rep)
+
+
+def _verdict(rep) -> list[str]:
+    o, u, dos, des = rep["outcome"], rep["unquantized"], rep["dos"], rep.get("design", {})
+    out = []
+    if o["consensus"]:
+        out.append(f"Consensus reached: max|delta| fell to {o['disagreement_ratio']:.3g} of its initial value "
+                   f"(threshold {CONSENSUS_RATIO:g}).")
+    elif o["diverged"]:
+        out.append(f"Consensus FAILED: max|delta| grew to {o['disagreement_ratio']:.3g} times its initial value.")
+    else:
+        out.append(f"Consensus not reached within the horizon: max|delta| is {o['disagreement_ratio']:.3g} "
+                   f"of its initial value (threshold {CONSENSUS_RATIO:g}).")
+    if o["resolution_lost"]:
+        out.append("Float resolution of delta = x - mean(x) was lost; late disagreement values are rounding noise.")
+    out.append(f"DoS generated: n = {dos['n']}, |Xi| = {dos['jammed_time']:.4g} s, level Delta/tau_D + 1/T = "
+               f"{dos['level']:.4g}; {dos['jammed_instants']} of {dos['steps']} instants jammed "
+               f"({dos['jammed_fraction']:.3f}).")
+    cf = u["critical_fraction"]
+    if isinstance(cf, float):
+        word = "permits" if u["permits_consensus"] else "does NOT permit"
+        out.append(f"Instant count {word} unquantized consensus: jammed fraction {u['jammed_fraction']:.3f} vs "
+                   f"-ln rho(J)/(ln rho(A) - ln rho(J)) = {cf:.4f}; predicted factor rho(J)^S rho(A)^U = "
+                   f"{u['rho_J']:.4g}^{u['successful']} * {u['rho_A']:.4g}^{u['jammed']} = "
+                   f"{u['predicted_factor']:.3g}" + ("" if u["exact_per_mode"] else " (spectral-radius estimate)")
+                   + f"; measured {o['disagreement_ratio']:.3g}.")
+    out.append(f"Quantizer: largest |index| {o['max_abs_index']} of R = {o['R']}, {o['overflow_count']} "
+               f"overflow(s), {o['bits_per_transmission']} bits per transmission.")
+    if "R_below_theorem1_factor" in des:
+        out.append(f"Theorem 1 asks for R >= {des['R_required']}; the R = {o['R']} used is "
+                   f"{des['R_below_theorem1_factor']:.4g} times smaller.")
+    bound = des.get("scalar_consensus_bound") if des.get("route") == "proposition2" else des.get("theorem1_bound")
+    if isinstance(bound, float):
+        rel = "below" if dos["level"] < bound else "above"
+        out.append(f"DoS level {dos['level']:.4g} is {rel} the theoretical sufficient bound {bound:.4g} "
+                   + ("((67), Prop. 2)." if des.get("route") == "proposition2" else "((DoS bound), Thm 1)."))
+    return out
+
+
+def _fmt(v):
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, list) and len(v) > 8:
+        return f"[{len(v)} values]"
+    return str(v)
+
+
+def to_markdown(reports: dict, figures: dict | None = None, title="qcdos report") -> str:
+    """``report.md``: one section per run with verdict, DoS, outcome, theory and choices."""
+    lines = [f"# {title}", ""]
+    for key, rep in reports.items():
+        lines += [f"## {key}: {rep['name']}", "", rep.get("description", ""), ""]
+        for fig in (figures or {}).get(key, []):
+            lines += [f"![{fig}]({fig})", ""]
+        lines += [f"- {s}" for s in rep["verdict"]] + [""]
+        for sect in ("dos", "outcome", "unquantized", "design", "choices"):
+            body = rep.get(sect, {})
+            lines += [f"### {sect}", "", "| key | value |", "|---|---|"]
+            for k, v in body.items():
+                if k in ("intervals", "conditions", "violations", "x0", "dos_spec", "overflow_instants"):
+                    continue
+                lines.append(f"| {k} | {_fmt(v)} |")
+            if sect == "design":
+                for k, v in body.get("conditions", {}).items():
+                    lines.append(f"| condition: {k} | {v} |")
+                for a, m in body.get("violations", []):
+                    lines.append(f"| violation [{a}] | {m} |")
+            if sect == "choices":
+                lines.append(f"| x0 | {body.get('x0')} |")
+                lines.append(f"| dos_spec | {body.get('dos_spec')} |")
+            lines.append("")
+    return "\n".join(lines)
+
+
+def dump_json(obj) -> str:
+    """Strict JSON (no NaN/Infinity tokens)."""
+    return json.dumps(_j(obj), indent=2, allow_nan=False)
+
+
+def run_example(example):
+    """Simulate ``example`` and build its report: returns ``(trace, report_dict, design_report)``."""
+    trace = _run(example.scenario, example.dos, example.steps)
+    design, err = _design(example)
+    return trace, build_report(example, trace, design, err), design
