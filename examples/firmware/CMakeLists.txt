@@ -18,6 +18,9 @@ endif()
 
 get_filename_component(QCDOS_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/../.." ABSOLUTE)
 option(QCDOS_FIRMWARE_PERTURB "Change K(0,0) 4.2 -> 4.21 on the MCU side only (mismatch self-test)" OFF)
+# Only for demonstrating why it must be off: "fast" lets the MCU build use VFMA.
+set(QCDOS_FIRMWARE_FP_CONTRACT off CACHE STRING "-ffp-contract= for the MCU build (the host generator always uses off)")
+set_property(CACHE QCDOS_FIRMWARE_FP_CONTRACT PROPERTY STRINGS off fast on)
 
 # ---- Eigen (header-only; the host's copy serves the target) -------------------
 find_path(QCDOS_EIGEN_INCLUDE_DIR signature_of_eigen3_matrix_library
@@ -77,9 +80,9 @@ add_dependencies(qcdos_firmware golden_vectors)
 target_include_directories(qcdos_firmware PRIVATE ${FW_INCLUDES} ${GOLDEN_DIR})
 target_compile_features(qcdos_firmware PRIVATE cxx_std_17 c_std_11)
 # Last on the command line, so they win over any CMAKE_<LANG>_FLAGS_<CONFIG>.
-# No NDEBUG: Eigen's asserts (incl. EIGEN_NO_MALLOC's) stay on.
+# -UNDEBUG: Eigen's asserts (incl. EIGEN_NO_MALLOC's) stay on even in Release.
 target_compile_options(qcdos_firmware PRIVATE
-  -O2 -ffp-contract=off -Wall -Wextra
+  -O2 -ffp-contract=${QCDOS_FIRMWARE_FP_CONTRACT} -UNDEBUG -Wall -Wextra
   $<$<COMPILE_LANGUAGE:CXX>:-fno-exceptions -fno-rtti>)
 target_compile_definitions(qcdos_firmware PRIVATE EIGEN_NO_MALLOC
   $<$<BOOL:${QCDOS_FIRMWARE_PERTURB}>:QCDOS_FIRMWARE_PERTURB=1>)
