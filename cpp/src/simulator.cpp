@@ -56,6 +56,10 @@ bool wire_ids(std::int64_t N, const std::int64_t* indptr, const std::int64_t* in
   }
   // Greedy distance-2 colouring: an agent only has to tell its neighbours
   // apart (and from itself), like short link-layer addresses in a real mesh.
+  // An agent and its neighbours need distinct ids: refuse a hub of degree
+  // >= 65536 at once (the colouring would also be O(N * degree) there).
+  for (std::int64_t i = 0; i < N; ++i)
+    if (indptr[i + 1] - indptr[i] >= kIds) return false;
   std::vector<std::int64_t> colour(static_cast<std::size_t>(N), -1);
   std::vector<std::int64_t> stamp(kIds, -1);
   std::int64_t used = 0;

@@ -123,7 +123,10 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         (:func:`qcdos.trace.resolution_lost`; it happens with rho(A) > 1 as
         the common mode grows like rho(A)^k), or None. It is reported in the
         trace rather than as a warning so that long runs stay quiet; check it
-        before reading disagreement values. Other ``meta`` keys (C++):
+        before reading disagreement values. The flag can flicker for a few
+        instants while delta crosses the threshold; ``meta["resolution_lost_for_good_from"]``
+        is the instant from which it stays on to the end (None if it is off
+        at the last instant). Other ``meta`` keys (C++):
         ``kernel`` (instantiation used), ``dos_events``, ``zoom_guard`` (first
         instant theta was clamped, or None), ``rejected_packets``,
         ``wire_id_colours``, ``short_addresses``, ``bytes_per_agent``.
@@ -173,8 +176,12 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
         trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage)
-    lost = np.flatnonzero(trace.resolution_lost)
-    trace.meta["resolution_lost_from"] = int(lost[0]) if lost.size else None
+    lost = trace.resolution_lost
+    first = np.flatnonzero(lost)
+    trace.meta["resolution_lost_from"] = int(first[0]) if first.size else None
+    kept = np.flatnonzero(~lost)  # the flag can flicker while delta crosses the threshold
+    trace.meta["resolution_lost_for_good_from"] = (
+        None if not lost[-1] else (int(kept[-1]) + 1 if kept.size else 0))
     return trace
 
 

@@ -1,0 +1,383 @@
+"""Tests of the C++ network simulator and qcdos.simulate.simulate."""
+
+from __future__ import annotations
+
+import resource
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from qcdos import _core
+from qcdos.design import laplacian_eigenvalues, observer_gain, spectral_radius
+from qcdos.dos import DosSchedule, periodic, random_schedule
+from qcdos.errors import ConfigError
+from qcdos.reference import simulate_reference
+from qcdos.scenario import Scenario
+from qcdos.simulate import simulate
+
+# ----------------------------------------------------------------- scenarios
+
+A_PAPER = np.array([[1.1162, 0.1109], [0.2218, 1.1162]])
+B_PAPER = np.array([[0.1052, 0.0053], [0.0, 0.1052]])
+C_PAPER = np.array([[1.0, 2.0]])
+F_PAPER = np.array([[0.2757], [0.2134]])
+K_PAPER = np.diag([4.2, 4.2])
+#: Star graph: Laplacian spectrum {0, 1, 1, 4} reproduces the paper's numbers (DESIGN.md).
+STAR4 = np.array([[3, -1, -1, -1], [-1, 1, 0, 0], [-1, 0, 1, 0], [-1, 0, 0, 1]], float)
+X0_PAPER = np.array([[1.0, -2.0], [-1.5, 0.5], [2.0, 1.0], [-0.5, -1.0]])
+
+
+def paper_general(**kw) -> Scenario:
+    """Section IV general example; theta0 = 2, sigma = 0.5 are our choices (not printed)."""
+    args = dict(A=A_PAPER, B=B_PAPER, C=C_PAPER, K=K_PAPER, F=F_PAPER, laplacian=STAR4, x0=X0_PAPER,
+                gamma1=0.85, gamma2=1.4, theta0=2.0, sigma=0.5, R=5, delta_t=0.1)
+    args.update(kw)
+    return Scenario(**args)
+
+
+def paper_scalar(**kw) -> Scenario:
+    """Section IV scalar example (state measured, F = None); R = 19."""
+    args = dict(A=[[1.1]], B=[[1.0]], C=[[1.0]], K=[[0.44]], F=None, laplacian=STAR4,
+                x0=[[1.0], [-2.0], [3.0], [0.5]], gamma1=0.67, gamma2=1.0962, theta0=4.0, sigma=0.5, R=19)
+    args.update(kw)
+    return Scenario(**args)
+
+
+def random_laplacian(N: int, p: float, rng) -> np.ndarray:
+    """Connected weighted graph: a random spanning tree plus Erdos-Renyi extra edges."""
+    W = np.zeros((N, N))
+    perm = rng.permutation(N)
+    for a in range(1, N):
+        i, j = perm[a], perm[rng.integers(a)]
+        W[i, j] = W[j, i] = rng.uniform(0.5, 2.0)
+    extra = np.triu(rng.random((N, N)) < p, 1) & (W == 0)
+    W[extra] = rng.uniform(0.5, 2.0, extra.sum())
+    W = np.triu(W, 1)
+    W = W + W.T
+    return np.diag(W.sum(axis=1)) - W
+
+
+def random_network(N: int, n: int, w: int, v: int, seed: int, p: float = 0.08) -> Scenario:
+    """A random graph with gains meeting the paper's assumptions (rho(J) < 1, rho(A - FC) < 1).
+
+    A is upper triangular: 1.02 on the w controlled directions (unstable, as in
+    the paper), 0.9 on the others; B = [I_w; 0] and K = kappa [I_w 0] with
+    kappa = 2.04/(lambda_2 + lambda_N), so that rho(J) = max(1.02 zeta, 0.9)
+    with zeta = (lambda_N - lambda_2)/(lambda_N + lambda_2).
+    """
+    rng = np.random.default_rng(seed)
+    L = random_laplacian(N, p, rng)
+    lam = laplacian_eigenvalues(L)[1:]
+    A = np.diag([1.02] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.02, 0.02, (n, n)), 1)
+    B = np.eye(n)[:, :w]
+    K = 2.04 / (lam[0] + lam[-1]) * np.eye(n)[:w, :]
+    C = rng.uniform(0.5, 1.5, (v, n))
+    F = observer_gain(A, C, 0.5)
+    x0 = rng.uniform(-2, 2, (N, n))
+    rho_J = max(spectral_radius(A - l * B @ K) for l in lam)
+    assert rho_J < 1 and spectral_radius(A - F @ C) < 1
+    # gamma1 > rho(J), gamma2 > rho(A) (Lemma 3); R generous so that no overflow occurs
+    return Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=max((1 + rho_J) / 2, 0.9),
+                    gamma2=1.05 * spectral_radius(A), theta0=4.0, sigma=0.5, R=30)
+
+
+def dos_schedule(horizon: float = 10.0, seed: int = 0) -> DosSchedule:
+    return random_schedule(horizon, 8, 0.19 * horizon, np.random.default_rng(seed))
+
+
+# ----------------------------------------------------------------- faithful == shared
+
+SCENARIOS = {
+    # name: (scenario, DoS fraction, faithful kernel, shared kernel)
+    "paper_general": (lambda: paper_general(), 0.19, "faithful<double,2,2,1,nb4>", "shared<double,2,2,1>"),
+    "paper_scalar": (lambda: paper_scalar(), 0.19, "faithful<double,1,1,1,nb4>", "shared<double,1,1,1>"),
+    "n2_w1_v1_N50": (lambda: random_network(50, 2, 1, 1, seed=3, p=0.15), 0.1, "faithful<double,2,1,1,nb16>",
+                     "shared<double,2,1,1>"),
+    "n3_w2_v2_N50": (lambda: random_network(50, 3, 2, 2, seed=4, p=0.15), 0.1, "faithful<double,X,X,X,nbX>",
+                     "shared<double,X,X,X>"),
+    "n2_w2_v1_N50_dense": (lambda: random_network(50, 2, 2, 1, seed=5, p=0.3), 0.1, "faithful<double,2,2,1,nbX>",
+                           "shared<double,2,2,1>"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_faithful_equals_shared_bitwise(name):
+    make, fraction, faithful_kernel, shared_kernel = SCENARIOS[name]
+    sc = make()
+    dos = random_schedule(30.0, 45, fraction * 30.0, np.random.default_rng(len(name)))
+    f = simulate(sc, dos, 300, mode="faithful")
+    s = simulate(sc, dos, 300, mode="shared")
+    assert f.meta["kernel"] == faithful_kernel
+    assert s.meta["kernel"] == shared_kernel
+    assert f.jammed.sum() > 10  # the DoS is really on
+    assert f.equals(s)  # every array, bit for bit
+    for field in ("x", "xhat", "xtilde", "u", "theta", "z"):
+        assert np.array_equal(getattr(f, field), getattr(s, field)), field
+    assert f.z.dtype == np.int32 and f.x.dtype == np.float64
+    # and the run is meaningful: consensus is approached (read before double
+    # loses delta, see test_resolution_loss_detected_on_paper_example)
+    k_end = 300 if f.meta["resolution_lost_from"] is None else f.meta["resolution_lost_from"] - 1
+    assert k_end > 80
+    assert not f.overflow[:k_end + 1].any()
+    assert f.disagreement()[k_end] < 1e-2 * f.disagreement()[0]
+    assert f.theta[k_end] < f.theta[0]
+
+
+def test_faithful_matches_reference_on_paper_example():
+    sc = paper_general()
+    dos = dos_schedule(10.0, seed=7)
+    f = simulate(sc, dos, 100)
+    r = simulate(sc, dos, 100, backend="reference")
+    assert r.backend == "reference" and f.backend == "cpp"
+    assert np.array_equal(f.z, r.z)
+    assert np.array_equal(f.jammed, r.jammed)
+    # Same operations in the same order: bitwise equal on this example.
+    for field in ("x", "xhat", "xtilde", "u", "theta"):
+        assert np.array_equal(getattr(f, field), getattr(r, field)), field
+
+
+def test_fixed_size_and_runtime_size_kernels_agree():
+    for sc in (paper_general(), paper_scalar(), random_network(20, 2, 1, 1, seed=9)):
+        dos = dos_schedule(10.0, seed=2)
+        a = simulate(sc, dos, 100)
+        b = simulate(sc, dos, 100, storage="dynamic")
+        assert "X,X,X" not in a.meta["kernel"] and "X,X,X" in b.meta["kernel"]
+        assert a.equals(b)
+        assert simulate(sc, dos, 100, mode="shared").equals(simulate(sc, dos, 100, mode="shared", storage="dynamic"))
+
+
+def test_packet_bytes_path_gives_same_trace():
+    sc = paper_general()
+    dos = dos_schedule(10.0, seed=1)
+    a = simulate(sc, dos, 100)
+    b = simulate(sc, dos, 100, wire="bytes")
+    assert b.meta["wire"] == "bytes"
+    assert a.equals(b)
+
+
+# ----------------------------------------------------------------- copy consistency
+
+def test_copy_consistency_zero_under_global_dos():
+    sc = random_network(30, 2, 2, 1, seed=11)
+    dos = periodic(1.0, 0.4, 30.0, phase=0.05)
+    t = simulate(sc, dos, 300)
+    assert t.copy_mismatches.shape == (301,) and t.copy_mismatches.dtype == np.int64
+    assert t.jammed.sum() == 120  # 4 of every 10 instants
+    assert not t.copy_mismatches.any()
+    assert not t.partial_deliveries.any()
+    assert not t.sync_mismatches.any()
+    assert t.meta["theta_mismatches"] == 0
+    assert t.meta["rejected_packets"] == 0
+
+
+def test_float32_runs_and_matches_reference_indices():
+    sc = paper_general()
+    dos = dos_schedule(10.0, seed=3)
+    f = simulate(sc, dos, 60, dtype=np.float32)
+    r = simulate(sc, dos, 60, backend="reference", dtype=np.float32)
+    assert f.x.dtype == np.float32 and f.meta["kernel"] == "faithful<float,X,X,X,nbX>"
+    assert np.array_equal(f.z, r.z)
+    assert np.array_equal(f.x, r.x)
+    assert simulate(sc, dos, 60, dtype=np.float32, mode="shared").equals(f)
+
+
+# ----------------------------------------------------------------- per-link loss
+
+def test_link_loss_is_reported_not_silent():
+    sc = paper_general()
+    t = simulate(sc, None, 200, link_loss=0.1, seed=5)
+    assert t.partial_deliveries.sum() > 0
+    assert t.sync_mismatches.sum() > 0
+    assert t.copy_mismatches.sum() > 0
+    assert t.meta["theta_mismatches"] > 0
+    # the first trouble is a partial delivery; stale copies (as soon as a lost
+    # packet carried a non-zero index) and sync mismatches follow it
+    first_partial = int(np.flatnonzero(t.partial_deliveries)[0])
+    assert np.flatnonzero(t.copy_mismatches)[0] >= first_partial
+    assert np.flatnonzero(t.sync_mismatches)[0] > first_partial
+    # deterministic for a seed, different for another
+    assert simulate(sc, None, 200, link_loss=0.1, seed=5).equals(t)
+    assert not simulate(sc, None, 200, link_loss=0.1, seed=6).equals(t)
+
+
+def test_total_link_loss_equals_permanent_dos():
+    """link_loss = 1: no packet ever arrives, every agent sees a jammed instant."""
+    sc = paper_general()
+    t = simulate(sc, None, 50, link_loss=1.0)
+    jam = np.ones(51, bool)
+    jam[0] = False
+    r = simulate_reference(sc, jam, 50)
+    assert not t.jammed.any()  # the channel model's DoS is off ...
+    assert not t.partial_deliveries.any() and not t.copy_mismatches.any()
+    for field in ("x", "xhat", "xtilde", "u", "theta", "z"):  # ... but the agents live in permanent DoS
+        assert np.array_equal(getattr(t, field), getattr(r, field)), field
+    assert np.array_equal(t.theta, 2.0 * np.cumprod(np.r_[1.0, np.full(50, 1.4)]))
+
+
+def test_link_loss_zero_equals_no_loss():
+    sc = paper_general()
+    assert simulate(sc, None, 80, link_loss=0.0, seed=3).equals(simulate(sc, None, 80))
+
+
+# ----------------------------------------------------------------- DoS handling
+
+@pytest.mark.parametrize("dos", [
+    DosSchedule([[0.3, 0.2], [0.7, 0.0], [1.1, 0.35], [2.0, 0.05]]),  # ends on the grid, a pulse, sub-Delta
+    periodic(1.0, 0.3, 10.0, phase=0.1),
+    random_schedule(10.0, 12, 2.5, np.random.default_rng(4)),
+])
+def test_jammed_equals_schedule(dos):
+    sc = paper_general()
+    for mode in ("faithful", "shared"):
+        t = simulate(sc, dos, 100, mode=mode)
+        assert np.array_equal(t.jammed, dos.jammed(100, sc.delta_t))
+        # every jammed run starts with an "on" event; at most one on and one off per interval
+        runs = int(np.sum(np.diff(np.r_[0, t.jammed.astype(int)]) == 1))
+        assert runs >= 1 and runs <= t.meta["dos_events"] <= 2 * len(dos)
+
+
+def test_grid_boundary_rule():
+    """[0.3, 0.5) jams instants 3 and 4 (3*0.1 is taken to be 0.3), not 5."""
+    sc = paper_general()
+    t = simulate(sc, DosSchedule([[0.3, 0.2]]), 8)
+    assert t.jammed.tolist() == [False, False, False, True, True, False, False, False, False]
+    assert t.meta["dos_events"] == 2
+
+
+def test_mask_input_and_none():
+    sc = paper_general()
+    mask = np.zeros(41, bool)
+    mask[[3, 4, 5, 17, 30]] = True
+    t = simulate(sc, mask, 40)
+    assert np.array_equal(t.jammed, mask)
+    assert t.equals(simulate(sc, DosSchedule.from_steps(mask, sc.delta_t), 40))
+    assert not simulate(sc, None, 40).jammed.any()
+
+
+def test_cpp_refuses_intervals_that_disagree_with_mask():
+    sc = paper_general()
+    ip, ix, wt = sc.adjacency_lists()
+    mask = np.zeros(11, bool)
+    mask[4] = True  # but the interval below jams instants 3 and 4
+    with pytest.raises(ConfigError, match="disagree at instant 3") as exc:
+        _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R,
+                               ip, ix, wt, sc.x0, 10, mask, np.array([[0.3, 0.2]]), sc.delta_t)
+    assert exc.value.field == "dos"
+
+
+# ----------------------------------------------------------------- argument errors
+
+@pytest.mark.parametrize("kwargs, field", [
+    (dict(steps=-1), "steps"),
+    (dict(steps=2.5), "steps"),
+    (dict(steps=True), "steps"),
+    (dict(backend="gpu"), "backend"),
+    (dict(mode="fast"), "mode"),
+    (dict(link_loss=1.5), "link_loss"),
+    (dict(link_loss=-0.1), "link_loss"),
+    (dict(link_loss=0.1, mode="shared"), "link_loss"),
+    (dict(link_loss=0.1, backend="reference"), "link_loss"),
+    (dict(seed=-1), "seed"),
+    (dict(seed=1.5), "seed"),
+    (dict(dtype=np.int32), "dtype"),
+    (dict(dtype="complex128"), "dtype"),
+    (dict(dos=np.zeros(5, bool)), "dos"),
+    (dict(dos=np.zeros(11)), "dos"),
+    (dict(dos=np.r_[True, np.zeros(10, bool)]), "dos"),
+    (dict(wire="json"), "wire"),
+    (dict(wire="bytes", mode="shared"), "wire"),
+    (dict(storage="fixed"), "storage"),
+    (dict(scenario="paper"), "scenario"),
+])
+def test_argument_errors_name_the_argument(kwargs, field):
+    args = dict(scenario=paper_general(), dos=None, steps=10)
+    args.update(kwargs)
+    with pytest.raises(ConfigError) as exc:
+        simulate(**args)
+    assert exc.value.field == field
+
+
+def test_shared_mode_refuses_link_loss_in_cpp_too():
+    sc = paper_general()
+    ip, ix, wt = sc.adjacency_lists()
+    with pytest.raises(ConfigError, match="per-link loss needs mode='faithful'") as exc:
+        _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R,
+                               ip, ix, wt, sc.x0, 10, np.zeros(11, bool), np.zeros((0, 2)), sc.delta_t,
+                               mode="shared", link_loss=0.2)
+    assert exc.value.field == "link_loss"
+
+
+# ----------------------------------------------------------------- large sparse graphs
+
+def ring_laplacian(N: int, hops: int = 2) -> sp.csr_matrix:
+    """Ring where each agent links to the agents up to `hops` away (degree 2*hops)."""
+    i = np.arange(N)
+    rows = np.concatenate([i for _ in range(hops)] * 2)
+    cols = np.concatenate([(i + h) % N for h in range(1, hops + 1)] + [(i - h) % N for h in range(1, hops + 1)])
+    W = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N))
+    return sp.csr_matrix(sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W)
+
+
+@pytest.mark.slow
+def test_hundred_thousand_agents_ring_bounded_memory():
+    N = 100_000
+    rng = np.random.default_rng(0)
+    sc = paper_general(laplacian=ring_laplacian(N), x0=rng.uniform(-1, 1, (N, 2)))
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
+    f = simulate(sc, np.array([False, False, True, False]), 3, mode="faithful")
+    s = simulate(sc, np.array([False, False, True, False]), 3, mode="shared")
+    grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
+    assert f.meta["kernel"] == "faithful<double,2,2,1,nb4>"
+    # N > 65536: 16-bit wire ids come from a distance-2 colouring (<= degree^2 + 1 ids)
+    assert f.meta["short_addresses"] and 5 <= f.meta["wire_id_colours"] <= 17
+    assert f.meta["bytes_per_agent"] < 600 and s.meta["bytes_per_agent"] < 120
+    assert f.equals(s)
+    assert not f.copy_mismatches.any()
+    assert f.x.shape == (4, N, 2)
+    # agents, plants, outputs, and the SciPy adjacency: well under 1 GiB
+    assert grown_mib < 600
+
+
+def test_faithful_refuses_graph_without_16bit_addressing():
+    N = 70_000  # a star: the hub needs N distinct neighbour ids
+    hub = np.zeros(N - 1, int)
+    leaves = np.arange(1, N)
+    W = sp.csr_matrix((np.ones(2 * (N - 1)), (np.r_[hub, leaves], np.r_[leaves, hub])), shape=(N, N))
+    L = sp.csr_matrix(sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W)
+    sc = paper_scalar(laplacian=L, x0=np.zeros((N, 1)))
+    with pytest.raises(ConfigError, match="16-bit") as exc:
+        simulate(sc, None, 1)
+    assert exc.value.field == "mode"
+    t = simulate(sc, None, 1, mode="shared")
+    assert t.x.shape == (2, N, 1)
+
+
+# ----------------------------------------------------------------- numerics
+
+def test_resolution_loss_detected_on_paper_example():
+    """rho(A) = 1.2731: x grows like 1.27^k while delta shrinks with theta; double loses delta."""
+    sc = paper_general()
+    dos = periodic(1.0, 0.19, 200.0, phase=0.05)
+    t = simulate(sc, dos, 2000, mode="shared")
+    assert spectral_radius(sc.A) == pytest.approx(1.2731, abs=1e-4)
+    k0 = t.meta["resolution_lost_from"]
+    lost = t.resolution_lost
+    assert k0 is not None and k0 == int(np.flatnonzero(lost)[0])
+    assert not lost[:k0].any()
+    # It flickers for a few instants while delta crosses the 64-ulp threshold,
+    # then stays on to the end of the run.
+    for_good = t.meta["resolution_lost_for_good_from"]
+    assert k0 <= for_good <= k0 + 10
+    assert lost[for_good:].all()
+    mag = np.abs(t.x).max(axis=(1, 2))
+    dev = np.abs(t.delta).max(axis=(1, 2))
+    eps = np.finfo(np.float64).eps
+    assert dev[k0 - 1] > 64 * eps * mag[k0 - 1] and dev[k0] <= 64 * eps * mag[k0]
+    assert 50 < k0 < 500
+    assert mag[2000] > 1e200 and np.isfinite(mag[2000])  # the common mode grows like rho(A)^k
+    # the reference sees the same instants
+    r = simulate(sc, dos, 2000, backend="reference")
+    assert r.meta["resolution_lost_from"] == k0
+    assert np.array_equal(r.resolution_lost, lost)
+    assert simulate(sc, dos, 100).meta["resolution_lost_from"] is None
