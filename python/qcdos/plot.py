@@ -112,6 +112,7 @@ def figure_general(trace, scenario, dos=None, title=None):
     ``Q̂_i`` panels show every component of 2σ·z_i; the dotted lines are the
     largest value the quantizer can send, ±2σR.
     """
+    _figure_class()  # matplotlib first: a clear hint when it is missing
     n = trace.x.shape[2]
     N = trace.x.shape[1]
     colors = _agent_colors(N)
@@ -134,6 +135,7 @@ def figure_general(trace, scenario, dos=None, title=None):
 
 def figure_scalar(trace, scenario, dos=None, title=None):
     """Fig. 2 of the paper: |δ_i(k)| (log scale), θ(k), Q̂_i(k)."""
+    _figure_class()  # matplotlib first: a clear hint when it is missing
     N = trace.x.shape[1]
     colors = _agent_colors(N)
     fig, axes = _base(3)
@@ -154,6 +156,7 @@ def figure_run(trace, scenario, dos=None, title=None):
 
     Larger states get max_i ||δ_i(k)||_inf (log), θ(k) and the largest |Q̂| per instant.
     """
+    _figure_class()  # matplotlib first: a clear hint when it is missing
     n = trace.x.shape[2]
     if n == 1:
         return figure_scalar(trace, scenario, dos, title)
