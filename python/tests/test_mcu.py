@@ -1,0 +1,65 @@
+"""Cortex-M4F firmware under QEMU (docs/embedded.md): golden packets and size report.
+
+Skipped when arm-none-eabi-g++ / qemu-system-arm / cmake are not installed.
+These drive the same scripts as the CTest tests mcu_qemu_golden and
+mcu_qemu_detects_mismatch.
+"""
+from __future__ import annotations
+
+import pathlib
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+TOOLS = {name: shutil.which(name) for name in ("arm-none-eabi-g++", "arm-none-eabi-gcc", "qemu-system-arm", "cmake")}
+
+
+def _require(*names: str) -> None:
+    missing = [n for n in names if TOOLS[n] is None]
+    if missing:
+        pytest.skip(f"not installed: {', '.join(missing)}")
+
+
+def _run_firmware(build_dir: pathlib.Path, perturb: bool, expect: int) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [TOOLS["cmake"], f"-DQCDOS_ROOT={ROOT}", f"-DBUILD_DIR={build_dir}",
+         f"-DARM_GXX={TOOLS['arm-none-eabi-g++']}", f"-DARM_GCC={TOOLS['arm-none-eabi-gcc']}",
+         f"-DQEMU={TOOLS['qemu-system-arm']}", f"-DPERTURB={'ON' if perturb else 'OFF'}", f"-DEXPECT={expect}",
+         "-DQEMU_TIMEOUT=60", "-P", str(ROOT / "cpp" / "tests" / "mcu" / "run_mcu_test.cmake")],
+        capture_output=True, text=True, timeout=900)
+
+
+@pytest.mark.slow
+def test_firmware_packets_match_host_golden(tmp_path):
+    _require("arm-none-eabi-g++", "arm-none-eabi-gcc", "qemu-system-arm", "cmake")
+    proc = _run_firmware(tmp_path / "fw", perturb=False, expect=0)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out
+    assert "PASS: 400 packets (4400 bytes) and 100 state digests identical to the host" in out
+    assert "overflows=0 (host 0)" in out
+
+
+@pytest.mark.slow
+def test_perturbed_firmware_reports_first_packet_mismatch(tmp_path):
+    _require("arm-none-eabi-g++", "arm-none-eabi-gcc", "qemu-system-arm", "cmake")
+    proc = _run_firmware(tmp_path / "fw", perturb=True, expect=1)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode == 0, out  # the script checked QEMU's status was exactly 1
+    assert "MISMATCH packet k=19 agent=3 byte=8" in out
+    assert "PASS" not in out
+
+
+def test_size_report_table():
+    _require("arm-none-eabi-g++")
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "size_report.py"), "--opt", "Os"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "| `Agent<float,2,2,1,4>` | 236 | 4 |" in proc.stdout
+    assert "| packet for n = 2, R = 5 (bytes) | 11 | |" in proc.stdout
+    assert "malloc linked into the minimal ELF: no." in proc.stdout
+    step = [line for line in proc.stdout.splitlines() if line.startswith("| agent step")]
+    text = int(step[0].split("|")[3])
+    assert 0 < text < 8192  # the agent step fits comfortably in a small part's flash
