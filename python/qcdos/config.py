@@ -44,7 +44,8 @@ Layout (every key is checked; unknown keys are errors, so typos are caught)::
     # intervals: intervals = [[start, length], ...]
     # mask:      jammed = [0, 0, 1, ...] (length steps+1)  or  jammed_instants = [3, 4, 9]
 
-Scalars may be written as plain numbers (``A = 1.1``). Errors are
+Scalars may be written as plain numbers (``A = 1.1``); a flat list is a column
+(``x0 = [1.0, -0.6, 0.3, -0.9]`` for scalar agents). Errors are
 :class:`~qcdos.errors.ConfigError` with ``source`` = the file and ``field`` =
 the dotted key, e.g. ``examples/x.toml: quantizer.R: expected an integer >= 1, got -3``.
 """
