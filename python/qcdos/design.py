@@ -123,6 +123,53 @@ def laplacian_eigenvalues(laplacian) -> np.ndarray:
     return lam
 
 
+#: Above this many agents a sparse Laplacian is not diagonalised densely: the
+#: gain design needs only lambda_2 and lambda_N (You & Xie's gain stabilises
+#: A - lambda B K for every lambda in [lambda_2, lambda_N]).
+DENSE_EIGEN_LIMIT = 2000
+
+
+def laplacian_extremes(laplacian) -> tuple[float, float, np.ndarray | None]:
+    """(lambda_2, lambda_N, all eigenvalues or None) of a connected undirected Laplacian.
+
+    Dense or small graphs are diagonalised exactly (:func:`laplacian_eigenvalues`).
+    A sparse Laplacian with more than ``DENSE_EIGEN_LIMIT`` agents is not: lambda_N
+    comes from Lanczos (``eigsh``) and lambda_2 from LOBPCG with the constant
+    vector (the kernel) deflated, both to 1e-9 relative; the full spectrum is
+    then None and callers verify on [lambda_2, lambda_N] instead.
+    """
+    if not sp.issparse(laplacian) or laplacian.shape[0] <= DENSE_EIGEN_LIMIT:
+        lam = laplacian_eigenvalues(laplacian)
+        return float(lam[1]), float(lam[-1]), lam
+    import scipy.sparse.csgraph as csgraph
+    import scipy.sparse.linalg as spla
+
+    L = sp.csr_matrix(laplacian, dtype=np.float64)
+    N = L.shape[0]
+    if L.shape[0] != L.shape[1]:
+        raise ConfigError("laplacian", f"expected a square matrix, got shape {L.shape}")
+    scale = max(1.0, float(abs(L).max()))
+    if abs(L - L.T).max() > 1e-12 * scale:
+        raise ConfigError("laplacian", "must be symmetric: the paper's graph is undirected")
+    if np.abs(np.asarray(L.sum(axis=1)).ravel()).max() > 1e-9 * scale:
+        raise ConfigError("laplacian", "row sums must be zero (L = D - A_G)")
+    if csgraph.connected_components(L, directed=False)[0] != 1:
+        raise ConfigError("laplacian", "the graph is disconnected (lambda_2 = 0); the paper needs a connected graph")
+    lN = float(spla.eigsh(L, k=1, which="LA", tol=1e-12, return_eigenvectors=False)[0])
+    X = np.random.default_rng(0).standard_normal((N, 1))
+    Y = np.ones((N, 1)) / math.sqrt(N)
+    with warnings.catch_warnings():
+        # LOBPCG warns when it stops at maxiter; convergence is checked below instead.
+        warnings.simplefilter("ignore")
+        vals, vecs = spla.lobpcg(L, X, Y=Y, largest=False, tol=1e-9, maxiter=5000)
+    l2 = float(vals[0])
+    v = vecs[:, 0]
+    residual = float(np.linalg.norm(L @ v - l2 * v) / max(np.linalg.norm(v), 1e-300))
+    if not (l2 > 0 and residual <= 1e-6 * lN):
+        raise DesignError("eigenvalues", f"lambda_2 did not converge (residual {residual:.3g})")
+    return l2, lN, None
+
+
 def _unique_sorted(values: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     """Distinct values (within rtol of the largest); J_i repeats for repeated lambda_i."""
     out: list[float] = []
@@ -643,8 +690,7 @@ def consensus_gain(A, B, laplacian, *, Q=None, max_iter: int = 100_000, tol: flo
         raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
     if B.shape[0] != n:
         raise ConfigError("B", f"expected shape ({n}, w), got {B.shape}")
-    lam = laplacian_eigenvalues(laplacian)
-    l2, lN = float(lam[1]), float(lam[-1])
+    l2, lN, lam = laplacian_extremes(laplacian)
     bad = _pbh_rank_ok(A, B, "right", only_unstable=True)
     if bad:
         raise DesignError("stabilizability", f"(A, B) is not stabilizable: uncontrollable eigenvalue(s) "
@@ -681,7 +727,10 @@ def consensus_gain(A, B, laplacian, *, Q=None, max_iter: int = 100_000, tol: flo
         raise DesignError("consensusability", "the modified Riccati iteration diverged, so no gain was found "
                           "(the MARE has no solution); " + cond_msg)
     K = (2.0 / (l2 + lN)) * np.linalg.solve(B.T @ P @ B, B.T @ P @ A)
-    rJ = max(spectral_radius(A - li * B @ K) for li in lam[1:])
+    # Verify on the spectrum, or (large sparse graphs) on a fine grid of
+    # [lambda_2, lambda_N] that contains it.
+    check = lam[1:] if lam is not None else np.linspace(l2, lN, 513)
+    rJ = max(spectral_radius(A - li * B @ K) for li in _unique_sorted(np.asarray(check)))
     if not rJ < 1:
         raise DesignError("consensusability", f"the Riccati gain gives rho(J) = {rJ:.6g} >= 1; " + cond_msg)
     return K

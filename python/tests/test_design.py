@@ -508,3 +508,26 @@ def test_report_table_dict_json_round_trip():
     assert DesignReport.from_json(rinf.to_json()).tau_D == math.inf
     with pytest.raises(ConfigError):
         DesignReport.from_dict({"bogus": 1})
+
+
+def test_consensus_gain_large_sparse_graph_matches_dense_path():
+    """Above DENSE_EIGEN_LIMIT agents only lambda_2 and lambda_N are computed
+    (Lanczos / LOBPCG); the gain must equal the one from the full spectrum."""
+    import networkx as nx
+
+    from qcdos.design import DENSE_EIGEN_LIMIT, consensus_gain, laplacian_eigenvalues, laplacian_extremes
+
+    N = DENSE_EIGEN_LIMIT + 100
+    L = nx.laplacian_matrix(nx.random_regular_graph(4, N, seed=3)).astype(float).tocsr()
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    B = h * np.eye(2)
+    l2, lN, lam = laplacian_extremes(L)
+    assert lam is None
+    exact = laplacian_eigenvalues(L.toarray())
+    assert l2 == pytest.approx(exact[1], rel=1e-7) and lN == pytest.approx(exact[-1], rel=1e-9)
+    K_sparse = consensus_gain(A, B, L)
+    K_dense = consensus_gain(A, B, L.toarray())
+    np.testing.assert_allclose(K_sparse, K_dense, rtol=1e-6)
+    rho_J = max(max(abs(np.linalg.eigvals(A - li * B @ K_sparse))) for li in exact[1:])
+    assert rho_J < 1
