@@ -7,7 +7,7 @@ model, the design calculator, a NumPy reference model, simulation, figures.
 
 from __future__ import annotations
 
-from . import _core, design, dos, reference
+from . import _core, design, dos, examples, reference
 from ._core import (
     Packet,
     Quantizer,
@@ -22,6 +22,7 @@ from .agent import Agent, AgentModel, LinearPlant
 from .dos import DosFit, DosSchedule, DosStatistics, periodic, random_schedule
 from .errors import AgentStateError, ConfigError, DesignError, PacketError, QcdosError
 from .scenario import Scenario
+from .simulate import simulate
 from .trace import Trace
 
 __version__ = "0.1.0"
@@ -29,5 +30,5 @@ __version__ = "0.1.0"
 __all__ = [
     "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Packet", "PacketError",
     "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "Trace", "ZoomParameter", "ZoomParameterF32",
-    "decode_packet", "encode_packet", "packet_size",
+    "decode_packet", "encode_packet", "packet_size", "simulate",
 ]

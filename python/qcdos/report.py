@@ -35,16 +35,10 @@ CONSENSUS_RATIO = 1e-2
 
 
 def _run(scenario, dos, steps) -> Trace:
-    """Simulate with the compiled simulator when it exists, else the NumPy reference model."""
-    try:
-        from .simulate import simulate  # type: ignore[attr-defined]
-    except ImportError:
-        simulate = None
-    if simulate is not None:
-        return simulate(scenario, dos, steps, backend="cpp")
-    from .reference import simulate_reference
+    """Simulate with the compiled simulator (faithful mode: real firmware agents)."""
+    from .simulate import simulate
 
-    return simulate_reference(scenario, dos.jammed(steps, scenario.delta_t), steps)
+    return simulate(scenario, dos, steps, backend="cpp")
 
 
 def _j(v):
