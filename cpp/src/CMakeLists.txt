@@ -3,7 +3,8 @@
 # tests share one build of the kernels.
 add_library(qcdos_host STATIC
   dos_timeline.cpp
-  simulator.cpp)
+  simulator.cpp
+  batch.cpp)
 target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(qcdos_host PUBLIC qcdos::qcdos)
 # -ffp-contract=off: faithful and shared kernels, and the NumPy reference, must

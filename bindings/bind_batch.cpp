@@ -1,0 +1,250 @@
+// Binding of the batch runner (cpp/src/batch.cpp): converts a list of run
+// dicts to SimProblems (keeping the NumPy inputs alive), optionally allocates
+// one set of NumPy output arrays per run (summary=False), releases the GIL and
+// runs everything on worker threads. Argument validation with user-facing
+// messages lives in python/qcdos/batch.py; the checks here protect C++.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <string>
+#include <vector>
+
+#include "common.hpp"
+#include "qcdos/uniform_quantizer.hpp"
+#include "qcdos_host/batch.hpp"
+
+namespace py = pybind11;
+using qcdos::bindings::raise_config;
+
+namespace {
+
+template <class T>
+using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+template <class T>
+CArray<T> as_array(py::handle obj, const std::string& name, py::ssize_t ndim) {
+  CArray<T> arr = CArray<T>::ensure(obj);
+  if (!arr) {
+    PyErr_Clear();
+    raise_config(name.c_str(), "expected a numeric array");
+  }
+  if (arr.ndim() != ndim) raise_config(name.c_str(), "expected a " + std::to_string(ndim) + "-D array");
+  return arr;
+}
+
+struct Keep {
+  std::vector<py::object> arrays;  // keeps every converted input alive during the run
+  template <class T>
+  const T* add(py::handle obj, const std::string& name, py::ssize_t ndim) {
+    CArray<T> a = as_array<T>(obj, name, ndim);
+    const T* p = a.data();
+    arrays.push_back(std::move(a));
+    return p;
+  }
+};
+
+[[noreturn]] void raise_status(const qcdos::host::SimReport& rep, std::size_t r) {
+  using qcdos::host::SimStatus;
+  const std::string msg = "run " + std::to_string(r) + ": " + rep.message;
+  switch (rep.status) {
+    case SimStatus::dos_mismatch: raise_config("dos", msg);
+    case SimStatus::link_loss_shared: raise_config("link_loss", msg);
+    case SimStatus::too_many_agents: raise_config("mode", msg);
+    case SimStatus::model_refused: raise_config("scenarios", msg);
+    case SimStatus::agent_refused: raise_config("scenarios", msg);
+    case SimStatus::firmware_error:
+      qcdos::bindings::raise_error("AgentStateError", msg + " at instant " + std::to_string(rep.instant),
+                                   qcdos::Status::invalid_argument);
+    default: raise_config("simulate_many", msg);
+  }
+}
+
+py::dict meta_of(const qcdos::host::SimReport& rep) {
+  py::dict meta;
+  meta["kernel"] = rep.kernel;
+  meta["dos_events"] = rep.dos_events;
+  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
+  meta["rejected_packets"] = rep.rejected_packets;
+  meta["theta_mismatches"] = rep.theta_mismatches;
+  meta["wire_id_colours"] = rep.wire_id_colours;
+  meta["short_addresses"] = rep.short_addresses;
+  meta["bytes_per_agent"] = rep.bytes_per_agent;
+  return meta;
+}
+
+template <class Scalar>
+py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsigned threads, double threshold) {
+  const std::size_t runs = problems.size();
+  std::vector<qcdos::host::SimOutputs<Scalar>> outs;
+  py::list traces;
+  if (!summary) {
+    outs.resize(runs);
+    for (std::size_t r = 0; r < runs; ++r) {
+      const auto& p = problems[r];
+      const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
+      py::array_t<Scalar> x({S, N, py::ssize_t(p.n)}), xhat({S, N, py::ssize_t(p.n)}), xtilde({S, N, py::ssize_t(p.n)});
+      py::array_t<Scalar> u({S, N, py::ssize_t(p.w)}), theta(S);
+      py::array_t<std::int32_t> z({S, N, py::ssize_t(p.n)});
+      py::array_t<bool> jammed(S), overflow({S, N});
+      py::array_t<std::int64_t> partial(S), sync(S), copies(S);
+      auto& o = outs[r];
+      o.x = x.mutable_data();
+      o.xhat = xhat.mutable_data();
+      o.xtilde = xtilde.mutable_data();
+      o.u = u.mutable_data();
+      o.theta = theta.mutable_data();
+      o.z = z.mutable_data();
+      o.jammed = jammed.mutable_data();
+      o.overflow = overflow.mutable_data();
+      o.partial_deliveries = partial.mutable_data();
+      o.sync_mismatches = sync.mutable_data();
+      o.copy_mismatches = copies.mutable_data();
+      py::dict d;
+      d["x"] = x;
+      d["xhat"] = xhat;
+      d["xtilde"] = xtilde;
+      d["u"] = u;
+      d["theta"] = theta;
+      d["z"] = z;
+      d["jammed"] = jammed;
+      d["overflow"] = overflow;
+      d["partial_deliveries"] = partial;
+      d["sync_mismatches"] = sync;
+      d["copy_mismatches"] = copies;
+      traces.append(d);
+    }
+  }
+  std::vector<qcdos::host::SimReport> reports;
+  std::vector<qcdos::host::RunSummary> sums;
+  {
+    py::gil_scoped_release release;
+    qcdos::host::run_batch(problems, outs, reports, sums, threads, threshold);
+  }
+  for (std::size_t r = 0; r < runs; ++r)
+    if (reports[r].status != qcdos::host::SimStatus::ok) raise_status(reports[r], r);
+  const py::ssize_t R = static_cast<py::ssize_t>(runs);
+  py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R);
+  py::array_t<std::int64_t> mx(R), ov(R);
+  py::array_t<bool> cons(R);
+  py::list metas;
+  for (std::size_t r = 0; r < runs; ++r) {
+    const auto& s = sums[r];
+    d0.mutable_data()[r] = s.disagreement0;
+    df.mutable_data()[r] = s.disagreement_final;
+    ratio.mutable_data()[r] = s.ratio;
+    tmin.mutable_data()[r] = s.theta_min;
+    tmax.mutable_data()[r] = s.theta_max;
+    mx.mutable_data()[r] = s.max_index;
+    ov.mutable_data()[r] = s.overflow_count;
+    cons.mutable_data()[r] = s.consensus;
+    metas.append(meta_of(reports[r]));
+  }
+  py::dict sd;
+  sd["disagreement0"] = d0;
+  sd["disagreement_final"] = df;
+  sd["ratio"] = ratio;
+  sd["max_index"] = mx;
+  sd["overflow_count"] = ov;
+  sd["theta_min"] = tmin;
+  sd["theta_max"] = tmax;
+  sd["consensus"] = cons;
+  py::dict result;
+  result["summary"] = sd;
+  result["meta"] = metas;
+  result["traces"] = summary ? py::object(py::none()) : py::object(traces);
+  return result;
+}
+
+py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss, bool wire_bytes,
+                        const std::string& dtype, bool force_dynamic, bool summary, unsigned threads,
+                        double threshold) {
+  Keep keep;
+  std::vector<qcdos::host::SimProblem> problems;
+  problems.reserve(runs.size());
+  qcdos::host::SimMode m;
+  if (mode == "faithful") m = qcdos::host::SimMode::faithful;
+  else if (mode == "shared") m = qcdos::host::SimMode::shared;
+  else raise_config("mode", "expected 'faithful' or 'shared'");
+  for (std::size_t r = 0; r < runs.size(); ++r) {
+    py::dict d = runs[r].cast<py::dict>();
+    qcdos::host::SimProblem p;
+    auto A = as_array<double>(d["A"], "A", 2);
+    auto B = as_array<double>(d["B"], "B", 2);
+    auto C = as_array<double>(d["C"], "C", 2);
+    auto K = as_array<double>(d["K"], "K", 2);
+    p.n = static_cast<int>(A.shape(0));
+    p.w = static_cast<int>(B.shape(1));
+    p.v = static_cast<int>(C.shape(0));
+    if (A.shape(1) != p.n || B.shape(0) != p.n || C.shape(1) != p.n || K.shape(0) != p.w || K.shape(1) != p.n)
+      raise_config("scenarios", "run " + std::to_string(r) + ": inconsistent matrix shapes");
+    p.A = A.data();
+    p.B = B.data();
+    p.C = C.data();
+    p.K = K.data();
+    keep.arrays.push_back(A);
+    keep.arrays.push_back(B);
+    keep.arrays.push_back(C);
+    keep.arrays.push_back(K);
+    if (!d["F"].is_none()) {
+      auto F = as_array<double>(d["F"], "F", 2);
+      if (F.shape(0) != p.n || F.shape(1) != p.v) raise_config("scenarios", "F has the wrong shape");
+      p.F = F.data();
+      keep.arrays.push_back(F);
+    }
+    p.gamma1 = d["gamma1"].cast<double>();
+    p.gamma2 = d["gamma2"].cast<double>();
+    p.theta0 = d["theta0"].cast<double>();
+    p.sigma = d["sigma"].cast<double>();
+    const long long R = d["R"].cast<long long>();
+    if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("scenarios", "R out of range");
+    p.R = static_cast<std::int32_t>(R);
+    auto indptr = as_array<std::int64_t>(d["indptr"], "indptr", 1);
+    p.N = indptr.shape(0) - 1;
+    if (p.N < 1) raise_config("scenarios", "expected N >= 1 agents");
+    auto indices = as_array<std::int64_t>(d["indices"], "indices", 1);
+    auto weights = as_array<double>(d["weights"], "weights", 1);
+    const std::int64_t nnz = indptr.data()[p.N];
+    if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("scenarios", "indices/weights must have indptr[-1] entries");
+    p.indptr = indptr.data();
+    p.indices = indices.data();
+    p.weights = weights.data();
+    keep.arrays.push_back(indptr);
+    keep.arrays.push_back(indices);
+    keep.arrays.push_back(weights);
+    auto x0 = as_array<double>(d["x0"], "x0", 2);
+    if (x0.shape(0) != p.N || x0.shape(1) != p.n) raise_config("scenarios", "x0 has the wrong shape");
+    p.x0 = x0.data();
+    keep.arrays.push_back(x0);
+    p.steps = d["steps"].cast<long long>();
+    if (p.steps < 0) raise_config("steps", "expected an integer >= 0");
+    auto jammed = as_array<bool>(d["jammed"], "dos", 1);
+    if (jammed.shape(0) != p.steps + 1) raise_config("dos", "mask must have steps + 1 entries");
+    p.jammed = jammed.data();
+    keep.arrays.push_back(jammed);
+    auto intervals = as_array<double>(d["intervals"], "dos", 2);
+    if (intervals.shape(1) != 2) raise_config("dos", "intervals must have shape (Q, 2)");
+    p.intervals = intervals.data();
+    p.n_intervals = intervals.shape(0);
+    keep.arrays.push_back(intervals);
+    p.delta_t = d["delta_t"].cast<double>();
+    p.seed = d["seed"].cast<unsigned long long>();
+    p.mode = m;
+    p.link_loss = link_loss;
+    p.wire_bytes = wire_bytes;
+    p.force_dynamic = force_dynamic;
+    problems.push_back(p);
+  }
+  if (dtype == "float64") return run<double>(problems, summary, threads, threshold);
+  if (dtype == "float32") return run<float>(problems, summary, threads, threshold);
+  raise_config("dtype", "expected 'float64' or 'float32'");
+}
+
+}  // namespace
+
+void bind_batch(py::module_& m) {
+  m.def("simulate_batch", &simulate_batch, py::arg("runs"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
+        py::arg("wire_bytes") = false, py::arg("dtype") = "float64", py::arg("force_dynamic") = false,
+        py::arg("summary") = true, py::arg("threads") = 0, py::arg("threshold") = 1e-2,
+        "Run many simulator problems on worker threads with the GIL released. Use qcdos.batch.simulate_many().");
+}

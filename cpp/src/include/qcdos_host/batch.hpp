@@ -1,0 +1,58 @@
+// Batch runs of the host simulator (issue "Performance: a benchmark suite, a
+// batch API"): many independent run_network() calls spread over worker
+// threads (std::thread, a shared atomic work queue, one run per task).
+//
+// Every task is one SimProblem. If the caller provides output buffers for a
+// task they are filled exactly as run_network() fills them; otherwise the
+// worker runs into its own scratch buffers, reused from task to task (memory
+// is threads × one run's trace, independent of the number of runs), and only
+// the RunSummary is kept.
+//
+// Summary statistics (computed from the recorded trace of the run, in double):
+//   disagreement0 / disagreement_final
+//       max_i max_c |x_ic(k) − mean_j x_jc(k)| at k = 0 and k = steps, where
+//       the mean is the left-to-right sum over j = 0..N−1 divided by N
+//       (python: qcdos.batch.summarize uses np.cumsum for the same order).
+//   ratio       disagreement_final / disagreement0 (0 if both are 0, +inf if
+//               only disagreement0 is 0).
+//   max_index   max |z| over all instants, agents, components.
+//   overflow_count  agent-instants whose encoder saturated.
+//   theta_min / theta_max  over k = 0..steps.
+//   consensus   ratio < threshold and overflow_count == 0.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "qcdos_host/simulator.hpp"
+
+namespace qcdos::host {
+
+struct RunSummary {
+  double disagreement0 = 0.0;
+  double disagreement_final = 0.0;
+  double ratio = 0.0;
+  std::int64_t max_index = 0;
+  std::int64_t overflow_count = 0;
+  double theta_min = 0.0;
+  double theta_max = 0.0;
+  bool consensus = false;
+};
+
+/// Runs problems[r] for every r on `threads` workers (0: hardware concurrency,
+/// at most problems.size()). outputs is either empty (summary only, scratch
+/// buffers) or has one entry per problem. reports and summaries are resized to
+/// problems.size(). Thread-safe with respect to the inputs (read only).
+void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<double>>& outputs,
+               std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
+               double threshold);
+void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<float>>& outputs,
+               std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
+               double threshold);
+
+/// The summary of one recorded run (buffers as in SimOutputs).
+template <class Scalar>
+RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold);
+
+}  // namespace qcdos::host

@@ -1,0 +1,232 @@
+"""Batch simulation: many C++ runs on worker threads with the GIL released.
+
+:func:`simulate_many` runs one scenario under many DoS schedules/masks or
+seeds, or many scenarios, with the compiled simulator (``backend="cpp"``
+only). Each run is one task of a work queue served by ``threads`` C++ worker
+threads (``std::thread``), and each run calls the same
+``qcdos::host::run_network`` as :func:`qcdos.simulate.simulate`, so a run's
+trace is bit-identical to the one ``simulate`` returns.
+
+With ``summary=True`` (default) no trace is kept: each worker runs into its
+own scratch buffers, reused from run to run, and reduces them to the summary
+statistics of :func:`summarize` in C++. Memory is therefore ``threads`` times
+one run's trace, independent of the number of runs.
+"""
+
+from __future__ import annotations
+
+import numbers
+import os
+
+import numpy as np
+
+from .errors import ConfigError
+from .scenario import Scenario
+from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _WIRES
+from .trace import Trace
+
+__all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
+
+#: Default threshold on the disagreement ratio for the ``consensus`` flag.
+CONSENSUS_THRESHOLD = 1e-2
+
+SUMMARY_FIELDS = ("disagreement0", "disagreement_final", "ratio", "max_index", "overflow_count",
+                  "theta_min", "theta_max", "consensus")
+
+
+def _disagreement_at(x: np.ndarray) -> float:
+    """max |x_i - mean_j x_j| at one instant; the mean is the left-to-right sum / N (as in C++)."""
+    total = np.cumsum(x, axis=0)[-1]  # sequential order, working dtype
+    mean = total / x.dtype.type(x.shape[0])
+    return float(np.abs(x - mean).max())
+
+
+def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
+    """The summary statistics :func:`simulate_many` computes in C++, from a trace.
+
+    Keys: ``disagreement0`` and ``disagreement_final`` (max_i,c |delta_ic| at
+    k = 0 and k = steps, mean over agents summed left to right),
+    ``ratio`` = disagreement_final / disagreement0 (0 if both are 0, inf if
+    only the first is), ``max_index`` (max |z|), ``overflow_count``
+    (agent-instants with a saturated encoder), ``theta_min``/``theta_max``,
+    ``consensus`` = ``ratio < threshold and overflow_count == 0``.
+    """
+    d0 = _disagreement_at(trace.x[0])
+    df = _disagreement_at(trace.x[-1])
+    if d0 == 0.0:
+        ratio = 0.0 if df == 0.0 else float("inf")
+    else:
+        ratio = df / d0
+    ov = int(np.count_nonzero(trace.overflow))
+    theta = np.asarray(trace.theta, dtype=np.float64)
+    return {
+        "disagreement0": d0,
+        "disagreement_final": df,
+        "ratio": ratio,
+        "max_index": int(np.abs(trace.z.astype(np.int64)).max()) if trace.z.size else 0,
+        "overflow_count": ov,
+        "theta_min": float(theta.min()),
+        "theta_max": float(theta.max()),
+        "consensus": bool(ratio < threshold and ov == 0),
+    }
+
+
+def _is_mask(obj) -> bool:
+    if isinstance(obj, np.ndarray):
+        return obj.ndim == 1
+    if isinstance(obj, (list, tuple)):
+        return len(obj) > 0 and all(isinstance(b, (bool, np.bool_)) for b in obj)
+    return False
+
+
+def _as_list(value, is_single) -> list | None:
+    """None if ``value`` is a single item, else the list of items."""
+    if is_single(value):
+        return None
+    if isinstance(value, np.ndarray) and value.ndim == 2:
+        return list(value)
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    return None
+
+
+def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
+                  link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
+                  summary: bool = True, threads: int | None = None,
+                  threshold: float = CONSENSUS_THRESHOLD):
+    """Run many simulations in C++, in parallel, and return summaries or traces.
+
+    Parameters
+    ----------
+    scenarios : Scenario or sequence of Scenario
+        One scenario (shared by every run) or one per run.
+    dos : DosSchedule, boolean mask, None, or a sequence of these
+        One attacker for every run, or one per run (a list of schedules/masks
+        /None, or a 2-D boolean array with one mask per row).
+    steps : int
+        Instants after k = 0 (the same for every run).
+    seeds : int or sequence of int
+        Per-link loss seed(s), as in :func:`qcdos.simulate.simulate`.
+    mode, link_loss, dtype, wire, storage
+        As in :func:`qcdos.simulate.simulate`, common to every run.
+    summary : bool
+        True: return a dict of NumPy arrays, one entry per run, with the keys
+        of :data:`SUMMARY_FIELDS` (see :func:`summarize`; the values equal
+        ``summarize(simulate(...))`` exactly) plus ``"meta"``, a list of the
+        per-run simulator meta dicts. False: return a list of
+        :class:`~qcdos.trace.Trace`, equal to what ``simulate`` returns.
+    threads : int or None
+        Worker threads (default: ``os.cpu_count()``, at most the number of runs).
+    threshold : float
+        Disagreement-ratio threshold of the ``consensus`` flag (default 1e-2).
+
+    The number of runs is the common length of the list-valued arguments among
+    ``scenarios``, ``dos`` and ``seeds``; single values are broadcast.
+
+    Raises
+    ------
+    ConfigError
+        Naming the argument: ``scenarios``, ``dos``, ``steps``, ``seeds``,
+        ``mode``, ``link_loss``, ``dtype``, ``wire``, ``storage``, ``summary``,
+        ``threads``, ``threshold``.
+    """
+    steps = _steps(steps)
+    mode = _choice("mode", mode, MODES)
+    wire = _choice("wire", wire, _WIRES)
+    storage = _choice("storage", storage, _STORAGES)
+    if not isinstance(summary, (bool, np.bool_)):
+        raise ConfigError("summary", f"expected True or False, got {summary!r}")
+    if threads is None:
+        threads = os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= 1024:
+        raise ConfigError("threads", f"expected an integer in [1, 1024] or None, got {threads!r}")
+    if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
+        raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
+    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
+        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
+    link_loss = float(link_loss)
+    if mode == "shared" and link_loss > 0:
+        raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
+    if mode == "shared" and wire == "bytes":
+        raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+    try:
+        dt_ = np.dtype(dtype)
+    except TypeError as exc:
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
+    if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt_}")
+
+    scen_list = _as_list(scenarios, lambda s: isinstance(s, Scenario))
+    dos_list = _as_list(dos, lambda d: d is None or _is_mask(d) or hasattr(d, "jammed"))
+    seed_list = _as_list(seeds, lambda s: isinstance(s, numbers.Integral))
+    lengths = {name: len(v) for name, v in (("scenarios", scen_list), ("dos", dos_list), ("seeds", seed_list))
+               if v is not None}
+    if len(set(lengths.values())) > 1:
+        raise ConfigError(next(iter(sorted(lengths)[1:])),
+                          f"list-valued arguments must have the same length, got {lengths}")
+    runs = next(iter(lengths.values())) if lengths else 1
+    if runs == 0:
+        raise ConfigError(next(iter(lengths)), "expected at least one run")
+    scen_list = scen_list if scen_list is not None else [scenarios] * runs
+    dos_list = dos_list if dos_list is not None else [dos] * runs
+    seed_list = seed_list if seed_list is not None else [seeds] * runs
+    for r, s in enumerate(scen_list):
+        if not isinstance(s, Scenario):
+            raise ConfigError("scenarios", f"run {r}: expected a Scenario, got {type(s).__name__}")
+    for r, s in enumerate(seed_list):
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not 0 <= s < 2**64:
+            raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")
+
+    # Scenario arrays are converted once per distinct scenario object.
+    cache: dict[int, dict] = {}
+    dos_cache: dict[int, tuple] = {}
+    tasks = []
+    for r in range(runs):
+        sc = scen_list[r]
+        base = cache.get(id(sc))
+        if base is None:
+            indptr, indices, weights = sc.adjacency_lists()
+            base = dict(
+                A=np.ascontiguousarray(sc.A, dtype=np.float64), B=np.ascontiguousarray(sc.B, dtype=np.float64),
+                C=np.ascontiguousarray(sc.C, dtype=np.float64),
+                F=None if sc.F is None else np.ascontiguousarray(sc.F, dtype=np.float64),
+                K=np.ascontiguousarray(sc.K, dtype=np.float64), gamma1=float(sc.gamma1), gamma2=float(sc.gamma2),
+                theta0=float(sc.theta0), sigma=float(sc.sigma), R=int(sc.R),
+                indptr=np.ascontiguousarray(indptr, dtype=np.int64),
+                indices=np.ascontiguousarray(indices, dtype=np.int64),
+                weights=np.ascontiguousarray(weights, dtype=np.float64),
+                x0=np.ascontiguousarray(sc.x0, dtype=np.float64), delta_t=float(sc.delta_t))
+            cache[id(sc)] = base
+        d = dos_list[r]
+        key = (id(d), base["delta_t"])
+        got = dos_cache.get(key)
+        if got is None:
+            try:
+                mask, intervals = _dos(d, steps, base["delta_t"])
+            except ConfigError as exc:
+                raise ConfigError("dos", f"run {r}: {exc}") from exc
+            got = (np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64))
+            dos_cache[key] = got
+        tasks.append(dict(base, steps=steps, jammed=got[0], intervals=got[1], seed=int(seed_list[r])))
+
+    from . import _core
+
+    out = _core.simulate_batch(tasks, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
+                               dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
+                               threads=int(threads), threshold=float(threshold))
+    metas = [dict(m, dtype=dt_.name, wire=wire) for m in out["meta"]]
+    if summary:
+        result = {k: np.asarray(v) for k, v in out["summary"].items()}
+        result["meta"] = metas
+        return result
+    traces = []
+    for r, arrays in enumerate(out["traces"]):
+        tr = Trace(**dict(arrays), delta_t=tasks[r]["delta_t"], backend="cpp", mode=mode, meta=metas[r])
+        lost = tr.resolution_lost
+        first = np.flatnonzero(lost)
+        tr.meta["resolution_lost_from"] = int(first[0]) if first.size else None
+        kept = np.flatnonzero(~lost)
+        tr.meta["resolution_lost_for_good_from"] = (
+            None if not lost[-1] else (int(kept[-1]) + 1 if kept.size else 0))
+        traces.append(tr)
+    return traces

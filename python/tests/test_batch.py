@@ -1,0 +1,129 @@
+"""qcdos.batch.simulate_many: same results as looping over simulate, validation."""
+
+import numpy as np
+import pytest
+
+from qcdos import examples
+from qcdos.batch import SUMMARY_FIELDS, simulate_many, summarize
+from qcdos.dos import DosSchedule, periodic
+from qcdos.errors import ConfigError
+from qcdos.simulate import simulate
+
+
+def _masks(steps):
+    rng = np.random.default_rng(7)
+    masks = [np.zeros(steps + 1, dtype=bool)]
+    for p in (0.1, 0.3, 0.6):
+        m = rng.random(steps + 1) < p
+        m[0] = False
+        masks.append(m)
+    return masks
+
+
+def _check_equal(got, expected_list):
+    for r, exp in enumerate(expected_list):
+        for key in SUMMARY_FIELDS:
+            a, b = got[key][r], exp[key]
+            assert a == b or (np.isnan(a) and np.isnan(b)), (r, key, a, b)
+
+
+@pytest.mark.parametrize("mode", ["faithful", "shared"])
+def test_many_masks_match_simulate(mode):
+    ex = examples.paper_general()
+    steps = ex.steps
+    masks = _masks(steps) + [ex.dos]
+    got = simulate_many(ex.scenario, masks, steps, mode=mode, threads=2)
+    expected = [summarize(simulate(ex.scenario, m, steps, mode=mode)) for m in masks]
+    _check_equal(got, expected)
+    assert len(got["meta"]) == len(masks)
+    # Values are sane, not just equal: the paper's DoS reaches consensus; 60 % jamming is worse.
+    assert got["ratio"][0] < got["ratio"][3]
+    assert got["consensus"][4] and got["overflow_count"][4] == 0
+    assert got["consensus"][0] == (got["overflow_count"][0] == 0 and got["ratio"][0] < 1e-2)
+    assert got["theta_max"][0] == pytest.approx(ex.scenario.theta0)
+
+
+def test_many_scenarios_and_seeds_match_simulate():
+    scens = [examples.paper_general(s).scenario for s in range(2)] + [examples.paper_scalar().scenario]
+    doses = [examples.paper_general(0).dos, periodic(2.0, 0.3, 30.0), None]
+    got = simulate_many(scens, doses, 150, threads=2)
+    expected = [summarize(simulate(s, d, 150)) for s, d in zip(scens, doses)]
+    _check_equal(got, expected)
+    # Seeds with per-link loss (faithful): one scenario, many seeds.
+    ex = examples.paper_general()
+    got = simulate_many(ex.scenario, ex.dos, ex.steps, seeds=[1, 2, 3], link_loss=0.2)
+    expected = [summarize(simulate(ex.scenario, ex.dos, ex.steps, link_loss=0.2, seed=s)) for s in (1, 2, 3)]
+    _check_equal(got, expected)
+    assert len(set(got["disagreement_final"].tolist())) > 1
+
+
+def test_traces_bit_identical_and_modes_agree():
+    ex = examples.paper_general()
+    masks = _masks(ex.steps)
+    traces = simulate_many(ex.scenario, masks, ex.steps, summary=False, threads=2)
+    shared = simulate_many(ex.scenario, masks, ex.steps, mode="shared", summary=False)
+    for m, tr, sh in zip(masks, traces, shared):
+        ref = simulate(ex.scenario, m, ex.steps)
+        assert tr.equals(ref)
+        assert sh.equals(ref)
+        assert tr.meta["kernel"] == ref.meta["kernel"]
+        assert np.array_equal(tr.jammed, m)
+
+
+def test_summary_matches_one_thread_and_float32():
+    ex = examples.paper_general()
+    masks = _masks(ex.steps)
+    a = simulate_many(ex.scenario, masks, ex.steps, threads=1)
+    b = simulate_many(ex.scenario, masks, ex.steps, threads=2)
+    for k in SUMMARY_FIELDS:
+        assert np.array_equal(a[k], b[k])
+    f = simulate_many(ex.scenario, masks[:2], ex.steps, dtype=np.float32)
+    expected = [summarize(simulate(ex.scenario, m, ex.steps, dtype=np.float32)) for m in masks[:2]]
+    _check_equal(f, expected)
+
+
+def test_2d_mask_array_is_one_run_per_row():
+    ex = examples.paper_general()
+    masks = np.array(_masks(ex.steps))
+    got = simulate_many(ex.scenario, masks, ex.steps, mode="shared")
+    assert got["ratio"].shape == (masks.shape[0],)
+
+
+@pytest.mark.parametrize("kwargs,field", [
+    (dict(steps=-1), "steps"),
+    (dict(mode="fast"), "mode"),
+    (dict(threads=0), "threads"),
+    (dict(threads=1.5), "threads"),
+    (dict(summary="yes"), "summary"),
+    (dict(threshold=0.0), "threshold"),
+    (dict(link_loss=2.0), "link_loss"),
+    (dict(mode="shared", link_loss=0.1), "link_loss"),
+    (dict(dtype=np.int32), "dtype"),
+    (dict(wire="radio"), "wire"),
+    (dict(seeds=[1, -2]), "seeds"),
+    (dict(seeds=[1, 2, 3], dos=[None, None]), "seeds"),
+    (dict(scenarios=["not a scenario"]), "scenarios"),
+    (dict(scenarios=[]), "scenarios"),
+    (dict(dos=np.ones(5, dtype=bool)), "dos"),
+    (dict(dos=[np.zeros(3, dtype=bool)]), "dos"),
+])
+def test_validation_names_the_argument(kwargs, field):
+    ex = examples.paper_general()
+    args = dict(scenarios=ex.scenario, dos=None, steps=20)
+    args.update(kwargs)
+    with pytest.raises(ConfigError) as info:
+        simulate_many(**args)
+    assert info.value.field == field
+
+
+def test_summarize_definitions():
+    ex = examples.paper_general()
+    tr = simulate(ex.scenario, None, 50)
+    s = summarize(tr)
+    d = tr.disagreement()
+    assert s["disagreement0"] == pytest.approx(d[0], rel=1e-12)
+    assert s["disagreement_final"] == pytest.approx(d[-1], rel=1e-12)
+    assert s["ratio"] == s["disagreement_final"] / s["disagreement0"]
+    assert s["max_index"] == int(np.abs(tr.z).max())
+    assert s["overflow_count"] == int(tr.overflow.sum())
+    assert s["theta_min"] == float(tr.theta.min())
