@@ -17,13 +17,9 @@ qcdos_add_test(test_quantizer test_quantizer.cpp)
 qcdos_add_test(test_packet test_packet.cpp)
 qcdos_add_test(test_agent test_agent.cpp)
 
-# The no-heap proof replaces global operator new, which AddressSanitizer also
-# intercepts; it runs without sanitizers (the agent code it covers is exercised
-# under ASan/UBSan by test_agent).
-add_executable(test_no_heap test_no_heap.cpp)
-target_link_libraries(test_no_heap PRIVATE qcdos::qcdos)
-target_compile_options(test_no_heap PRIVATE ${QCDOS_TEST_FLAGS})
-add_test(NAME test_no_heap COMMAND test_no_heap)
+# The no-heap proof: a counting global operator new (which takes precedence
+# over the sanitizer's own) plus Eigen's run-time malloc check.
+qcdos_add_test(test_no_heap test_no_heap.cpp)
 
 # The firmware translation unit: the headers must compile under the strictest
 # embedded flags, for float and for double.
