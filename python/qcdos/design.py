@@ -1007,6 +1007,7 @@ class DesignReport:
 
 
 def _json_value(v):
+    """JSON-safe copy: NumPy scalars/arrays to Python, non-finite floats to "inf"/"-inf"/"nan"."""
     if isinstance(v, (bool, np.bool_)):
         return bool(v)
     if isinstance(v, (numbers.Integral,)):
@@ -1018,6 +1019,12 @@ def _json_value(v):
         if math.isinf(v):
             return "inf" if v > 0 else "-inf"
         return v
+    if isinstance(v, dict):
+        return {str(k): _json_value(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_value(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return _json_value(v.tolist())
     return v
 
 

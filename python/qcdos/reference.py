@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace
+from .trace import Trace, float_dtype
 
 __all__ = ["quantizer_index", "simulate_reference"]
 
@@ -311,12 +311,7 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
-    try:
-        dt_ = np.dtype(dtype)
-    except TypeError as exc:
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
-    if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt_}")
+    dt_ = float_dtype(dtype)
     dt = dt_.type
     jam, steps = _jammed_array(jammed, steps, scenario.delta_t)
 

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from .design import _json_value
 from .trace import Trace
 
 __all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json"]
@@ -41,25 +42,8 @@ def _run(scenario, dos, steps) -> Trace:
     return simulate(scenario, dos, steps, backend="cpp")
 
 
-def _j(v):
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        v = float(v)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    if isinstance(v, dict):
-        return {str(k): _j(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_j(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _j(v.tolist())
-    return v
+# JSON-safe conversion shared with the design report (non-finite floats as strings).
+_j = _json_value
 
 
 def _design(example):

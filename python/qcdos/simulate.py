@@ -26,7 +26,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace
+from .trace import Trace, float_dtype
 
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
@@ -157,12 +157,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     link_loss = float(link_loss)
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
-    try:
-        dt_ = np.dtype(dtype)
-    except TypeError as exc:
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
-    if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt_}")
+    dt_ = float_dtype(dtype)
     mask, intervals = _dos(dos, steps, scenario.delta_t)
 
     if backend == "reference":

@@ -6,10 +6,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trace"]
+__all__ = ["Trace", "float_dtype"]
 
 _ARRAY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
                  "partial_deliveries", "sync_mismatches", "resolution_lost", "copy_mismatches")
+
+
+def float_dtype(dtype) -> np.dtype:
+    """The working float type of a simulation: float64 or float32, else ConfigError("dtype")."""
+    from .errors import ConfigError
+
+    try:
+        dt = np.dtype(dtype)
+    except TypeError as exc:
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
+    if dt not in (np.dtype(np.float64), np.dtype(np.float32)):
+        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt}")
+    return dt
 
 
 @dataclass(eq=False)
