@@ -10,6 +10,7 @@
 #include "common.hpp"
 #include "qcdos/agent.hpp"
 #include "qcdos/linear_plant.hpp"
+#include "qcdos/state_coder.hpp"
 
 namespace py = pybind11;
 using namespace qcdos;
@@ -188,11 +189,89 @@ struct Family {
   }
 };
 
+
+// The parts of an agent (run-time sizes, double), for experiments and for
+// tests that check each equation on its own.
+struct PyObserver {
+  using Fam = Family<Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic>;
+  Observer<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic> observer;
+  const Fam::Model* model = nullptr;  // kept alive by py::keep_alive
+};
+
+void bind_parts(py::module_& m) {
+  using Decoder = StateDecoder<double, Eigen::Dynamic>;
+  using Encoder = StateEncoder<double, Eigen::Dynamic>;
+  using DynModel = PyObserver::Fam::PyModel;
+  auto square = [](py::object A, Eigen::Index n) { return Eigen::MatrixXd(to_matrix(A, "A", n, n)); };
+  auto indices = [](py::object z, Eigen::Index n) {
+    auto arr = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(z);
+    if (!arr || arr.ndim() != 1 || arr.size() != n) raise_config("z", "expected " + std::to_string(n) + " integer indices");
+    Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1> out(n);
+    for (Eigen::Index c = 0; c < n; ++c) out(c) = static_cast<std::int32_t>(arr.data()[c]);
+    return out;
+  };
+  auto sized = [](long long n) {
+    if (n < 1) raise_config("n", "expected a state size >= 1");
+    return static_cast<Eigen::Index>(n);
+  };
+
+  py::class_<Decoder>(m, "StateDecoder", "Decoder of one state stream: x~(k) = A x~(k-1) [+ theta(k-1) 2 sigma z(k)].")
+      .def(py::init([sized](long long n) {
+             Decoder d;
+             d.resize(sized(n));
+             return d;
+           }), py::arg("n"))
+      .def("update", [square, indices](Decoder& d, py::object A, double step, py::object z) {
+             const Eigen::Index n = d.value().size();
+             d.update(square(A, n), step, indices(z, n));
+           }, py::arg("A"), py::arg("step"), py::arg("z"), "Successful instant; step = theta(k-1) * 2 sigma.")
+      .def("predict", [square](Decoder& d, py::object A) { d.predict(square(A, d.value().size())); }, py::arg("A"),
+           "Jammed instant: open-loop prediction.")
+      .def_property_readonly("value", [](const Decoder& d) { return to_numpy(d.value()); });
+
+  py::class_<Encoder>(m, "StateEncoder", "Encoder = decoder + quantization of (x^(k) - A x~(k-1)) / theta(k-1).")
+      .def(py::init([sized](long long n) {
+             Encoder e;
+             e.resize(sized(n));
+             return e;
+           }), py::arg("n"))
+      .def("encode", [square](Encoder& e, py::object A, py::object xhat, double theta_prev, const UniformQuantizer<double>& q) {
+             const Eigen::Index n = e.value().size();
+             if (!(theta_prev > 0) || !std::isfinite(theta_prev)) raise_config("theta_prev", "must be finite and > 0");
+             const Eigen::VectorXd x = to_matrix(xhat, "xhat", n, 1).col(0);
+             return e.encode(square(A, n), x, theta_prev, q);
+           }, py::arg("A"), py::arg("xhat"), py::arg("theta_prev"), py::arg("quantizer"),
+           "Compute z(k) into .indices; returns True on quantizer overflow.")
+      .def("update", [square](Encoder& e, py::object A, double step) { e.update(square(A, e.value().size()), step); },
+           py::arg("A"), py::arg("step"), "Successful instant: advance the encoder's own decoder copy with z(k).")
+      .def("predict", [square](Encoder& e, py::object A) { e.predict(square(A, e.value().size())); }, py::arg("A"))
+      .def_property_readonly("indices", [](const Encoder& e) { return to_numpy(e.indices()); })
+      .def_property_readonly("value", [](const Encoder& e) { return to_numpy(e.value()); });
+
+  py::class_<PyObserver>(m, "Observer", "x^(k) = A x^(k-1) + B u(k-1) + F (y(k-1) - C x^(k-1)), or x^ = y when F=None.")
+      .def(py::init([](const DynModel& pm) {
+             PyObserver o;
+             o.model = &pm.model;
+             o.observer.resize(pm.model.state_size(), pm.model.output_size());
+             return o;
+           }), py::arg("model"), py::keep_alive<1, 2>(), "model: a run-time-size AgentModel (storage='dynamic').")
+      .def("start", [](PyObserver& o, py::object y0) {
+             o.observer.start(*o.model, to_matrix(y0, "y0", o.model->output_size(), 1).col(0));
+           }, py::arg("y0"), "Instant 0: x^(0) = 0 (or y(0) for a measured state); remembers y(0).")
+      .def("advance", [](PyObserver& o, py::object y, py::object u_prev) {
+             const Eigen::VectorXd yv = to_matrix(y, "y", o.model->output_size(), 1).col(0);
+             const Eigen::VectorXd uv = to_matrix(u_prev, "u_prev", o.model->input_size(), 1).col(0);
+             o.observer.advance(*o.model, yv, uv);
+           }, py::arg("y"), py::arg("u_prev"), "Instant k: y = y(k) just measured, u_prev = u(k-1).")
+      .def_property_readonly("estimate", [](const PyObserver& o) { return to_numpy(o.observer.estimate()); });
+}
+
 }  // namespace
 
 void bind_agent(py::module_& m) {
   Family<Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic>::bind(m, "Dynamic");
   Family<1, 1, 1>::bind(m, "_1_1_1");
   Family<2, 2, 1>::bind(m, "_2_2_1");
+  bind_parts(m);
   m.attr("FIXED_MAX_NEIGHBOURS") = kFixedMaxNeighbours;
 }

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 from . import _core, design, dos, examples, reference
 from ._core import (
+    Observer,
     Packet,
     Quantizer,
     QuantizerF32,
+    StateDecoder,
+    StateEncoder,
     ZoomParameter,
     ZoomParameterF32,
     decode_packet,
@@ -28,7 +31,7 @@ from .trace import Trace
 __version__ = "0.1.0"
 
 __all__ = [
-    "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Packet", "PacketError",
-    "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "Trace", "ZoomParameter", "ZoomParameterF32",
+    "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Observer", "Packet", "PacketError",
+    "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "StateDecoder", "StateEncoder", "Trace", "ZoomParameter", "ZoomParameterF32",
     "decode_packet", "encode_packet", "packet_size", "simulate",
 ]
