@@ -7,6 +7,7 @@ the key and what was expected), 2 matplotlib missing (``pip install "qcdos[plot]
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -195,6 +196,10 @@ def main(argv=None) -> int:
     except QcdosError as exc:
         print(f"qcdos: error: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # `qcdos design x.toml | head`: the reader left; exit quietly like other Unix tools.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
