@@ -1,0 +1,213 @@
+"""qcdos benchmark suite (not part of the test suite).
+
+    python benchmarks/run.py [--quick] [--json out.json]
+
+Measures, in one run: wall time of the C++ simulator (faithful, shared) and the
+NumPy reference on three cases; instructions per agent-instant (callgrind) of
+the firmware Agent step and of the simulator loop; heap allocations inside the
+instant loop; memory per agent. Prints a table with met/missed per target and
+writes JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BUILD = os.path.join(ROOT, "build", "bench")
+FLAGS = ["-std=c++17", "-O2", "-ffp-contract=off", "-DNDEBUG", "-I", os.path.join(ROOT, "cpp/include"),
+         "-I", os.path.join(ROOT, "cpp/src/include"), "-I", "/usr/include/eigen3"]
+
+
+def best_of(fn, repeats):
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def oscillator(N, seed=1):
+    import networkx as nx
+    import qcdos
+    from qcdos import design
+
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    B = h * np.eye(2)
+    C = np.array([[1.0, 0.0]])
+    G = nx.random_regular_graph(4, N, seed=seed)
+    L = nx.laplacian_matrix(G, nodelist=range(N)).astype(float).tocsr()
+    K = design.consensus_gain(A, B, L)
+    F = design.observer_gain(A, C, 0.5)
+    x0 = np.random.default_rng(seed).uniform(-1, 1, (N, 2))
+    return qcdos.Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=0.9, gamma2=1.5, theta0=2.0,
+                          sigma=0.5, R=20, delta_t=0.1, name=f"oscillator{N}")
+
+
+def wall_times(sc, dos, steps, repeats, with_ref=True):
+    from qcdos.simulate import simulate
+
+    out = {}
+    for mode in ("faithful", "shared"):
+        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode), repeats)
+    if with_ref:
+        out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference"), repeats)
+    return out
+
+
+def compile_tools():
+    os.makedirs(BUILD, exist_ok=True)
+    src = [os.path.join(ROOT, "cpp/src", f) for f in ("simulator.cpp", "dos_timeline.cpp")]
+    subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/sim_loop.cpp"), *src, "-o",
+                    os.path.join(BUILD, "sim_loop")], check=True)
+    subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/agent_step.cpp"), "-o",
+                    os.path.join(BUILD, "agent_step")], check=True)
+
+
+def callgrind_ir(exe, *args):
+    out = os.path.join(BUILD, "cg.out")
+    r = subprocess.run(["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
+                        os.path.join(BUILD, exe), *map(str, args)], capture_output=True, text=True, check=True)
+    m = re.search(r"Collected\s*:\s*(\d+)", r.stderr)
+    return int(m.group(1))
+
+
+def instructions(N, s1, s2):
+    res = {}
+    for name, exe, mode in (("agent_step", "agent_step", "direct"), ("sim_faithful", "sim_loop", "faithful"),
+                            ("sim_shared", "sim_loop", "shared")):
+        a, b = callgrind_ir(exe, N, s1, mode), callgrind_ir(exe, N, s2, mode)
+        res[name] = (b - a) / (N * (s2 - s1))
+    return res
+
+
+def allocations(N, s1, s2):
+    res = {}
+    for mode in ("faithful", "shared"):
+        counts = []
+        for s in (s1, s2):
+            r = subprocess.run([os.path.join(BUILD, "sim_loop"), str(N), str(s), mode], capture_output=True, text=True,
+                               check=True)
+            counts.append(int(re.search(r"allocations=(\d+)", r.stdout).group(1)))
+        res[mode] = counts
+    return res
+
+
+MEM_SNIPPET = """
+import resource, sys
+sys.path.insert(0, {root!r})
+from benchmarks.run import oscillator
+from qcdos.simulate import simulate
+sc = oscillator({N})
+import os
+rss = lambda: int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+before = rss()
+tr = simulate(sc, None, 1, mode={mode!r})
+after = rss()
+print(after - before, tr.meta["bytes_per_agent"])
+"""
+
+
+def memory(Ns, mode):
+    rows = []
+    for N in Ns:
+        r = subprocess.run([sys.executable, "-c", MEM_SNIPPET.format(root=ROOT, N=N, mode=mode)],
+                           capture_output=True, text=True, check=True)
+        rss, bpa = r.stdout.split()
+        rows.append((N, int(rss), int(bpa)))
+    N = np.array([r[0] for r in rows], float)
+    B = np.array([r[1] for r in rows], float)
+    slope, icpt = np.polyfit(N, B, 1)
+    resid = float(np.max(np.abs(B - (slope * N + icpt)) / B))
+    return {"points": rows, "bytes_per_agent_fit": float(slope), "intercept": float(icpt), "max_rel_residual": resid}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    import qcdos
+    from qcdos import examples
+
+    res = {"quick": a.quick, "cpu_count": os.cpu_count()}
+    # (1) paper general example, 2000 instants, its DoS pattern repeated.
+    ex = examples.paper_general()
+    steps1 = 2000
+    base = ex.dos.jammed(ex.steps, ex.scenario.delta_t)
+    mask = np.resize(base[1:], steps1 + 1)
+    mask[0] = False
+    res["N4"] = wall_times(ex.scenario, mask, steps1, 3 if a.quick else 5)
+    # (2), (3) oscillators.
+    N2, s2 = (2000, 200) if a.quick else (10_000, 1000)
+    N3, s3 = (20_000, 20) if a.quick else (100_000, 100)
+    t = time.perf_counter()
+    sc2 = oscillator(N2)
+    res["setup_N2_s"] = time.perf_counter() - t
+    res["N2"] = wall_times(sc2, None, s2, 3 if a.quick else 1)
+    sc3 = oscillator(N3)
+    res["N3"] = wall_times(sc3, None, s3, 1)
+    res["sizes"] = {"N2": [N2, s2], "N3": [N3, s3]}
+    # (4) instructions and allocations.
+    compile_tools()
+    Ni = 500 if a.quick else 1000
+    res["instructions"] = instructions(Ni, 10, 30)
+    res["allocations"] = allocations(Ni, 10, 30)
+    # (5) memory.
+    Ns = [5_000, 10_000, 20_000] if a.quick else [10_000, 30_000, 100_000]
+    res["memory"] = {m: memory(Ns, m) for m in ("faithful", "shared")}
+
+    def ratio(case):
+        return res[case]["reference"] / res[case]["faithful"], res[case]["reference"] / res[case]["shared"]
+
+    lines = []
+    ok = lambda c: "met" if c else "MISSED"
+    lines.append(f"{'case':34s} {'faithful s':>11s} {'shared s':>10s} {'reference s':>12s} {'ref/faith':>10s} {'ref/shared':>10s}")
+    for case, label in (("N4", f"N=4 paper_general, {steps1} instants"), ("N2", f"N={N2} oscillator, {s2} instants"),
+                        ("N3", f"N={N3} oscillator, {s3} instants")):
+        r = res[case]
+        rf, rs = ratio(case)
+        lines.append(f"{label:34s} {r['faithful']:11.4f} {r['shared']:10.4f} {r['reference']:12.4f} {rf:10.1f} {rs:10.1f}")
+    ins = res["instructions"]
+    lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10): "
+                 f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, sim shared {ins['sim_shared']:.1f}")
+    al = res["allocations"]
+    lines.append(f"heap allocations in run_network (10 / 30 steps): faithful {al['faithful']}, shared {al['shared']}")
+    for m in ("faithful", "shared"):
+        mm = res["memory"][m]
+        lines.append(f"memory {m}: fit {mm['bytes_per_agent_fit']:.0f} B/agent (current RSS growth holding a 1-step trace), "
+                     f"kernel state {mm['points'][0][2]} B/agent, max rel. residual of linear fit {mm['max_rel_residual']:.3f}")
+    lines.append("targets:")
+    rf4, rs4 = ratio("N4")
+    rf2, rs2 = ratio("N2")
+    tg = {
+        "C++ >= 100x reference, N=4 (faithful)": rf4 >= 100, "C++ >= 100x reference, N=4 (shared)": rs4 >= 100,
+        f"C++ >= 10x reference, N={N2} (faithful)": rf2 >= 10, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
+        "shared <= 120 instr/agent-instant": ins["sim_shared"] <= 120,
+        "faithful <= 200 instr/agent-instant": ins["sim_faithful"] <= 200,
+        "no heap allocation in the instant loop": all(c[0] == c[1] for c in al.values()),
+        "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
+    }
+    for k, v in tg.items():
+        lines.append(f"  {k:45s} {ok(v)}")
+    res["targets"] = tg
+    text = "\n".join(lines)
+    print(text)
+    res["table"] = text
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(res, f, indent=1, default=str)
+
+
+if __name__ == "__main__":
+    main()
