@@ -42,7 +42,7 @@ extern "C" {
 /* Storage sizes with headroom for host (x86_64, SSE) and Cortex-M layouts;
  * the C++ side static_asserts that the real objects fit. */
 #define QCDOS_MODEL_STORAGE_BYTES 128
-#define QCDOS_AGENT_STORAGE_BYTES 256
+#define QCDOS_AGENT_STORAGE_BYTES 320
 #define QCDOS_STORAGE_ALIGN 16
 
 /* Largest packet for these sizes: packet_size(n, R) <= this for every R. */

@@ -252,7 +252,8 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
           if (lossy && rng.next() < p.link_loss) continue;
           const std::int64_t j = indices[e];
           const Status s = p.wire_bytes ? a.receive_packet(buffers.data() + j * pkt, lengths[j])
-                                        : a.receive(agents[j].outgoing_header(), agents[j].outgoing_indices().data());
+                                        : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), agents[j].outgoing_header(),
+                                                              agents[j].outgoing_indices().data());
           if (s == Status::packet_sync_mismatch) ++sync;
           else if (s != Status::ok) ++rep.rejected_packets;
         }

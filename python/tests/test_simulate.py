@@ -331,7 +331,9 @@ def test_hundred_thousand_agents_ring_bounded_memory():
     assert f.meta["kernel"] == "faithful<double,2,2,1,nb4>"
     # N > 65536: 16-bit wire ids come from a distance-2 colouring (<= degree^2 + 1 ids)
     assert f.meta["short_addresses"] and 5 <= f.meta["wire_id_colours"] <= 17
-    assert f.meta["bytes_per_agent"] < 600 and s.meta["bytes_per_agent"] < 120
+    # per-agent state (n = 2, degree 4): firmware Agent + plant in faithful mode;
+    # x, observer, encoder (with its cached A x~(k-1)) and u in shared mode
+    assert f.meta["bytes_per_agent"] < 600 and s.meta["bytes_per_agent"] < 160
     assert f.equals(s)
     assert not f.copy_mismatches.any()
     assert f.x.shape == (4, N, 2)

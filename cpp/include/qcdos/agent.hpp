@@ -102,6 +102,7 @@ class Agent {
     observer_.start(*model_, y0);
     u_.setZero();
     step_ = 0;
+    arrived_count_ = 0;
     overflow_ = false;
     overflow_count_ = partial_count_ = sync_mismatch_count_ = rejected_count_ = 0;
     phase_ = Phase::idle;
@@ -127,6 +128,7 @@ class Agent {
     overflow_ = encoder_.encode(model_->A, observer_.estimate(), zoom_.theta(), model_->quantizer);
     if (overflow_) ++overflow_count_;
     for (Neighbour& nb : neighbours_) nb.arrived = false;
+    arrived_count_ = 0;
     phase_ = Phase::prepared;
     return overflow_ ? Status::quantizer_overflow : Status::ok;
   }
@@ -147,29 +149,23 @@ class Agent {
   Status receive(const PacketHeader& header, const std::int32_t* indices) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     Neighbour* slot = find(header.sender);
-    Status verdict = Status::ok;
     if (slot == nullptr) {
-      verdict = Status::packet_unknown_sender;
-    } else if (slot->arrived || (header.step == slot->last_step && header.step != 0)) {
-      verdict = Status::packet_repeated;
-    } else if (header.step != step_) {
-      verdict = Status::packet_stale_step;
-    } else if (header.sync != sync_byte_for_current()) {
-      verdict = Status::packet_sync_mismatch;
-    } else {
-      const std::int32_t R = model_->quantizer.R();
-      for (Eigen::Index c = 0; c < slot->z.size(); ++c)
-        if (indices[c] < -R || indices[c] > R) verdict = Status::packet_index_out_of_range;
-    }
-    if (verdict != Status::ok) {
       ++rejected_count_;
-      if (verdict == Status::packet_sync_mismatch) ++sync_mismatch_count_;
-      return verdict;
+      return Status::packet_unknown_sender;
     }
-    for (Eigen::Index c = 0; c < slot->z.size(); ++c) slot->z(c) = indices[c];
-    slot->arrived = true;
-    slot->last_step = header.step;
-    return Status::ok;
+    return admit(*slot, header, indices);
+  }
+
+  /// Same as receive() for a caller that already knows which neighbour slot the
+  /// packet belongs to (a simulator, or a radio with per-link channels): skips
+  /// the search by id but still checks that the sender matches the slot.
+  Status receive_from_slot(std::size_t slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
+    if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
+    if (slot >= neighbours_.size() || neighbours_[slot].id != header.sender) {
+      ++rejected_count_;
+      return Status::packet_unknown_sender;
+    }
+    return admit(neighbours_[slot], header, indices);
   }
 
   /// Parses bytes from the radio and admits them (decode_packet, then receive).
@@ -189,8 +185,7 @@ class Agent {
   /// partial_delivery (treated as jammed, see the file comment).
   Status finish(Input& u_out) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
-    std::size_t arrived = 0;
-    for (const Neighbour& nb : neighbours_) arrived += nb.arrived ? 1u : 0u;
+    const std::size_t arrived = arrived_count_;
     // An agent without neighbours cannot observe the channel; it counts as success.
     const bool success = arrived == neighbours_.size();
     const Status outcome = success ? Status::ok : (arrived == 0 ? Status::jammed : Status::partial_delivery);
@@ -237,6 +232,33 @@ class Agent {
  private:
   using Slots = BoundedVector<Neighbour, MaxNeighbours>;
 
+  // Admission checks shared by receive() and receive_from_slot(): repeated,
+  // stale, sync byte, index range — in that order; nothing changes on refusal.
+  Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
+    Status verdict = Status::ok;
+    if (slot.arrived || (header.step == slot.last_step && header.step != 0)) {
+      verdict = Status::packet_repeated;
+    } else if (header.step != step_) {
+      verdict = Status::packet_stale_step;
+    } else if (header.sync != sync_byte_for_current()) {
+      verdict = Status::packet_sync_mismatch;
+    } else {
+      const std::int32_t R = model_->quantizer.R();
+      for (Eigen::Index c = 0; c < slot.z.size(); ++c)
+        if (indices[c] < -R || indices[c] > R) verdict = Status::packet_index_out_of_range;
+    }
+    if (verdict != Status::ok) {
+      ++rejected_count_;
+      if (verdict == Status::packet_sync_mismatch) ++sync_mismatch_count_;
+      return verdict;
+    }
+    for (Eigen::Index c = 0; c < slot.z.size(); ++c) slot.z(c) = indices[c];
+    slot.arrived = true;
+    slot.last_step = header.step;
+    ++arrived_count_;
+    return Status::ok;
+  }
+
   // The sync byte of the packet for instant k counts the successes before k.
   std::uint8_t sync_byte_for_current() const noexcept { return zoom_.sync_byte(); }
 
@@ -256,6 +278,7 @@ class Agent {
   Input u_;
   State coupling_;
   std::uint32_t step_ = 0;
+  std::size_t arrived_count_ = 0;  ///< neighbour packets admitted for the current instant
   Phase phase_ = Phase::unconfigured;
   bool overflow_ = false;
   std::uint32_t overflow_count_ = 0, partial_count_ = 0, sync_mismatch_count_ = 0, rejected_count_ = 0;

@@ -31,9 +31,15 @@ class StateDecoder {
   /// Successful instant: `step` is θ(k−1)·2σ (computed once per instant by the caller).
   void update(const StateMatrix& A, Scalar step, const Indices& z) noexcept {
     State next = A * xtilde_;
-    for (Eigen::Index c = 0; c < next.size(); ++c) next(c) += step * Scalar(z(c));
-    xtilde_ = next;
+    update_from_prediction(next, step, z);
   }
+
+  /// x̃(k) = prediction + step·z, with prediction = A x̃(k−1) already computed.
+  void update_from_prediction(const State& prediction, Scalar step, const Indices& z) noexcept {
+    for (Eigen::Index c = 0; c < xtilde_.size(); ++c) xtilde_(c) = prediction(c) + step * Scalar(z(c));
+  }
+
+  void set(const State& value) noexcept { xtilde_ = value; }
 
   /// Jammed instant: open-loop prediction.
   void predict(const StateMatrix& A) noexcept {
@@ -58,24 +64,46 @@ class StateEncoder {
   void resize(Eigen::Index n) {
     decoder_.resize(n);
     z_.setZero(n);
+    prediction_.setZero(n);
+    prediction_fresh_ = false;
   }
   void reset() noexcept {
     decoder_.reset();
     z_.setZero();
+    prediction_.setZero();
+    prediction_fresh_ = false;
   }
 
   /// Computes z(k) from x̂(k), x̃(k−1) and θ(k−1). Returns true on overflow.
   bool encode(const StateMatrix& A, const State& xhat, Scalar theta_prev,
               const UniformQuantizer<Scalar>& quantizer) noexcept {
-    State innovation = xhat;
-    innovation.noalias() -= A * decoder_.value();
+    prediction_.noalias() = A * decoder_.value();  // A x̃(k−1): reused by update/predict below
+    prediction_fresh_ = true;
+    State innovation = xhat - prediction_;
     innovation /= theta_prev;
     return quantizer.index(innovation, z_);
   }
 
-  /// The encoder's own copy of the decoder, advanced with the same rule.
-  void update(const StateMatrix& A, Scalar step) noexcept { decoder_.update(A, step, z_); }
-  void predict(const StateMatrix& A) noexcept { decoder_.predict(A); }
+  /// The encoder's own copy of the decoder, advanced with the same rule. After
+  /// encode() the product A x̃(k−1) is already known; it is the same value the
+  /// decoders compute (same operands, same operations), so reusing it keeps
+  /// every copy bit-identical and saves a matrix-vector product per instant.
+  void update(const StateMatrix& A, Scalar step) noexcept {
+    if (!prediction_fresh_) {
+      decoder_.update(A, step, z_);
+      return;
+    }
+    decoder_.update_from_prediction(prediction_, step, z_);
+    prediction_fresh_ = false;
+  }
+  void predict(const StateMatrix& A) noexcept {
+    if (!prediction_fresh_) {
+      decoder_.predict(A);
+      return;
+    }
+    decoder_.set(prediction_);
+    prediction_fresh_ = false;
+  }
 
   const Indices& indices() const noexcept { return z_; }
   const State& value() const noexcept { return decoder_.value(); }
@@ -83,6 +111,8 @@ class StateEncoder {
  private:
   Decoder decoder_;
   Indices z_;
+  State prediction_;  ///< A x̃(k−1) from the last encode()
+  bool prediction_fresh_ = false;
 };
 
 }  // namespace qcdos

@@ -45,6 +45,7 @@ class UniformQuantizer {
     if (!std::isfinite(Scalar(2 * R + 1) * sigma)) return Status::invalid_argument;
     R_ = R;
     sigma_ = sigma;
+    range_ = Scalar(2 * R + 1) * sigma;
     return Status::ok;
   }
 
@@ -53,7 +54,7 @@ class UniformQuantizer {
   std::int32_t levels() const noexcept { return 2 * R_ + 1; }
   int bits() const noexcept { return index_bits(R_); }
   /// The unsaturated range (2R+1)σ.
-  Scalar range() const noexcept { return Scalar(2 * R_ + 1) * sigma_; }
+  Scalar range() const noexcept { return range_; }
 
   /// Index of q_R(χ); sets `overflow` when |χ| > (2R+1)σ or χ is NaN.
   /// NaN and ±Inf saturate to ±R following the sign bit: no float-to-int cast
@@ -65,18 +66,22 @@ class UniformQuantizer {
     std::int32_t m;
     if (!(magnitude < range())) {
       m = R_;  // |χ| ≥ (2R+1)σ, ±Inf, NaN
-    } else if (magnitude < sigma_) {
-      m = 0;
     } else {
-      // Candidate from the closed form m = floor((|χ|/σ + 1)/2), then corrected
-      // against the thresholds (2m−1)σ and (2m+1)σ computed exactly as the
-      // definition writes them, so that boundary values land in the paper's
-      // half-open intervals despite the rounding of |χ|/σ.
+      // Candidate from the closed form m = floor((|χ|/σ + 1)/2) (t < R + 1 ≤ 2^23,
+      // so the cast is safe), then one correction against the thresholds
+      // (2m−1)σ and (2m+1)σ computed exactly as the definition writes them, so
+      // that boundary values land in the paper's half-open intervals despite
+      // the rounding of |χ|/σ. The rounding moves t by far less than 1/2, so the
+      // candidate is off by at most one and a single step in either direction
+      // suffices; |χ| < σ comes out as 0 the same way.
       const Scalar t = (magnitude / sigma_ + Scalar(1)) / Scalar(2);
-      m = t >= Scalar(R_) ? R_ : static_cast<std::int32_t>(t);  // t ∈ [0, R]: safe cast
-      if (m < 1) m = 1;
-      while (m > 1 && magnitude < Scalar(2 * m - 1) * sigma_) --m;
-      while (m < R_ && magnitude >= Scalar(2 * m + 1) * sigma_) ++m;
+      m = static_cast<std::int32_t>(t);
+      if (m > R_) m = R_;
+      if (m > 0 && magnitude < Scalar(2 * m - 1) * sigma_) {
+        --m;
+      } else if (m < R_ && magnitude >= Scalar(2 * m + 1) * sigma_) {
+        ++m;
+      }
     }
     return negative ? -m : m;
   }
@@ -104,6 +109,7 @@ class UniformQuantizer {
  private:
   std::int32_t R_ = 1;
   Scalar sigma_ = Scalar(1);
+  Scalar range_ = Scalar(3);  ///< (2R+1)σ, cached: compared on every index()
 };
 
 }  // namespace qcdos
