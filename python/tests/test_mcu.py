@@ -57,7 +57,10 @@ def test_size_report_table():
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "size_report.py"), "--opt", "Os"],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
-    assert "| `Agent<float,2,2,1,4>` | 236 | 4 |" in proc.stdout
+    # sizeof(Agent) as measured must be what docs/embedded.md states, and fit the C API's storage
+    agent_row = next(line for line in proc.stdout.splitlines() if line.startswith("| `Agent<float,2,2,1,4>`"))
+    assert agent_row in (ROOT / "docs" / "embedded.md").read_text()
+    assert int(agent_row.split("|")[2]) + 4 <= 320  # QCDOS_AGENT_STORAGE_BYTES, with the C API's 4-byte marker
     assert "| packet for n = 2, R = 5 (bytes) | 11 | |" in proc.stdout
     assert "malloc linked into the minimal ELF: no." in proc.stdout
     step = [line for line in proc.stdout.splitlines() if line.startswith("| agent step")]
