@@ -580,7 +580,10 @@ def _dos_from(dos, horizon, delta_t) -> tuple[DosConstants | None, dict]:
         return dos, {}
     if hasattr(dos, "statistics") and hasattr(dos, "fit"):
         if horizon is None:
-            raise ConfigError("horizon", "a DosSchedule needs the averaging horizon (seconds)")
+            horizon = getattr(dos, "horizon", None)  # set by the generators and from_steps
+        if horizon is None:
+            raise ConfigError("horizon", "this DosSchedule has no horizon of its own: pass the averaging "
+                              "horizon in seconds (analyze(..., horizon=10.0))")
         st = dos.statistics(horizon, delta_t)
         fit = dos.fit(st.tau_D, st.T, horizon=horizon, delta_t=delta_t)
         info = {"n": int(st.n), "jammed_time": float(st.jammed_time), "horizon": float(horizon),
@@ -1071,7 +1074,8 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
         requirement; without it those quantities are None (a note gives
         ``max |x0|`` of the scenario as a candidate).
     horizon : float, optional
-        Averaging horizon in seconds, required with a DosSchedule.
+        Averaging horizon in seconds for a DosSchedule; default: the schedule's own
+        ``horizon`` (set by the generators and ``from_steps``).
 
     Returns
     -------

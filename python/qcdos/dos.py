@@ -185,6 +185,10 @@ class DosSchedule:
         length ``tau_q`` finite and >= 0 (0 = single pulse). Order does not
         matter (they are sorted). Back-to-back intervals are merged; overlapping
         ones are rejected (module docstring).
+    horizon : float, optional
+        The time span [0, horizon] the schedule describes, in seconds (the
+        generators and :meth:`from_steps` set it). It is the default averaging
+        window of the design calculator; it does not clip the intervals.
 
     Raises
     ------
@@ -200,9 +204,15 @@ class DosSchedule:
     (2, 0.2)
     """
 
-    __slots__ = ("_starts", "_lengths")
+    __slots__ = ("_starts", "_lengths", "horizon")
 
-    def __init__(self, intervals: Iterable = ()):
+    def __init__(self, intervals: Iterable = (), horizon: float | None = None):
+        if horizon is not None:
+            if isinstance(horizon, bool) or not isinstance(horizon, numbers.Real) \
+                    or not (math.isfinite(horizon) and horizon > 0):
+                raise ConfigError("horizon", f"expected a finite time > 0 in seconds, got {horizon!r}")
+            horizon = float(horizon)
+        self.horizon = horizon
         try:
             arr = np.array(intervals, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -300,23 +310,26 @@ class DosSchedule:
         edges = np.diff(padded)
         k0 = np.flatnonzero(edges == 1)          # first jammed instant of each run
         k_end = np.flatnonzero(edges == -1)      # one past the last one
-        return cls(np.column_stack((k0 * dt, (k_end - k0) * dt)))
+        return cls(np.column_stack((k0 * dt, (k_end - k0) * dt)), horizon=(arr.size - 1) * dt if arr.size > 1 else None)
 
     @classmethod
     def from_dict(cls, data: Mapping) -> "DosSchedule":
         """Inverse of :meth:`to_dict`: ``{"intervals": [[start, length], ...]}``."""
         if not isinstance(data, Mapping):
             raise ConfigError("dos", f"expected a table/dict, got {type(data).__name__}")
-        unknown = set(data) - {"intervals"}
+        unknown = set(data) - {"intervals", "horizon"}
         if unknown:
-            raise ConfigError("dos", f"unknown keys {sorted(unknown)}; expected only 'intervals'")
-        return cls(data.get("intervals", ()))
+            raise ConfigError("dos", f"unknown keys {sorted(unknown)}; expected 'intervals' and optionally 'horizon'")
+        return cls(data.get("intervals", ()), horizon=data.get("horizon"))
 
     # ------------------------------------------------------------------ basic access
 
     def to_dict(self) -> dict:
-        """``{"intervals": [[start, length], ...]}`` with plain floats (JSON/TOML-ready)."""
-        return {"intervals": [[float(s), float(l)] for s, l in zip(self._starts, self._lengths)]}
+        """``{"intervals": [[start, length], ...]}`` (plus ``"horizon"`` when set), plain floats."""
+        out = {"intervals": [[float(s), float(l)] for s, l in zip(self._starts, self._lengths)]}
+        if self.horizon is not None:
+            out["horizon"] = self.horizon
+        return out
 
     @property
     def intervals(self) -> np.ndarray:
@@ -362,12 +375,13 @@ class DosSchedule:
         """Schedule jammed where either is; back-to-back pieces merge, overlaps raise."""
         if not isinstance(other, DosSchedule):
             raise ConfigError("other", f"expected a DosSchedule, got {type(other).__name__}")
-        return DosSchedule(np.concatenate((self.intervals, other.intervals)))
+        horizons = [h for h in (self.horizon, other.horizon) if h is not None]
+        return DosSchedule(np.concatenate((self.intervals, other.intervals)), horizon=max(horizons, default=None))
 
     def scaled(self, factor: float) -> "DosSchedule":
         """Time-scaled copy (starts and lengths times ``factor > 0``)."""
         f = _real("factor", factor, minimum=0.0, strict=True)
-        return DosSchedule(self.intervals * f)
+        return DosSchedule(self.intervals * f, horizon=None if self.horizon is None else self.horizon * f)
 
     # ------------------------------------------------------------------ the discrete view
 
@@ -579,7 +593,7 @@ def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.
     count = max(0, math.ceil((h - ph) / p))
     starts = ph + p * np.arange(count, dtype=np.float64)
     starts = starts[starts < h]
-    return DosSchedule(np.column_stack((starts, np.full(starts.size, d * p))))
+    return DosSchedule(np.column_stack((starts, np.full(starts.size, d * p))), horizon=h)
 
 
 def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
@@ -665,7 +679,7 @@ def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
     if q == 0:
         if J != 0.0:
             raise ConfigError("jammed_time", "must be 0 when n_intervals is 0")
-        return DosSchedule.none()
+        return DosSchedule((), horizon=h)
     if J >= span:
         raise ConfigError("jammed_time", f"must be < horizon - t0 = {span!r} (need some DoS-free time), got {J!r}")
     if q * lmin > J * (1 + 1e-12):
@@ -689,7 +703,7 @@ def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
     over = starts[-1] + lengths[-1] - h
     if over > 0:
         starts[-1] -= over
-    return DosSchedule(np.column_stack((starts, lengths)))
+    return DosSchedule(np.column_stack((starts, lengths)), horizon=h)
 
 
 def _grid_schedule(h, q, J, dt, gen, quantize, lmin, gmin, alpha) -> DosSchedule:
@@ -727,4 +741,4 @@ def _grid_schedule(h, q, J, dt, gen, quantize, lmin, gmin, alpha) -> DosSchedule
     extra = gen.multinomial(slack, gen.dirichlet(np.full(q + 1, alpha)))
     k = k_first_min + extra[0] + np.concatenate(([0], np.cumsum(adv[:-1] + extra[1:q])))
     starts = (k + 0.5) * dt
-    return DosSchedule(np.column_stack((starts, lengths)))
+    return DosSchedule(np.column_stack((starts, lengths)), horizon=h)

@@ -531,3 +531,19 @@ def test_consensus_gain_large_sparse_graph_matches_dense_path():
     np.testing.assert_allclose(K_sparse, K_dense, rtol=1e-6)
     rho_J = max(max(abs(np.linalg.eigvals(A - li * B @ K_sparse))) for li in exact[1:])
     assert rho_J < 1
+
+
+def test_analyze_takes_the_horizon_from_a_generated_schedule():
+    """analyze(scenario, dos) works as the issue writes it: the generator records its horizon."""
+    import qcdos
+
+    ex = qcdos.examples.paper_general(seed=0)
+    implicit = analyze(ex.scenario, ex.dos, C_x0=1.0)
+    explicit = analyze(ex.scenario, ex.dos, C_x0=1.0, horizon=10.0)
+    assert ex.dos.horizon == 10.0
+    assert implicit.to_dict() == explicit.to_dict()
+    with pytest.raises(ConfigError, match="no horizon of its own") as err:
+        analyze(ex.scenario, DosSchedule([(0.5, 0.2)]))
+    assert err.value.field == "horizon"
+    assert DosSchedule.from_steps([False, True, False], 0.1).horizon == pytest.approx(0.2)
+    assert DosSchedule.from_dict(ex.dos.to_dict()).horizon == 10.0
