@@ -9,4 +9,4 @@ jobs=${QCDOS_JOBS:-2}
 cmake -S . -B build/ctest -DQCDOS_BUILD_TESTS=ON -DQCDOS_SANITIZE=ON -DCMAKE_BUILD_TYPE=Debug
 cmake --build build/ctest -j "$jobs"
 ctest --test-dir build/ctest --output-on-failure -j "$jobs"
-python -m pytest
+"$(command -v python || command -v python3)" -m pytest

@@ -49,6 +49,13 @@ add_test(NAME consumer_add_subdirectory
     -DEigen3_DIR=${Eigen3_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/subproject/run_subproject.cmake)
 
+# Eigen from the cmeel-eigen wheel when the system has none (what `pip install .`
+# relies on); skipped when the wheel is not installed.
+add_test(NAME eigen_fallback_cmeel
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/eigen_fallback/run.sh ${PROJECT_SOURCE_DIR}
+          ${CMAKE_CURRENT_BINARY_DIR}/eigen_fallback_work)
+set_tests_properties(eigen_fallback_cmeel PROPERTIES SKIP_RETURN_CODE 77)
+
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mcu/CMakeLists.txt)
   add_subdirectory(mcu)
 endif()
