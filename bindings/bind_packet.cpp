@@ -46,16 +46,18 @@ void bind_packet(py::module_& m) {
         if (sender < 0 || sender > 0xFFFF) raise_config("sender", "expected an id in [0, 65535]");
         if (step < 0 || step > 0xFFFFFFFFLL) raise_config("step", "expected an instant number in [0, 2^32 - 1]");
         if (sync < 0 || sync > 255) raise_config("sync", "expected a byte in [0, 255]");
-        auto arr = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(indices_obj);
-        if (!arr || arr.ndim() != 1) raise_config("indices", "expected a 1-D integer array of length n");
-        std::vector<std::int32_t> z(static_cast<std::size_t>(arr.size()));
-        for (py::ssize_t i = 0; i < arr.size(); ++i) {
-          const long long v = arr.data()[i];
+        // No forcecast: 1.7 must not silently become 1 (to_integer_array refuses
+        // non-integer values, bools and non-numeric input with ConfigError("indices")).
+        const auto idx = qcdos::bindings::to_integer_array(indices_obj, "indices");
+        if (idx.shape.size() != 1) raise_config("indices", "expected a 1-D integer array of length n");
+        std::vector<std::int32_t> z(idx.values.size());
+        for (std::size_t i = 0; i < idx.values.size(); ++i) {
+          const long long v = idx.values[i];
           if (v < -R || v > R)
             raise_error("PacketError", "index " + std::to_string(v) + " at position " + std::to_string(i) +
                                            " is outside [-R, R] = [" + std::to_string(-R) + ", " + std::to_string(R) + "]",
                         Status::packet_index_out_of_range);
-          z[static_cast<std::size_t>(i)] = static_cast<std::int32_t>(v);
+          z[i] = static_cast<std::int32_t>(v);
         }
         std::vector<std::uint8_t> buffer(packet_size(z.size(), static_cast<std::int32_t>(R)));
         std::size_t written = 0;

@@ -8,7 +8,10 @@
 
 namespace py = pybind11;
 using namespace qcdos;
+using qcdos::bindings::number_text;
 using qcdos::bindings::raise_config;
+using qcdos::bindings::to_config_scalar;
+using qcdos::bindings::to_scalar_saturating;
 
 namespace {
 
@@ -19,11 +22,36 @@ UniformQuantizer<Scalar> make_quantizer(py::object R_obj, double sigma) {
   const long long R = R_obj.cast<long long>();
   if (R < 1 || R > kMaxQuantizerR)
     raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
-  if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "expected a finite value > 0, got " + std::to_string(sigma));
+  if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "expected a finite value > 0, got " + number_text(sigma));
+  const Scalar s = to_config_scalar<Scalar>(sigma, "sigma");  // float: finite normal, else ConfigError
   UniformQuantizer<Scalar> q;
-  if (q.configure(static_cast<std::int32_t>(R), static_cast<Scalar>(sigma)) != Status::ok)
+  if (q.configure(static_cast<std::int32_t>(R), s) != Status::ok)
     raise_config("sigma", "(2R+1)*sigma is not finite in this float type");
   return q;
+}
+
+/// chi as the working type: Python numbers and arrays go through double and
+/// then to_scalar_saturating (float: |chi| > FLT_MAX becomes +-inf, never UB).
+template <class Scalar>
+Scalar chi_scalar(py::handle chi) {
+  return to_scalar_saturating<Scalar>(chi.cast<double>());
+}
+
+template <class Scalar>
+std::vector<Scalar> chi_values(py::handle chi, std::vector<py::ssize_t>& shape) {
+  auto arr = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(chi);
+  if (!arr) {
+    PyErr_Clear();
+    raise_config("chi", "expected a float or an array of floats");
+  }
+  shape.assign(arr.shape(), arr.shape() + arr.ndim());
+  std::vector<Scalar> out(static_cast<std::size_t>(arr.size()));
+  for (py::ssize_t i = 0; i < arr.size(); ++i) out[static_cast<std::size_t>(i)] = to_scalar_saturating<Scalar>(arr.data()[i]);
+  return out;
+}
+
+std::string range_text(std::int32_t R) {
+  return "[-R, R] = [" + std::to_string(-static_cast<long long>(R)) + ", " + std::to_string(R) + "]";
 }
 
 template <class Scalar>
@@ -40,15 +68,12 @@ void bind_quantizer_type(py::module_& m, const char* name) {
           "index",
           [](const Q& q, py::object chi) -> py::object {
             if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi))
-              return py::int_(q.index(static_cast<Scalar>(chi.cast<double>())));
-            auto arr = py::array_t<Scalar, py::array::forcecast>::ensure(chi);
-            if (!arr) raise_config("chi", "expected a float or an array of floats");
-            auto flat = arr.reshape({arr.size()});
-            py::array_t<std::int32_t> out(arr.size());
-            auto in = flat.template unchecked<Scalar, 1>();
+              return py::int_(q.index(chi_scalar<Scalar>(chi)));
+            std::vector<py::ssize_t> shape;
+            const std::vector<Scalar> in = chi_values<Scalar>(chi, shape);
+            py::array_t<std::int32_t> out(static_cast<py::ssize_t>(in.size()));
             auto o = out.mutable_unchecked<1>();
-            for (py::ssize_t i = 0; i < arr.size(); ++i) o(i) = q.index(in(i));
-            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
+            for (std::size_t i = 0; i < in.size(); ++i) o(static_cast<py::ssize_t>(i)) = q.index(in[i]);
             return out.reshape(shape);
           },
           py::arg("chi"), "Index z of q_R(chi) (int for a scalar, int32 array for an array).")
@@ -57,39 +82,44 @@ void bind_quantizer_type(py::module_& m, const char* name) {
           [](const Q& q, py::object chi) -> py::object {
             bool overflow = false;
             if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi)) {
-              q.index(static_cast<Scalar>(chi.cast<double>()), overflow);
+              q.index(chi_scalar<Scalar>(chi), overflow);
               return py::bool_(overflow);
             }
-            auto arr = py::array_t<Scalar, py::array::forcecast>::ensure(chi);
-            if (!arr) raise_config("chi", "expected a float or an array of floats");
-            auto flat = arr.reshape({arr.size()});
-            py::array_t<bool> out(arr.size());
-            auto in = flat.template unchecked<Scalar, 1>();
+            std::vector<py::ssize_t> shape;
+            const std::vector<Scalar> in = chi_values<Scalar>(chi, shape);
+            py::array_t<bool> out(static_cast<py::ssize_t>(in.size()));
             auto o = out.mutable_unchecked<1>();
-            for (py::ssize_t i = 0; i < arr.size(); ++i) {
-              q.index(in(i), overflow);
-              o(i) = overflow;
+            for (std::size_t i = 0; i < in.size(); ++i) {
+              q.index(in[i], overflow);
+              o(static_cast<py::ssize_t>(i)) = overflow;
             }
-            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
             return out.reshape(shape);
           },
           py::arg("chi"), "True where |chi| > (2R+1) sigma or chi is NaN (overflow).")
       .def(
           "value",
           [](const Q& q, py::object z) -> py::object {
-            if (py::isinstance<py::int_>(z)) return py::float_(static_cast<double>(q.value(z.cast<std::int32_t>())));
-            auto arr = py::array_t<std::int64_t, py::array::forcecast>::ensure(z);
-            if (!arr) raise_config("z", "expected an integer or an integer array");
-            auto flat = arr.reshape({arr.size()});
-            py::array_t<Scalar> out(arr.size());
-            auto in = flat.template unchecked<std::int64_t, 1>();
-            auto o = out.template mutable_unchecked<1>();
-            for (py::ssize_t i = 0; i < arr.size(); ++i) {
-              if (in(i) < -q.R() || in(i) > q.R()) raise_config("z", "index outside [-R, R]");
-              o(i) = q.value(static_cast<std::int32_t>(in(i)));
+            if (py::isinstance<py::int_>(z) && !py::isinstance<py::bool_>(z)) {
+              // Python int: any size; range-check before narrowing (2**40 must not
+              // escape as a cast RuntimeError, 100 with R = 5 must not pass).
+              int overflow = 0;
+              const long long v = PyLong_AsLongLongAndOverflow(z.ptr(), &overflow);
+              if (overflow != 0 || v < -q.R() || v > q.R())
+                raise_config("z", "index " + std::string(py::str(z)) + " is outside " + range_text(q.R()));
+              return py::float_(static_cast<double>(q.value(static_cast<std::int32_t>(v))));
             }
-            std::vector<py::ssize_t> shape(arr.shape(), arr.shape() + arr.ndim());
-            return out.reshape(shape);
+            // Arrays: integer values only (1.5 is refused, not truncated).
+            const auto idx = qcdos::bindings::to_integer_array(z, "z");
+            py::array_t<Scalar> out(static_cast<py::ssize_t>(idx.values.size()));
+            auto o = out.template mutable_unchecked<1>();
+            for (std::size_t i = 0; i < idx.values.size(); ++i) {
+              const long long v = idx.values[i];
+              if (v < -q.R() || v > q.R())
+                raise_config("z", "index " + std::to_string(v) + " at position " + std::to_string(i) + " is outside " +
+                                      range_text(q.R()));
+              o(static_cast<py::ssize_t>(i)) = q.value(static_cast<std::int32_t>(v));
+            }
+            return out.reshape(idx.shape);
           },
           py::arg("z"), "q_R value 2 sigma z of an index (or array of indices).")
       .def("__repr__", [name](const Q& q) {
@@ -105,7 +135,12 @@ void bind_zoom_type(py::module_& m, const char* name) {
              Z z;
              if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
              if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
-             if (z.configure(static_cast<Scalar>(theta0), static_cast<Scalar>(gamma1), static_cast<Scalar>(gamma2)) != Status::ok)
+             // float: each must be a finite normal float32 (no UB cast, no silent 0/inf).
+             const Scalar t0 = to_config_scalar<Scalar>(theta0, "theta0");
+             const Scalar g1 = to_config_scalar<Scalar>(gamma1, "gamma1");
+             const Scalar g2 = to_config_scalar<Scalar>(gamma2, "gamma2");
+             if (Scalar(g1) >= Scalar(1)) raise_config("gamma1", "rounds to 1 in float32; must satisfy 0 < gamma1 < 1");
+             if (z.configure(t0, g1, g2) != Status::ok)
                raise_config("theta0", "must be finite and within the guard range [min normal, 1/min normal]");
              return z;
            }),

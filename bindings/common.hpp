@@ -6,7 +6,12 @@
 #include <pybind11/pybind11.h>
 
 #include <Eigen/Core>
+#include <cmath>
+#include <cstdint>
+#include <limits>
 #include <string>
+#include <type_traits>
+#include <vector>
 
 #include "qcdos/status.hpp"
 
@@ -27,6 +32,106 @@ namespace py = pybind11;
   py::object exc = type(field, message);
   PyErr_SetObject(type.ptr(), exc.ptr());
   throw py::error_already_set();
+}
+
+/// Shortest round-trip text of a double (Python's repr), for error messages.
+inline std::string number_text(double v) { return std::string(py::repr(py::float_(v))); }
+
+/// A data value (chi) as float without undefined behaviour: `static_cast<float>`
+/// of a double outside float's range is UB in C++, so magnitudes above FLT_MAX
+/// saturate to +-inf (the quantizer then saturates to +-R and flags overflow,
+/// which is what float firmware holding an overflowed value would see). NaN
+/// stays NaN; everything else is rounded to nearest as usual.
+inline float to_float_saturating(double v) noexcept {
+  constexpr double kMax = static_cast<double>(std::numeric_limits<float>::max());
+  if (std::isnan(v)) return std::numeric_limits<float>::quiet_NaN();
+  if (v > kMax) return std::numeric_limits<float>::infinity();
+  if (v < -kMax) return -std::numeric_limits<float>::infinity();
+  return static_cast<float>(v);
+}
+
+/// A data value in the working type: identity for double, saturating for float.
+template <class Scalar>
+Scalar to_scalar_saturating(double v) noexcept {
+  if constexpr (std::is_same_v<Scalar, float>)
+    return to_float_saturating(v);
+  else
+    return static_cast<Scalar>(v);
+}
+
+/// A configuration value (sigma, theta0, gamma) in the working type. For float
+/// it must be a finite normal float (FLT_MIN <= |v| <= FLT_MAX, or 0), else
+/// ConfigError(field); a silent conversion to inf, a subnormal or 0 would be a
+/// different configuration from the one asked for. Identity for double.
+template <class Scalar>
+Scalar to_config_scalar(double v, const char* field) {
+  if constexpr (std::is_same_v<Scalar, float>) {
+    const double a = std::fabs(v);
+    if (!std::isfinite(v) || a > static_cast<double>(std::numeric_limits<float>::max()) ||
+        (a != 0.0 && a < static_cast<double>(std::numeric_limits<float>::min())))
+      raise_config(field, "expected a value representable as a finite normal float32 (magnitude in [" +
+                              number_text(std::numeric_limits<float>::min()) + ", " +
+                              number_text(std::numeric_limits<float>::max()) + "]), got " + number_text(v));
+    return static_cast<float>(v);
+  } else {
+    return static_cast<Scalar>(v);
+  }
+}
+
+/// Integer values of an index argument, flattened (C order), with its shape.
+struct IntegerArray {
+  std::vector<long long> values;
+  std::vector<py::ssize_t> shape;
+};
+
+/// Converts `obj` (int, sequence or array) to integers without truncation:
+/// integer dtypes are taken as they are; float entries must be finite and
+/// integral (1.0 is accepted, 1.7 is not); bools, complex, strings and objects
+/// (e.g. Python ints beyond int64) raise ConfigError(field). Range checks
+/// against [-R, R] are the caller's.
+inline IntegerArray to_integer_array(py::handle obj, const char* field) {
+  if (py::isinstance<py::bool_>(obj))
+    raise_config(field, "expected integers, got a bool");
+  py::array arr;
+  try {
+    arr = py::module_::import("numpy").attr("asarray")(obj);
+  } catch (py::error_already_set&) {
+    raise_config(field, "expected an integer or an array of integers");
+  }
+  IntegerArray out;
+  out.shape.assign(arr.shape(), arr.shape() + arr.ndim());
+  const py::ssize_t size = arr.size();
+  out.values.resize(static_cast<std::size_t>(size));
+  const char kind = arr.dtype().kind();
+  if (kind == 'i') {
+    auto a = py::array_t<std::int64_t, py::array::c_style | py::array::forcecast>::ensure(arr);
+    for (py::ssize_t i = 0; i < size; ++i) out.values[static_cast<std::size_t>(i)] = a.data()[i];
+  } else if (kind == 'u') {
+    auto a = py::array_t<std::uint64_t, py::array::c_style | py::array::forcecast>::ensure(arr);
+    for (py::ssize_t i = 0; i < size; ++i) {
+      const std::uint64_t v = a.data()[i];
+      if (v > static_cast<std::uint64_t>(std::numeric_limits<long long>::max()))
+        raise_config(field, "value " + std::to_string(v) + " at position " + std::to_string(i) +
+                                " is outside the int64 range");
+      out.values[static_cast<std::size_t>(i)] = static_cast<long long>(v);
+    }
+  } else if (kind == 'f') {
+    auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(arr);
+    for (py::ssize_t i = 0; i < size; ++i) {
+      const double v = a.data()[i];
+      // [-2^63, 2^63): the doubles that convert to long long without UB.
+      if (!std::isfinite(v) || std::floor(v) != v || v < -9223372036854775808.0 || v >= 9223372036854775808.0)
+        raise_config(field, "expected integer values, got " + number_text(v) + " at position " + std::to_string(i) +
+                                " (non-integer indices are refused, not truncated)");
+      out.values[static_cast<std::size_t>(i)] = static_cast<long long>(v);
+    }
+  } else if (kind == 'b') {
+    raise_config(field, "expected integers, got a bool array");
+  } else {
+    raise_config(field, "expected integers in the int64 range, got an array of dtype " +
+                            std::string(py::str(arr.dtype())));
+  }
+  return out;
 }
 
 inline std::string shape_text(Eigen::Index rows, Eigen::Index cols) {

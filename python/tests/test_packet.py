@@ -1,5 +1,7 @@
 """Packet wire format: round trips for R = 1 .. 2^20 and every rejection path."""
 
+import math
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,25 @@ def test_encode_refusals():
         assert e.value.field == field
     with pytest.raises(qcdos.ConfigError):
         qcdos.encode_packet(1, 1, [[1, 2]], 5)
+
+
+def test_encode_refuses_non_integer_indices():
+    # Non-integer values used to be truncated silently (1.7 -> 1) by a forcecast.
+    for bad in ([1.7], [0.5, 1], np.array([-2.25]), [math.nan], [math.inf], [True], np.array([False, True]),
+                ["1"], [2**70], [1 + 2j]):
+        with pytest.raises(qcdos.ConfigError) as err:
+            qcdos.encode_packet(1, 1, bad, 5)
+        assert err.value.field == "indices", bad
+    # Integer dtypes and exactly integral floats are accepted, with the same bytes.
+    ref = qcdos.encode_packet(1, 1, np.array([3, -5], dtype=np.int32), 5)
+    for ok in ([3, -5], np.array([3, -5], dtype=np.int8), np.array([3.0, -5.0]), np.array([3, -5], dtype=np.int64),
+               np.array([3, -5], dtype=np.float32)):
+        assert qcdos.encode_packet(1, 1, ok, 5) == ref
+    assert qcdos.encode_packet(1, 1, np.array([3, 5], dtype=np.uint16), 5) == qcdos.encode_packet(1, 1, [3, 5], 5)
+    # Integral but out of range stays a PacketError (unsigned beyond int64 is a ConfigError).
+    for big in ([6.0], [2**40], np.array([-6], dtype=np.int16)):
+        with pytest.raises(qcdos.PacketError) as perr:
+            qcdos.encode_packet(1, 1, big, 5)
+        assert perr.value.status == "packet_index_out_of_range"
+    with pytest.raises(qcdos.ConfigError):
+        qcdos.encode_packet(1, 1, np.array([2**64 - 1], dtype=np.uint64), 5)

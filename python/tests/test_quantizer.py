@@ -28,7 +28,10 @@ def test_interval_boundaries(R, sigma):
         assert q.index(-math.nextafter(lo, 0)) == -(m - 1)
         assert q.index(math.nextafter(hi, 0)) == m
         assert q.index(hi) == min(m + 1, R)
+        assert q.index(-math.nextafter(hi, 0)) == -m  # odd symmetry at the upper boundary too
+        assert q.index(-hi) == -min(m + 1, R)
         assert q.value(m) == 2 * sigma * m
+        assert q.value(-m) == -2 * sigma * m
 
 
 def test_saturation_and_overflow_flag():
@@ -91,3 +94,59 @@ def test_zoom_parameter_guards_float32():
     assert z.theta == qcdos.ZoomParameterF32.max_theta and math.isfinite(z.theta)
     with pytest.raises(qcdos.ConfigError):
         qcdos.ZoomParameter(1.0, 1.0, 2.0)
+
+
+@pytest.mark.parametrize("cls", [qcdos.Quantizer, qcdos.QuantizerF32])
+def test_value_range_checks_python_ints(cls):
+    q = cls(5, 0.5)
+    assert q.value(5) == 5.0 and q.value(-5) == -5.0 and q.value(0) == 0.0
+    # A Python int outside [-R, R] used to pass (100 -> 100.0) or escape as RuntimeError (2**40).
+    for z in (6, -6, 100, 2**31, 2**40, -(2**40), 2**100):
+        with pytest.raises(qcdos.ConfigError) as err:
+            q.value(z)
+        assert err.value.field == "z"
+        assert "[-5, 5]" in str(err.value)
+    for z in ([6], np.array([0, -100]), np.array([2**40])):
+        with pytest.raises(qcdos.ConfigError) as err:
+            q.value(z)
+        assert err.value.field == "z" and "[-5, 5]" in str(err.value)
+    # The array path refuses non-integer values instead of truncating them.
+    for z in ([1.5], np.array([0.0, -2.5]), [True], np.array([True])):
+        with pytest.raises(qcdos.ConfigError) as err:
+            q.value(z)
+        assert err.value.field == "z"
+    with pytest.raises(qcdos.ConfigError):
+        q.value(True)
+    assert np.array_equal(q.value(np.array([[1.0, -2.0], [3, 0]])), [[1.0, -2.0], [3.0, 0.0]])
+
+
+def test_float32_data_values_saturate_instead_of_ub():
+    # chi beyond float's range converts to +-inf: index +-R and the overflow flag.
+    q = qcdos.QuantizerF32(5, 0.5)
+    for huge in (1e300, 1e39, 3.5e38, 1.7976931348623157e308):
+        assert q.index(huge) == 5 and q.index(-huge) == -5
+        assert q.saturates(huge) and q.saturates(-huge)
+    chi = np.array([1e300, -1e300, 1.0, 3.4e38, -1e39, math.nan])
+    assert q.index(chi).tolist() == [5, -5, 1, 5, -5, 5]
+    assert q.saturates(chi).tolist() == [True, True, False, True, True, True]
+    assert q.index(np.float64(2.0)) == 2  # in-range doubles round as before
+
+
+@pytest.mark.parametrize("sigma", [1e300, 3.5e38, 1e-39, 1e-300, 5e-324])
+def test_float32_sigma_must_be_a_normal_float(sigma):
+    with pytest.raises(qcdos.ConfigError) as err:
+        qcdos.QuantizerF32(3, sigma)
+    assert err.value.field == "sigma"
+    assert qcdos.Quantizer(3, sigma if sigma < 1e300 else 1e-3).sigma > 0  # double accepts what it represents
+
+
+@pytest.mark.parametrize("args, field", [((1e300, 0.5, 2.0), "theta0"), ((1e39, 0.5, 2.0), "theta0"),
+                                         ((1e-300, 0.5, 2.0), "theta0"), ((1.0, 1e-300, 2.0), "gamma1"),
+                                         ((1.0, 1e-40, 2.0), "gamma1"), ((1.0, 1 - 1e-12, 2.0), "gamma1"),
+                                         ((1.0, 0.5, 1e300), "gamma2"), ((1.0, 0.5, 1e-45), "gamma2")])
+def test_zoom_parameter_f32_config_must_be_a_normal_float(args, field):
+    with pytest.raises(qcdos.ConfigError) as err:
+        qcdos.ZoomParameterF32(*args)
+    assert err.value.field == field
+    z = qcdos.ZoomParameterF32(1.0, 0.85, 1.4)
+    assert z.theta == 1.0
