@@ -46,8 +46,9 @@ class Agent {
     Scalar weight = Scalar(0);
     StateDecoder<Scalar, StateSize> decoder;
     Indices z;                ///< indices received for the current instant
-    std::uint32_t last_step = 0;  ///< last instant a packet from this sender was accepted
-    bool arrived = false;
+    /// Last instant a packet from this sender was accepted: it arrived for the
+    /// current instant exactly when last_step == step() (instants start at 1).
+    std::uint32_t last_step = 0;
   };
 
   /// Binds the agent to a model (which must outlive it) and its neighbour list
@@ -97,7 +98,6 @@ class Agent {
       nb.decoder.reset();
       nb.z.setZero();
       nb.last_step = 0;
-      nb.arrived = false;
     }
     observer_.start(*model_, y0);
     u_.setZero();
@@ -127,7 +127,6 @@ class Agent {
     observer_.advance(*model_, y_now_, u_);
     overflow_ = encoder_.encode(model_->A, observer_.estimate(), zoom_.theta(), model_->quantizer);
     if (overflow_) ++overflow_count_;
-    for (Neighbour& nb : neighbours_) nb.arrived = false;
     arrived_count_ = 0;
     phase_ = Phase::prepared;
     return overflow_ ? Status::quantizer_overflow : Status::ok;
@@ -236,16 +235,19 @@ class Agent {
   // stale, sync byte, index range — in that order; nothing changes on refusal.
   Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
     Status verdict = Status::ok;
-    if (slot.arrived || (header.step == slot.last_step && header.step != 0)) {
+    if (header.step == slot.last_step && header.step != 0) {  // again this instant, or a replay of the last accepted one
       verdict = Status::packet_repeated;
     } else if (header.step != step_) {
       verdict = Status::packet_stale_step;
     } else if (header.sync != sync_byte_for_current()) {
       verdict = Status::packet_sync_mismatch;
     } else {
-      const std::int32_t R = model_->quantizer.R();
+      // z ∈ [−R, R] ⇔ z + R ∈ [0, 2R]; unsigned arithmetic wraps instead of overflowing.
+      const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer.R());
+      bool out_of_range = false;
       for (Eigen::Index c = 0; c < slot.z.size(); ++c)
-        if (indices[c] < -R || indices[c] > R) verdict = Status::packet_index_out_of_range;
+        out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
+      if (out_of_range) verdict = Status::packet_index_out_of_range;
     }
     if (verdict != Status::ok) {
       ++rejected_count_;
@@ -253,7 +255,6 @@ class Agent {
       return verdict;
     }
     for (Eigen::Index c = 0; c < slot.z.size(); ++c) slot.z(c) = indices[c];
-    slot.arrived = true;
     slot.last_step = header.step;
     ++arrived_count_;
     return Status::ok;
