@@ -71,18 +71,29 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     U = int(jam[1:].sum())
     S = steps - U
 
-    d = trace.disagreement()
+    # Raw values (masked=False): the ratio must stay a number; where the float type
+    # no longer resolves delta the report says so explicitly (final_resolution_lost,
+    # last_resolved_*) instead of passing NaN or noise along silently.
+    d = trace.disagreement(masked=False)
+    lost_at = np.asarray(trace.resolution_lost, bool)
     d0 = float(d[0])
     dT = float(d[-1])
     ratio = dT / d0 if d0 > 0 else float("nan")
-    lost = bool(np.asarray(trace.resolution_lost).any())
+    lost = bool(lost_at.any())
+    final_lost = bool(lost_at[-1])
+    lost_idx = np.flatnonzero(lost_at)
+    resolved_idx = np.flatnonzero(~lost_at)
+    last_resolved = int(resolved_idx[-1]) if resolved_idx.size else None
+    last_resolved_ratio = (float(d[last_resolved]) / d0 if last_resolved is not None and d0 > 0
+                           else float("nan"))
     finite = bool(np.all(np.isfinite(trace.x)))
     zmax = int(np.abs(trace.z).max())
     ovf = np.asarray(trace.overflow, bool)
     ovf_instants = np.flatnonzero(ovf.any(axis=1))
     bits = int(math.ceil(math.log2(2 * sc.R + 1)))
     consensus = bool(finite and not lost and ratio <= CONSENSUS_RATIO)
-    diverged = bool((not finite) or ratio > 1.0)
+    # A final ratio made of rounding noise is no evidence of divergence either.
+    diverged = bool((not finite) or (not final_lost and ratio > 1.0))
 
     rho_A = float(np.max(np.abs(np.linalg.eigvals(sc.A))))
     lam = np.linalg.eigvalsh(sc.laplacian.toarray() if hasattr(sc.laplacian, "toarray") else sc.laplacian)
@@ -119,6 +130,10 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
         "outcome": {
             "initial_disagreement": d0, "final_disagreement": dT, "disagreement_ratio": ratio,
             "consensus": consensus, "diverged": diverged, "resolution_lost": lost,
+            "final_resolution_lost": final_lost,
+            "resolution_lost_instants": int(lost_idx.size),
+            "resolution_lost_from": int(lost_idx[0]) if lost_idx.size else None,
+            "last_resolved_instant": last_resolved, "last_resolved_ratio": last_resolved_ratio,
             "max_abs_index": zmax, "R": sc.R, "index_fraction_of_R": zmax / sc.R,
             "overflow_count": int(ovf.sum()), "overflow_instants": ovf_instants.tolist(),
             "bits_per_component": bits, "bits_per_transmission": bits * sc.n,
@@ -150,16 +165,26 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
 def _verdict(rep) -> list[str]:
     o, u, dos, des = rep["outcome"], rep["unquantized"], rep["dos"], rep.get("design", {})
     out = []
+    final_lost = o.get("final_resolution_lost", False)
     if o["consensus"]:
         out.append(f"Consensus reached: max|delta| fell to {o['disagreement_ratio']:.3g} of its initial value "
                    f"(threshold {CONSENSUS_RATIO:g}).")
+    elif final_lost and not o["diverged"]:
+        lr = o["last_resolved_instant"]
+        last = ("no instant is resolved" if lr is None else
+                f"the last resolved instant, k = {lr}, shows {_g3(o['last_resolved_ratio'])} of the initial value")
+        out.append("Consensus cannot be judged at the horizon: float resolution of delta = x - mean(x) is lost "
+                   f"at the final instant, so the final/initial ratio {o['disagreement_ratio']:.3g} is rounding "
+                   f"noise, not a measurement; {last}.")
     elif o["diverged"]:
         out.append(f"Consensus FAILED: max|delta| grew to {o['disagreement_ratio']:.3g} times its initial value.")
     else:
         out.append(f"Consensus not reached within the horizon: max|delta| is {o['disagreement_ratio']:.3g} "
                    f"of its initial value (threshold {CONSENSUS_RATIO:g}).")
-    if o["resolution_lost"]:
-        out.append("Float resolution of delta = x - mean(x) was lost; late disagreement values are rounding noise.")
+    if o["resolution_lost"] and not final_lost:
+        out.append(f"Float resolution of delta = x - mean(x) was lost at {o.get('resolution_lost_instants', '?')} "
+                   f"instant(s) (first k = {o.get('resolution_lost_from')}); disagreement values there are "
+                   "rounding noise (the final instant is resolved).")
     out.append(f"DoS generated: n = {dos['n']}, |Xi| = {dos['jammed_time']:.4g} s, level Delta/tau_D + 1/T = "
                f"{dos['level']:.4g}; {dos['jammed_instants']} of {dos['steps']} instants jammed "
                f"({dos['jammed_fraction']:.3f}).")
@@ -170,7 +195,8 @@ def _verdict(rep) -> list[str]:
                    f"-ln rho(J)/(ln rho(A) - ln rho(J)) = {cf:.4f}; predicted factor rho(J)^S rho(A)^U = "
                    f"{u['rho_J']:.4g}^{u['successful']} * {u['rho_A']:.4g}^{u['jammed']} = "
                    f"{u['predicted_factor']:.3g}" + ("" if u["exact_per_mode"] else " (spectral-radius estimate)")
-                   + f"; measured {o['disagreement_ratio']:.3g}.")
+                   + f"; measured {o['disagreement_ratio']:.3g}"
+                   + (" (rounding noise: final instant not resolved)." if final_lost else "."))
     out.append(f"Quantizer: largest |index| {o['max_abs_index']} of R = {o['R']}, {o['overflow_count']} "
                f"overflow(s), {o['bits_per_transmission']} bits per transmission.")
     if "R_below_theorem1_factor" in des:
@@ -182,6 +208,10 @@ def _verdict(rep) -> list[str]:
         out.append(f"DoS level {dos['level']:.4g} is {rel} the theoretical sufficient bound {bound:.4g} "
                    + ("((67), Prop. 2)." if des.get("route") == "proposition2" else "((DoS bound), Thm 1)."))
     return out
+
+
+def _g3(v):
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
 
 
 def _fmt(v):

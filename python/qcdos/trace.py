@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -52,7 +53,9 @@ class Trace:
         Packets rejected at k because the sender's sync byte differed.
     resolution_lost : ndarray of bool, shape (steps+1,)
         The float type no longer resolves delta = x - mean relative to |x|
-        (see :meth:`resolution_limit`); disagreement values there are noise.
+        (see :func:`resolution_lost`); delta there is rounding noise, so
+        :meth:`disagreement` and :attr:`delta_resolved` are NaN there
+        (:attr:`delta` and ``disagreement(masked=False)`` keep the raw values).
     backend, mode : str
         Which implementation produced the trace.
     copy_mismatches : ndarray of int64, shape (steps+1,)
@@ -102,30 +105,91 @@ class Trace:
 
     @property
     def delta(self) -> np.ndarray:
-        """delta_i(k) = x_i(k) - mean_j x_j(k), shape (steps+1, N, n)."""
-        return self.x - self.x.mean(axis=1, keepdims=True)
+        """delta_i(k) = x_i(k) - mean_j x_j(k), shape (steps+1, N, n), raw.
 
-    def disagreement(self) -> np.ndarray:
-        """max_i ||delta_i(k)||_inf per instant, shape (steps+1,)."""
-        return np.abs(self.delta).max(axis=(1, 2))
+        At instants where :attr:`resolution_lost` is set these values are
+        rounding noise of the float type, not a disagreement (with rho(A) > 1
+        the common mode outgrows delta); use :attr:`delta_resolved` to have
+        them masked as NaN.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):  # non-finite x: flagged as resolution lost
+            return self.x - self.x.mean(axis=1, keepdims=True)
+
+    @property
+    def delta_resolved(self) -> np.ndarray:
+        """:attr:`delta` with NaN at every instant where :attr:`resolution_lost` is set."""
+        d = self.delta
+        d[np.asarray(self.resolution_lost, bool)] = np.nan
+        return d
+
+    def disagreement(self, masked: bool = True) -> np.ndarray:
+        """max_i ||delta_i(k)||_inf per instant, shape (steps+1,).
+
+        Parameters
+        ----------
+        masked : bool, default True
+            NaN at instants where :attr:`resolution_lost` is set (the value
+            there would be rounding noise). ``masked=False`` returns the raw
+            values everywhere.
+        """
+        d = np.abs(self.delta).max(axis=(1, 2))
+        if masked:
+            d = d.astype(np.result_type(d.dtype, np.float32), copy=True)
+            d[np.asarray(self.resolution_lost, bool)] = np.nan
+        return d
 
     def to_npz(self, path) -> None:
-        """Save every array (and backend/mode/delta_t) to a ``.npz`` file."""
+        """Save every array, backend/mode/delta_t and ``meta`` to a ``.npz`` file.
+
+        ``meta`` is stored as a JSON string (entry ``"meta"``): NumPy scalars
+        become Python numbers, NumPy arrays become lists, tuples become lists,
+        keys become strings, and non-finite floats use JSON's ``NaN``/``Infinity``
+        extension (read back by :meth:`from_npz`). Any other value that JSON
+        cannot hold raises ``TypeError`` naming its key, rather than being
+        dropped or pickled.
+        """
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
         np.savez_compressed(path, **arrays, delta_t=np.float64(self.delta_t),
-                            backend=np.str_(self.backend), mode=np.str_(self.mode))
+                            backend=np.str_(self.backend), mode=np.str_(self.mode),
+                            meta=np.str_(_meta_json(self.meta)))
 
     @classmethod
     def from_npz(cls, path) -> "Trace":
-        """Load a trace written by :meth:`to_npz`."""
+        """Load a trace written by :meth:`to_npz` (files without ``meta`` give ``meta = {}``)."""
         with np.load(path, allow_pickle=False) as data:
             kw = {name: data[name] for name in _ARRAY_FIELDS if name in data}
+            meta = json.loads(str(data["meta"])) if "meta" in data else {}
             return cls(**kw, delta_t=float(data["delta_t"]), backend=str(data["backend"]),
-                       mode=str(data["mode"]))
+                       mode=str(data["mode"]), meta=meta)
 
     def equals(self, other: "Trace") -> bool:
-        """Bit-identical arrays (NaN-aware)."""
+        """Bit-identical arrays (NaN-aware).
+
+        Compares the array fields only (x, xhat, xtilde, u, theta, z, jammed,
+        overflow, partial_deliveries, sync_mismatches, resolution_lost,
+        copy_mismatches), not ``delta_t``, ``backend``, ``mode`` or ``meta``:
+        two producers (e.g. the C++ simulator and the reference model) agree
+        when their arrays do, whatever they record about themselves.
+        """
         return all(np.array_equal(getattr(self, n), getattr(other, n), equal_nan=True) for n in _ARRAY_FIELDS)
+
+
+def _meta_json(meta: dict) -> str:
+    """``meta`` as JSON text (see :meth:`Trace.to_npz` for the conversions)."""
+
+    def convert(v):
+        if isinstance(v, np.generic):
+            return v.item()
+        if isinstance(v, np.ndarray):
+            return v.tolist()
+        raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
+
+    for key, value in meta.items():
+        try:
+            json.dumps(value, default=convert)
+        except TypeError as exc:
+            raise TypeError(f"Trace.meta[{key!r}] cannot be saved to npz: {exc}") from None
+    return json.dumps(meta, default=convert)
 
 
 def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
@@ -139,6 +203,7 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
     """
     eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else np.finfo(np.float64).eps
     mag = np.abs(x).max(axis=(1, 2))
-    dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
+    with np.errstate(over="ignore", invalid="ignore"):  # non-finite x is flagged below
+        dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
     lost = (dev <= ulps * eps * mag) & (mag > 0)
     return lost | ~np.isfinite(mag)
