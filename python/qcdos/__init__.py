@@ -26,6 +26,7 @@ from .dos import DosFit, DosSchedule, DosStatistics, periodic, random_schedule
 from .errors import AgentStateError, ConfigError, DesignError, PacketError, QcdosError
 from .scenario import Scenario
 from .simulate import simulate
+from .batch import simulate_many, summarize
 from .trace import Trace
 
 __version__ = "0.1.0"
@@ -33,5 +34,5 @@ __version__ = "0.1.0"
 __all__ = [
     "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Observer", "Packet", "PacketError",
     "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "StateDecoder", "StateEncoder", "Trace", "ZoomParameter", "ZoomParameterF32",
-    "decode_packet", "encode_packet", "packet_size", "simulate",
+    "decode_packet", "encode_packet", "packet_size", "simulate", "simulate_many", "summarize",
 ]
