@@ -136,7 +136,7 @@ def test_admission_rejections_and_call_order():
     c = qcdos.Agent(model, 7, [0], [1.0])
     with pytest.raises(qcdos.AgentStateError) as e:
         a.prepare()
-    assert e.value.status == "not_configured" or e.value.status == "wrong_phase"
+    assert e.value.status == "wrong_phase"  # configured by the constructor, but not started
     for ag in (a, b, c):
         ag.start([0.5])
     with pytest.raises(qcdos.AgentStateError):
@@ -166,6 +166,46 @@ def test_admission_rejections_and_call_order():
     assert a.rejected_count == len(checks) + 1 and a.sync_mismatch_count == 1
     outcome, u = a.finish()  # only 1 of 2 neighbours
     assert outcome == "partial_delivery" and np.array_equal(u, np.zeros(2))
+
+
+def test_packet_from_an_older_instant_is_stale():
+    """Instant 2's packet held back by the channel and delivered at instant 3 is refused
+    as packet_stale_step (not repeated: the receiver never accepted instant 2's packet,
+    and its sync byte still matches because instant 2 was jammed)."""
+    model = paper_model()
+    a = qcdos.Agent(model, 0, [1], [1.0])
+    b = qcdos.Agent(model, 1, [0], [1.0])
+    for ag, y in ((a, 0.5), (b, -0.5)):
+        ag.start([y])
+
+    def begin(k):
+        for ag, y in ((a, 0.4), (b, -0.4)):
+            ag.measure([y])
+            ag.prepare()
+        assert a.step == b.step == k
+        return a.packet(), b.packet()
+
+    pa1, pb1 = begin(1)
+    a.receive(pb1)
+    b.receive(pa1)
+    assert a.finish()[0] == "ok" and b.finish()[0] == "ok"
+    _, pb2 = begin(2)  # jammed: nothing delivered, the bytes of instant 2 are kept
+    assert a.finish()[0] == "jammed" and b.finish()[0] == "jammed"
+    pa3, pb3 = begin(3)
+    assert qcdos.decode_packet(pb2, 2, 5).sync == qcdos.decode_packet(pb3, 2, 5).sync  # only the step differs
+    rejected = a.rejected_count
+    with pytest.raises(qcdos.PacketError) as e:
+        a.receive(pb2)
+    assert e.value.status == "packet_stale_step"
+    # instant 1's packet was accepted at instant 1: the repeated check comes first
+    with pytest.raises(qcdos.PacketError) as e:
+        a.receive(pb1)
+    assert e.value.status == "packet_repeated"
+    assert a.rejected_count == rejected + 2 and a.sync_mismatch_count == 0
+    a.receive(pb3)  # the current packet is still admitted: nothing changed on refusal
+    b.receive(pa3)
+    assert a.finish()[0] == "ok" and b.finish()[0] == "ok"
+    np.testing.assert_array_equal(a.decoded(1), b.own_decoded)  # copies still agree
 
 
 def test_shapes_are_checked_at_the_boundary():

@@ -43,6 +43,8 @@ def test_reproduce_general(reproduced):
     # the outcome agrees with the instant count
     assert g["unquantized"]["permits_consensus"] is True
     assert g["unquantized"]["jammed"] == g["dos"]["jammed_instants"]
+    counts = [v for v in g["verdict"] if v.startswith("Instant count ")]
+    assert len(counts) == 1 and counts[0].startswith("Instant count permits unquantized consensus: ")
     _png_ok(out / "paper_general.png")
 
 
@@ -57,7 +59,12 @@ def test_reproduce_scalar(reproduced):
     assert u["permits_consensus"] == (u["jammed_fraction"] < u["critical_fraction"])
     assert o["consensus"] == u["permits_consensus"]
     assert (u["predicted_factor"] > 1) == (o["disagreement_ratio"] > 1)
-    assert any("does NOT permit" in v or "permits" in v for v in s["verdict"])
+    # seed 0: 208 of 250 instants jammed (0.832 > 0.8134), so the count forbids consensus
+    assert (s["dos"]["jammed_instants"], s["dos"]["steps"]) == (208, 250)
+    assert u["permits_consensus"] is False and o["consensus"] is False
+    counts = [v for v in s["verdict"] if v.startswith("Instant count ")]
+    assert len(counts) == 1 and counts[0].startswith("Instant count does NOT permit unquantized consensus: ")
+    assert "jammed fraction 0.832" in counts[0]
     _png_ok(out / "paper_scalar.png")
     md = (out / "report.md").read_text()
     assert "paper_general.png" in md and "jammed" in md
