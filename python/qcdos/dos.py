@@ -175,6 +175,15 @@ class DosFit:
 # --------------------------------------------------------------------------- the schedule
 
 
+def _clearly_disjoint(arr: np.ndarray) -> bool:
+    """Sorted (start, length) rows whose gaps all exceed the touching tolerance."""
+    if arr.shape[0] < 2:
+        return True
+    ends = arr[:-1, 0] + arr[:-1, 1]
+    tol = TOUCH_RTOL * np.maximum(1.0, np.abs(ends))
+    return bool(np.all(arr[1:, 0] > ends + tol))
+
+
 class DosSchedule:
     """A DoS signal: disjoint intervals ``H_q = {h_q} U [h_q, h_q + tau_q)``.
 
@@ -229,6 +238,15 @@ class DosSchedule:
         # Sort by (start, length): a stable, documented order; overlaps are checked after.
         order = np.lexsort((arr[:, 1], arr[:, 0]))
         arr = arr[order]
+        if _clearly_disjoint(arr):
+            # Fast path (the common case, e.g. from_steps or a generator): every
+            # interval ends clearly before the next starts, so nothing to merge
+            # or reject; the loop below would keep every pair unchanged.
+            self._starts = np.ascontiguousarray(arr[:, 0])
+            self._lengths = np.ascontiguousarray(arr[:, 1])
+            self._starts.flags.writeable = False
+            self._lengths.flags.writeable = False
+            return
         starts: list[float] = []
         lengths: list[float] = []
         for s, l in arr:

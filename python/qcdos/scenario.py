@@ -229,12 +229,21 @@ class Scenario:
         Every consumer iterates neighbours in this order, which makes sums over
         neighbours bit-identical between the C++ and the NumPy implementations.
         """
-        lap = self.laplacian_csr()
-        adj = -(lap - sp.diags(lap.diagonal()))
-        adj = sp.csr_matrix(adj)
-        adj.eliminate_zeros()
-        adj.sort_indices()
-        return adj.indptr.astype(np.int64), adj.indices.astype(np.int64), adj.data.astype(np.float64)
+        cached = self.__dict__.get("_adjacency")
+        if cached is None:
+            lap = self.laplacian_csr()
+            adj = -(lap - sp.diags(lap.diagonal()))
+            adj = sp.csr_matrix(adj)
+            adj.eliminate_zeros()
+            adj.sort_indices()
+            cached = tuple(np.ascontiguousarray(a, dtype=t) for a, t in
+                           ((adj.indptr, np.int64), (adj.indices, np.int64), (adj.data, np.float64)))
+            for a in cached:
+                a.flags.writeable = False  # shared by every later call: read-only
+            # The scenario is immutable, so the lists are computed once (a simulation
+            # loop over many DoS schedules must not rebuild them every time).
+            self.__dict__["_adjacency"] = cached
+        return cached
 
     def replace(self, **changes) -> "Scenario":
         """A copy with some fields changed (validated again)."""
