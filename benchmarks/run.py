@@ -104,17 +104,30 @@ def allocations(N, s1, s2):
 
 
 MEM_SNIPPET = """
-import resource, sys
+import sys
 sys.path.insert(0, {root!r})
 from benchmarks.run import oscillator
 from qcdos.simulate import simulate
 sc = oscillator({N})
-import os
-rss = lambda: int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
-before = rss()
+simulate(oscillator(8), None, 1, mode={mode!r})  # load everything once
+
+def status(key):
+    for line in open("/proc/self/status"):
+        if line.startswith(key + ":"):
+            return int(line.split()[1]) * 1024
+
+# Give freed heap pages back to the OS first (building the graph left many), or
+# the simulator's allocations reuse them and do not show up as RSS growth.
+import ctypes, gc
+gc.collect()
+ctypes.CDLL("libc.so.6").malloc_trim(0)
+# Reset the peak-RSS mark (Linux: clear_refs 5), so that VmHWM after the call is
+# the peak *during* the simulation: kernel state (agents, plants, neighbour
+# tables) + the 2-instant trace, which run_network frees before returning.
+open("/proc/self/clear_refs", "w").write("5")
+before = status("VmRSS")
 tr = simulate(sc, None, 1, mode={mode!r})
-after = rss()
-print(after - before, tr.meta["bytes_per_agent"])
+print(status("VmHWM") - before, tr.meta["bytes_per_agent"])
 """
 
 
@@ -185,7 +198,7 @@ def main(argv=None):
     lines.append(f"heap allocations in run_network (10 / 30 steps): faithful {al['faithful']}, shared {al['shared']}")
     for m in ("faithful", "shared"):
         mm = res["memory"][m]
-        lines.append(f"memory {m}: fit {mm['bytes_per_agent_fit']:.0f} B/agent (current RSS growth holding a 1-step trace), "
+        lines.append(f"memory {m}: fit {mm['bytes_per_agent_fit']:.0f} B/agent (peak RSS during a 1-instant run: state + tables + trace), "
                      f"kernel state {mm['points'][0][2]} B/agent, max rel. residual of linear fit {mm['max_rel_residual']:.3f}")
     lines.append("targets:")
     rf4, rs4 = ratio("N4")
