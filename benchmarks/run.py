@@ -50,7 +50,10 @@ def oscillator(N, seed=1):
     K = design.consensus_gain(A, B, L)
     F = design.observer_gain(A, C, 0.5)
     x0 = np.random.default_rng(seed).uniform(-1, 1, (N, 2))
-    return qcdos.Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=0.9, gamma2=1.5, theta0=2.0,
+    # gamma1 = 0.97 > rho(J) = 0.866: theta(1000) = 2 * 0.97^1000 ~ 1e-13 stays above
+    # the double resolution of the (non-decaying, rho(A) = 1) common mode, so the
+    # 1000-instant case measures the nominal regime, not saturated encoders.
+    return qcdos.Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=0.97, gamma2=1.5, theta0=2.0,
                           sigma=0.5, R=20, delta_t=0.1, name=f"oscillator{N}")
 
 
