@@ -76,12 +76,15 @@ class UniformQuantizer {
       // suffices; |χ| < σ comes out as 0 the same way.
       const Scalar t = (magnitude / sigma_ + Scalar(1)) / Scalar(2);
       m = static_cast<std::int32_t>(t);
-      if (m > R_) m = R_;
-      if (m > 0 && magnitude < Scalar(2 * m - 1) * sigma_) {
-        --m;
-      } else if (m < R_ && magnitude >= Scalar(2 * m + 1) * sigma_) {
-        ++m;
-      }
+      // No range checks are needed around the correction (this is the hot path:
+      // every component of every agent at every instant): for m = 0 the lower
+      // threshold −σ is below any |χ| ≥ 0; a candidate of R + 1 (t rounded up
+      // to R + 1) has lower threshold (2R+1)σ = range() > |χ| and steps down;
+      // for m = R the upper threshold (2R+1)σ = range() > |χ| never steps up.
+      // The two tests exclude each other ((2m−1)σ ≤ (2m+1)σ after rounding
+      // too), so adding both 0/1 terms is the if/else-if of the definition.
+      m += static_cast<std::int32_t>(magnitude >= Scalar(2 * m + 1) * sigma_) -
+           static_cast<std::int32_t>(magnitude < Scalar(2 * m - 1) * sigma_);
     }
     return negative ? -m : m;
   }
