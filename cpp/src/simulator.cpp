@@ -100,9 +100,13 @@ void load(M& m, const double* p, Eigen::Index rows, Eigen::Index cols) {
     for (Eigen::Index c = 0; c < cols; ++c) m(r, c) = static_cast<typename M::Scalar>(p[r * cols + c]);
 }
 
+// A plain copy of the (contiguous) vector: for fixed sizes the compiler turns
+// the constant-size memcpy into one or two vector moves (no per-component loop,
+// no call).
 template <class Scalar, class Derived>
-inline void put(Scalar* dst, const Eigen::MatrixBase<Derived>& v) noexcept {
-  for (Eigen::Index c = 0; c < v.size(); ++c) dst[c] = v(c);
+inline void put(Scalar* dst, const Eigen::PlainObjectBase<Derived>& v) noexcept {
+  static_assert(std::is_same<Scalar, typename Derived::Scalar>::value, "put copies bits: types must match");
+  std::memcpy(dst, v.data(), sizeof(Scalar) * static_cast<std::size_t>(v.size()));
 }
 
 template <class A, class B>
@@ -316,8 +320,16 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   zoom.reset();
   rep.bytes_per_agent = sizeof(typename T::State) + sizeof(typename T::Obs) + sizeof(typename T::Encoder) +
                         sizeof(typename T::Input);
-  typename T::State next, coupling;
+  // Each edge's neighbour decoder value, resolved once (enc is never resized).
+  std::vector<const typename T::State*> nb_x(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) nb_x[e] = &enc[indices[e]].value();
+  // Fixed sizes: Eigen evaluates `v += B * u` coefficient-wise as v + (B u), so
+  // a precomputed B u gives the same bits. Run-time sizes go through GEMV,
+  // which accumulates differently (signed zeros): keep the plain expressions.
+  constexpr bool kReuseBu = N_ != Eigen::Dynamic && W_ != Eigen::Dynamic;
+  typename T::State next, coupling, bu;
   next.setZero(n);
+  bu.setZero(n);
   coupling.setZero(n);
   typename T::Output y;
   y.setZero(v);
@@ -346,38 +358,50 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
     out.jammed[k] = jam;
     const Scalar theta_prev = zoom.theta();
     const std::int64_t row = k * N;
-    // Plant, observer and encoder: the same expressions as LinearPlant::step,
-    // Agent::measure/prepare (so the rounding is the same).
+    const Scalar step = theta_prev * model.two_sigma;
+    // Plant, observer, encoder and the agent's decoder (the one copy all its
+    // neighbours share): the same expressions as LinearPlant::step,
+    // Agent::measure/prepare/finish (so the rounding is the same). The decoder
+    // of agent i only needs agent i's own z(k), so it is advanced right after
+    // encoding, while everything is still in registers. B u(k−1) is formed once
+    // for the plant and the observer (Observer::advance_with_bu: same value).
     for (std::int64_t i = 0; i < N; ++i) {
-      next.noalias() = model.A * x[i];
-      next.noalias() += model.B * u[i];
-      x[i] = next;
-      y.noalias() = model.C * x[i];
-      obs[i].advance(model, y, u[i]);
-      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
-    }
-    // Decoders: one copy per sender (as in Agent::finish).
-    if (!jam) {
-      const Scalar step = theta_prev * model.two_sigma;
-      for (std::int64_t i = 0; i < N; ++i) enc[i].update(model.A, step);
-    } else {
-      for (std::int64_t i = 0; i < N; ++i) enc[i].predict(model.A);
-    }
-    // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
-    for (std::int64_t i = 0; i < N; ++i) {
-      if (!jam) {
-        coupling.setZero();
-        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e)
-          coupling += nb_w[e] * (enc[indices[e]].value() - enc[i].value());
-        u[i].noalias() = model.K * coupling;
+      if constexpr (kReuseBu) {
+        bu.noalias() = model.B * u[i];
+        next.noalias() = model.A * x[i];
+        next += bu;
+        x[i] = next;
+        y.noalias() = model.C * x[i];
+        obs[i].advance_with_bu(model, y, bu);
       } else {
-        u[i].setZero();
+        next.noalias() = model.A * x[i];
+        next.noalias() += model.B * u[i];
+        x[i] = next;
+        y.noalias() = model.C * x[i];
+        obs[i].advance(model, y, u[i]);
       }
+      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
+      if (!jam) enc[i].update(model.A, step);
+      else enc[i].predict(model.A);
       put(out.x + (row + i) * n, x[i]);
       put(out.xhat + (row + i) * n, obs[i].estimate());
       put(out.xtilde + (row + i) * n, enc[i].value());
       put(out.z + (row + i) * n, enc[i].indices());
-      put(out.u + (row + i) * w, u[i]);
+    }
+    // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
+    if (!jam) {
+      for (std::int64_t i = 0; i < N; ++i) {
+        const typename T::State& xi = enc[i].value();
+        coupling.setZero();
+        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) coupling += nb_w[e] * (*nb_x[e] - xi);
+        u[i].noalias() = model.K * coupling;
+        put(out.u + (row + i) * w, u[i]);
+      }
+    } else {
+      for (std::int64_t i = 0; i < N; ++i) {
+        u[i].setZero();
+        put(out.u + (row + i) * w, u[i]);
+      }
     }
     zoom.update(!jam);
     out.theta[k] = zoom.theta();

@@ -57,6 +57,25 @@ class Observer {
     y_prev_ = y_now;
   }
 
+  /// Same as advance() for a caller that already has the product B u(k−1)
+  /// (the shared-mode simulator computes it for the plant step). advance()
+  /// adds the lazily evaluated B·u_prev, which is rounded as the same sum
+  /// B(:,0)u0 + B(:,1)u1 + … before it is added, so the result is bit-identical.
+  template <class Model>
+  void advance_with_bu(const Model& model, const Output& y_now, const State& bu_prev) noexcept {
+    if (model.observer_kind == ObserverKind::measured_state) {
+      set_from_measurement(y_now);
+    } else {
+      Output innovation = y_prev_;
+      innovation.noalias() -= model.C * xhat_;
+      State next = model.A * xhat_;
+      next += bu_prev;
+      next.noalias() += model.F * innovation;
+      xhat_ = next;
+    }
+    y_prev_ = y_now;
+  }
+
   const State& estimate() const noexcept { return xhat_; }
 
  private:
