@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <utility>
 
 #include <Eigen/Core>
 
@@ -62,11 +63,12 @@ class UniformQuantizer {
   std::int32_t index(Scalar chi, bool& overflow) const noexcept {
     const bool negative = std::signbit(chi);
     const Scalar magnitude = std::fabs(chi);
-    overflow = !(magnitude <= range());  // true for NaN as well
     std::int32_t m;
-    if (!(magnitude < range())) {
+    if (!(magnitude < range_)) {
       m = R_;  // |χ| ≥ (2R+1)σ, ±Inf, NaN
+      overflow = !(magnitude <= range_);  // |χ| = (2R+1)σ is the last level, not an overflow; NaN overflows
     } else {
+      overflow = false;  // decided here so the common path makes one comparison
       // Candidate from the closed form m = floor((|χ|/σ + 1)/2) (t < R + 1 ≤ 2^23,
       // so the cast is safe), then one correction against the thresholds
       // (2m−1)σ and (2m+1)σ computed exactly as the definition writes them, so
@@ -100,16 +102,32 @@ class UniformQuantizer {
   /// Vector version Q_R: writes the indices, returns true if any component overflowed.
   template <class InDerived, class OutDerived>
   bool index(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z) const noexcept {
-    bool any = false;
-    for (Eigen::Index c = 0; c < chi.size(); ++c) {
-      bool o = false;
-      z(c) = index(chi(c), o);
-      any = any || o;
+    constexpr int size = InDerived::SizeAtCompileTime;
+    if constexpr (size != Eigen::Dynamic && size <= 8) {
+      // Fixed small sizes: fully unrolled (GCC does not peel this loop at -O2,
+      // and it runs once per agent and instant).
+      return index_unrolled(chi, z, std::make_integer_sequence<Eigen::Index, size>{});
+    } else {
+      bool any = false;
+      for (Eigen::Index c = 0; c < chi.size(); ++c) {
+        bool o = false;
+        z(c) = index(chi(c), o);
+        any = any || o;
+      }
+      return any;
     }
-    return any;
   }
 
  private:
+  template <class InDerived, class OutDerived, Eigen::Index... C>
+  bool index_unrolled(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z,
+                      std::integer_sequence<Eigen::Index, C...>) const noexcept {
+    bool any = false;
+    bool o = false;
+    ((z(C) = index(chi(C), o), any = any || o), ...);  // components in order 0, 1, …
+    return any;
+  }
+
   std::int32_t R_ = 1;
   Scalar sigma_ = Scalar(1);
   Scalar range_ = Scalar(3);  ///< (2R+1)σ, cached: compared on every index()
