@@ -221,12 +221,5 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         return result
     traces = []
     for r, arrays in enumerate(out["traces"]):
-        tr = Trace(**dict(arrays), delta_t=tasks[r]["delta_t"], backend="cpp", mode=mode, meta=metas[r])
-        lost = tr.resolution_lost
-        first = np.flatnonzero(lost)
-        tr.meta["resolution_lost_from"] = int(first[0]) if first.size else None
-        kept = np.flatnonzero(~lost)
-        tr.meta["resolution_lost_for_good_from"] = (
-            None if not lost[-1] else (int(kept[-1]) + 1 if kept.size else 0))
-        traces.append(tr)
+        traces.append(Trace(**dict(arrays), delta_t=tasks[r]["delta_t"], backend="cpp", mode=mode, meta=metas[r]))
     return traces

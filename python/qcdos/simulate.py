@@ -171,13 +171,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
         trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage)
-    lost = trace.resolution_lost
-    first = np.flatnonzero(lost)
-    trace.meta["resolution_lost_from"] = int(first[0]) if first.size else None
-    kept = np.flatnonzero(~lost)  # the flag can flicker while delta crosses the threshold
-    trace.meta["resolution_lost_for_good_from"] = (
-        None if not lost[-1] else (int(kept[-1]) + 1 if kept.size else 0))
-    return trace
+    return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
 def _reference(scenario, mask, steps, dt_) -> Trace:

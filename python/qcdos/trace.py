@@ -92,6 +92,15 @@ class Trace:
             self.copy_mismatches = np.zeros(steps1, dtype=np.int64)
         if self.resolution_lost is None:
             self.resolution_lost = resolution_lost(self.x)
+        # Where resolution was lost, for reports: the first instant, and the instant
+        # from which it stays lost (the flag can flicker while delta crosses the
+        # threshold).
+        lost = self.resolution_lost
+        first = np.flatnonzero(lost)
+        kept = np.flatnonzero(~lost)
+        self.meta.setdefault("resolution_lost_from", int(first[0]) if first.size else None)
+        self.meta.setdefault("resolution_lost_for_good_from",
+                             None if not (lost.size and lost[-1]) else (int(kept[-1]) + 1 if kept.size else 0))
 
     @property
     def steps(self) -> int:

@@ -54,8 +54,9 @@ def test_npz_meta_numpy_values_are_converted(trace100, tmp_path):
     path = tmp_path / "m.npz"
     t.to_npz(path)
     meta = Trace.from_npz(path).meta
+    derived = {"resolution_lost_from": None, "resolution_lost_for_good_from": None}  # Trace adds these
     assert meta == {"i": 7, "f": 0.5, "b": True, "a": [0, 1, 2], "t": [1, 2], "n": None, "inf": math.inf,
-                    "nested": {"k": 3}}
+                    "nested": {"k": 3}, **derived}
     assert type(meta["i"]) is int and type(meta["b"]) is bool
     with np.load(path, allow_pickle=False) as data:
         assert json.loads(str(data["meta"]))["i"] == 7  # stored as plain JSON text
@@ -69,7 +70,8 @@ def test_npz_without_meta_loads_empty_meta(trace100, tmp_path):
     arrays = {name: getattr(trace100, name) for name in _ARRAY_FIELDS}
     np.savez_compressed(path, **arrays, delta_t=np.float64(0.1), backend=np.str_("cpp"), mode=np.str_("faithful"))
     r = Trace.from_npz(path)
-    assert r.meta == {} and r.equals(trace100)
+    # only what a Trace derives from its own arrays
+    assert r.meta == {"resolution_lost_from": None, "resolution_lost_for_good_from": None} and r.equals(trace100)
 
 
 def test_equals_compares_arrays_only(trace100):
