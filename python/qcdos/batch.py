@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numbers
 import os
+import sys
 
 import numpy as np
 
@@ -93,7 +94,7 @@ def _as_list(value, is_single) -> list | None:
 def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
                   link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
                   summary: bool = True, threads: int | None = None,
-                  threshold: float = CONSENSUS_THRESHOLD):
+                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None):
     """Run many simulations in C++, in parallel, and return summaries or traces.
 
     Parameters
@@ -119,6 +120,10 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         Worker threads (default: ``os.cpu_count()``, at most the number of runs).
     threshold : float
         Disagreement-ratio threshold of the ``consensus`` flag (default 1e-2).
+    progress : bool or None
+        Show a tqdm progress bar over completed runs. ``None`` (default): only
+        when stderr is a terminal and there are more runs than threads. The
+        runs are then handed to C++ in chunks (results are the same).
 
     The number of runs is the common length of the list-valued arguments among
     ``scenarios``, ``dos`` and ``seeds``; single values are broadcast.
@@ -211,9 +216,31 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
 
     from . import _core
 
-    out = _core.simulate_batch(tasks, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
-                               dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
-                               threads=int(threads), threshold=float(threshold))
+    def run(chunk):
+        return _core.simulate_batch(chunk, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
+                                    dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
+                                    threads=int(threads), threshold=float(threshold))
+
+    if progress is None:
+        progress = sys.stderr.isatty() and len(tasks) > threads
+    if progress:
+        from tqdm import tqdm
+
+        # Chunks of several runs per thread keep both cores busy between updates.
+        size = max(4 * int(threads), -(-len(tasks) // 50))
+        parts = []
+        with tqdm(total=len(tasks), desc="simulate_many", unit="run", leave=False) as bar:
+            for lo in range(0, len(tasks), size):
+                parts.append(run(tasks[lo:lo + size]))
+                bar.update(min(size, len(tasks) - lo))
+        out = {"meta": [m for p in parts for m in p["meta"]]}
+        if summary:
+            out["summary"] = {k: np.concatenate([np.asarray(p["summary"][k]) for p in parts])
+                              for k in parts[0]["summary"]}
+        else:
+            out["traces"] = [t for p in parts for t in p["traces"]]
+    else:
+        out = run(tasks)
     metas = [dict(m, dtype=dt_.name, wire=wire) for m in out["meta"]]
     if summary:
         result = {k: np.asarray(v) for k, v in out["summary"].items()}

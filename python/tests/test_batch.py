@@ -127,3 +127,17 @@ def test_summarize_definitions():
     assert s["max_index"] == int(np.abs(tr.z).max())
     assert s["overflow_count"] == int(tr.overflow.sum())
     assert s["theta_min"] == float(tr.theta.min())
+
+
+def test_progress_chunks_give_the_same_results():
+    """progress=True hands the runs to C++ in chunks; summaries and traces are unchanged."""
+    import qcdos
+
+    ex = qcdos.examples.paper_general(seed=0)
+    masks = [qcdos.random_schedule(10.0, 15, 1.9, seed).jammed(100, 0.1) for seed in range(11)]
+    plain = qcdos.simulate_many(ex.scenario, masks, 100, threads=2, progress=False)
+    chunked = qcdos.simulate_many(ex.scenario, masks, 100, threads=2, progress=True)
+    for key in ("ratio", "max_index", "overflow_count", "theta_min", "theta_max", "consensus"):
+        assert np.array_equal(plain[key], chunked[key]), key
+    traces = qcdos.simulate_many(ex.scenario, masks[:9], 100, threads=2, summary=False, progress=True)
+    assert len(traces) == 9 and traces[8].equals(qcdos.simulate(ex.scenario, masks[8], 100))
