@@ -111,7 +111,22 @@ inline void put(Scalar* dst, const Eigen::PlainObjectBase<Derived>& v) noexcept 
 
 template <class A, class B>
 inline bool bitwise_differ(const A& a, const B& b) noexcept {
-  return std::memcmp(a.data(), b.data(), sizeof(typename A::Scalar) * static_cast<std::size_t>(a.size())) != 0;
+  constexpr std::size_t bytes = sizeof(typename A::Scalar) * static_cast<std::size_t>(A::SizeAtCompileTime);
+  if constexpr (A::SizeAtCompileTime != Eigen::Dynamic && bytes % 8 == 0 && bytes <= 64) {
+    // Fixed size: OR of the XORed 64-bit words, straight-line (no call, no loop).
+    const unsigned char* pa = reinterpret_cast<const unsigned char*>(a.data());
+    const unsigned char* pb = reinterpret_cast<const unsigned char*>(b.data());
+    std::uint64_t diff = 0;
+    for (std::size_t o = 0; o < bytes; o += 8) {
+      std::uint64_t wa, wb;
+      std::memcpy(&wa, pa + o, 8);
+      std::memcpy(&wb, pb + o, 8);
+      diff |= wa ^ wb;
+    }
+    return diff != 0;
+  } else {
+    return std::memcmp(a.data(), b.data(), sizeof(typename A::Scalar) * static_cast<std::size_t>(a.size())) != 0;
+  }
 }
 
 template <class Scalar, int N_, int W_, int V_>
@@ -168,6 +183,124 @@ SimReport failure(SimReport rep, SimStatus s, std::string message, std::int64_t 
 }
 
 // ---------------------------------------------------------------- faithful mode
+
+#if defined(__GNUC__)
+#define QCDOS_HOST_NOINLINE __attribute__((noinline))
+#else
+#define QCDOS_HOST_NOINLINE
+#endif
+
+struct PhaseError {
+  const char* what = nullptr;  ///< the failing firmware call, nullptr if none failed
+  Status status = Status::ok;
+};
+
+/// The per-instant phases of faithful mode, one loop over all agents each.
+/// They are kept out of line on purpose: inlined into the (large) run_faithful,
+/// GCC's function-growth limits stopped it from inlining the firmware calls
+/// (Agent::receive_from_slot → admit, finish, …) into these loops; as separate
+/// functions they are small enough for that. One call per phase and instant.
+template <class Scalar, class AgentT, class Plant>
+struct FaithfulLoop {
+  AgentT* agents;
+  Plant* plants;
+  std::int64_t N;
+  Eigen::Index n, w;
+  const std::int64_t* indptr;
+  const std::int64_t* indices;
+  bool wire_bytes;
+  std::size_t pkt;
+  std::uint8_t* buffers;
+  std::size_t* lengths;
+  bool lossy;
+  double link_loss;
+  LinkRng* rng;
+  /// Per directed link e = (j → i) in delivery order (CSR): the receiver, the
+  /// receiver's slot for j, the sender, and the two decoder copies compared
+  /// after every instant (addresses are stable: nothing is resized after setup).
+  struct Edge {
+    AgentT* receiver;
+    const AgentT* sender;
+    std::size_t slot;
+    const typename AgentT::State* copy;  ///< i's decoder copy of x̃_j
+    const typename AgentT::State* own;   ///< j's own x̃_j
+  };
+  const Edge* edges;
+  std::int64_t nnz;
+
+  QCDOS_HOST_NOINLINE PhaseError sample(bool* overflow_row) const {
+    for (std::int64_t i = 0; i < N; ++i) {
+      AgentT& a = agents[i];
+      plants[i].step(a.input());
+      Status s = a.measure(plants[i].output());
+      if (s != Status::ok) return PhaseError{"measure", s};
+      s = a.prepare();
+      if (is_error(s)) return PhaseError{"prepare", s};
+      overflow_row[i] = s == Status::quantizer_overflow;
+      if (wire_bytes) {
+        s = a.write_packet(buffers + i * pkt, pkt, lengths[i]);
+        if (s != Status::ok) return PhaseError{"write_packet", s};
+      }
+    }
+    return PhaseError{};
+  }
+
+  QCDOS_HOST_NOINLINE void deliver(std::int64_t& sync, std::int64_t& rejected) const {
+    const bool by_bytes = wire_bytes, drops = lossy;
+    const double loss = link_loss;
+    if (!by_bytes && !drops) {
+      // The common case: every link delivers (header, indices); one flat loop over the links.
+      for (std::int64_t e = 0; e < nnz; ++e) {
+        const Edge& l = edges[e];
+        const Status s = l.receiver->receive_from_slot(l.slot, l.sender->outgoing_header(), l.sender->outgoing_indices().data());
+        if (s != Status::ok) {
+          if (s == Status::packet_sync_mismatch) ++sync;
+          else ++rejected;
+        }
+      }
+      return;
+    }
+    for (std::int64_t i = 0; i < N; ++i) {
+      AgentT& a = agents[i];
+      for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
+        if (drops && rng->next() < loss) continue;
+        const std::int64_t j = indices[e];
+        const Status s = by_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
+                                  : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), agents[j].outgoing_header(),
+                                                        agents[j].outgoing_indices().data());
+        if (s == Status::packet_sync_mismatch) ++sync;
+        else if (s != Status::ok) ++rejected;
+      }
+    }
+  }
+
+  template <class Input>
+  QCDOS_HOST_NOINLINE PhaseError finish(Input& u_scratch, std::int64_t& partial) const {
+    for (std::int64_t i = 0; i < N; ++i) {
+      const Status s = agents[i].finish(u_scratch);
+      if (s == Status::partial_delivery) ++partial;
+      else if (is_error(s)) return PhaseError{"finish", s};
+    }
+    return PhaseError{};
+  }
+
+  QCDOS_HOST_NOINLINE void record(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta0, std::int64_t& copies,
+                                  std::int64_t& theta_mismatches) const {
+    for (std::int64_t i = 0; i < N; ++i) {
+      const AgentT& a = agents[i];
+      put(out.x + (row + i) * n, plants[i].state());
+      put(out.xhat + (row + i) * n, a.estimate());
+      put(out.xtilde + (row + i) * n, a.own_decoded());
+      put(out.z + (row + i) * n, a.outgoing_indices());
+      put(out.u + (row + i) * w, a.input());
+      theta_mismatches += a.theta() != theta0 ? 1 : 0;
+    }
+    // Every decoder copy against its sender's own copy, one flat loop over the links.
+    std::int64_t differ = 0;
+    for (std::int64_t e = 0; e < nnz; ++e) differ += bitwise_differ(*edges[e].copy, *edges[e].own) ? 1 : 0;
+    copies += differ;
+  }
+};
 
 template <class Scalar, int N_, int W_, int V_, int MaxNb>
 SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, SimReport rep) {
@@ -230,60 +363,32 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   out.theta[0] = agents[0].theta();
   record_zero_counters(out, 0);
 
+  using Loop = FaithfulLoop<Scalar, AgentT, typename T::Plant>;
+  std::vector<typename Loop::Edge> edges(static_cast<std::size_t>(nnz));
+  for (std::int64_t i = 0; i < N; ++i)
+    for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
+      const std::size_t slot = static_cast<std::size_t>(e - indptr[i]);
+      const AgentT& sender = agents[indices[e]];
+      edges[e] = typename Loop::Edge{&agents[i], &sender, slot, &agents[i].neighbour(slot).decoder.value(), &sender.own_decoded()};
+    }
+  const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
+                  lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz};
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);
     out.jammed[k] = jam;
+    const std::int64_t row = k * N;
     // 2. sample, observe, encode, transmit.
-    for (std::int64_t i = 0; i < N; ++i) {
-      AgentT& a = agents[i];
-      plants[i].step(a.input());
-      Status s = a.measure(plants[i].output());
-      if (s != Status::ok) return failure(rep, SimStatus::firmware_error, std::string("measure: ") + qcdos::to_string(s), k);
-      s = a.prepare();
-      if (is_error(s)) return failure(rep, SimStatus::firmware_error, std::string("prepare: ") + qcdos::to_string(s), k);
-      out.overflow[k * N + i] = s == Status::quantizer_overflow;
-      if (p.wire_bytes) {
-        s = a.write_packet(buffers.data() + i * pkt, pkt, lengths[i]);
-        if (s != Status::ok) return failure(rep, SimStatus::firmware_error, std::string("write_packet: ") + qcdos::to_string(s), k);
-      }
-    }
+    PhaseError err = loop.sample(out.overflow + row);
+    if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
     // 3. deliveries.
     std::int64_t sync = 0, partial = 0, copies = 0;
-    if (!jam) {
-      for (std::int64_t i = 0; i < N; ++i) {
-        AgentT& a = agents[i];
-        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
-          if (lossy && rng.next() < p.link_loss) continue;
-          const std::int64_t j = indices[e];
-          const Status s = p.wire_bytes ? a.receive_packet(buffers.data() + j * pkt, lengths[j])
-                                        : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), agents[j].outgoing_header(),
-                                                              agents[j].outgoing_indices().data());
-          if (s == Status::packet_sync_mismatch) ++sync;
-          else if (s != Status::ok) ++rep.rejected_packets;
-        }
-      }
-    }
+    if (!jam) loop.deliver(sync, rep.rejected_packets);
     // 4. close the instant.
-    for (std::int64_t i = 0; i < N; ++i) {
-      const Status s = agents[i].finish(u_scratch);
-      if (s == Status::partial_delivery) ++partial;
-      else if (is_error(s)) return failure(rep, SimStatus::firmware_error, std::string("finish: ") + qcdos::to_string(s), k);
-    }
+    err = loop.finish(u_scratch, partial);
+    if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
     // 5. record; every decoder copy must equal the sender's own copy, bit for bit.
-    const std::int64_t row = k * N;
     const Scalar theta0 = agents[0].theta();
-    for (std::int64_t i = 0; i < N; ++i) {
-      const AgentT& a = agents[i];
-      put(out.x + (row + i) * n, plants[i].state());
-      put(out.xhat + (row + i) * n, a.estimate());
-      put(out.xtilde + (row + i) * n, a.own_decoded());
-      put(out.z + (row + i) * n, a.outgoing_indices());
-      put(out.u + (row + i) * w, a.input());
-      const std::int64_t base = indptr[i];
-      for (std::size_t s = 0; s < a.neighbour_count(); ++s)
-        copies += bitwise_differ(a.neighbour(s).decoder.value(), agents[indices[base + s]].own_decoded()) ? 1 : 0;
-      rep.theta_mismatches += a.theta() != theta0 ? 1 : 0;
-    }
+    loop.record(out, row, theta0, copies, rep.theta_mismatches);
     out.theta[k] = theta0;
     out.partial_deliveries[k] = partial;
     out.sync_mismatches[k] = sync;

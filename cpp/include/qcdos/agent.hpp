@@ -231,33 +231,48 @@ class Agent {
  private:
   using Slots = BoundedVector<Neighbour, MaxNeighbours>;
 
-  // Admission checks shared by receive() and receive_from_slot(): repeated,
-  // stale, sync byte, index range — in that order; nothing changes on refusal.
+  // Admission shared by receive() and receive_from_slot(). The common case (an
+  // on-time, in-sync packet with valid indices) is tested first with a few
+  // comparisons, so that this stays small enough to be inlined into the
+  // per-packet call; every refusal is classified by refuse() in the documented
+  // order. Same verdicts as the ordered checks: in the prepared phase step_ ≥ 1,
+  // so header.step == step_ makes "repeated" exactly slot.last_step == step_.
   Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
-    Status verdict = Status::ok;
+    if (header.step == step_ && slot.last_step != step_ && header.sync == sync_byte_for_current() &&
+        indices_in_range(indices)) {
+      slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
+      slot.last_step = header.step;
+      ++arrived_count_;
+      return Status::ok;
+    }
+    return refuse(slot, header);
+  }
+
+  // Why a packet is refused: repeated, stale, sync byte, index range — in that
+  // order (only called when admit's test failed, so if none of the first three
+  // applies it was the index range); nothing changes except the counters.
+  Status refuse(const Neighbour& slot, const PacketHeader& header) noexcept {
+    Status verdict = Status::packet_index_out_of_range;
     if (header.step == slot.last_step && header.step != 0) {  // again this instant, or a replay of the last accepted one
       verdict = Status::packet_repeated;
     } else if (header.step != step_) {
       verdict = Status::packet_stale_step;
     } else if (header.sync != sync_byte_for_current()) {
       verdict = Status::packet_sync_mismatch;
-    } else {
-      // z ∈ [−R, R] ⇔ z + R ∈ [0, 2R]; unsigned arithmetic wraps instead of overflowing.
-      const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer.R());
-      bool out_of_range = false;
-      for (Eigen::Index c = 0; c < slot.z.size(); ++c)
-        out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
-      if (out_of_range) verdict = Status::packet_index_out_of_range;
+      ++sync_mismatch_count_;
     }
-    if (verdict != Status::ok) {
-      ++rejected_count_;
-      if (verdict == Status::packet_sync_mismatch) ++sync_mismatch_count_;
-      return verdict;
-    }
-    for (Eigen::Index c = 0; c < slot.z.size(); ++c) slot.z(c) = indices[c];
-    slot.last_step = header.step;
-    ++arrived_count_;
-    return Status::ok;
+    ++rejected_count_;
+    return verdict;
+  }
+
+  // z ∈ [−R, R] ⇔ z + R ∈ [0, 2R]; unsigned arithmetic wraps instead of
+  // overflowing. The trip count is a constant for fixed sizes (unrolled).
+  bool indices_in_range(const std::int32_t* indices) const noexcept {
+    const Eigen::Index n = StateSize != Eigen::Dynamic ? Eigen::Index{StateSize} : model_->state_size();
+    const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer.R());
+    bool out_of_range = false;
+    for (Eigen::Index c = 0; c < n; ++c) out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
+    return !out_of_range;
   }
 
   // The sync byte of the packet for instant k counts the successes before k.
