@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
 #include <utility>
 
 #include <Eigen/Core>
@@ -76,17 +77,36 @@ class UniformQuantizer {
       // the rounding of |χ|/σ. The rounding moves t by far less than 1/2, so the
       // candidate is off by at most one and a single step in either direction
       // suffices; |χ| < σ comes out as 0 the same way.
-      const Scalar t = (magnitude / sigma_ + Scalar(1)) / Scalar(2);
-      m = static_cast<std::int32_t>(t);
-      // No range checks are needed around the correction (this is the hot path:
-      // every component of every agent at every instant): for m = 0 the lower
-      // threshold −σ is below any |χ| ≥ 0; a candidate of R + 1 (t rounded up
-      // to R + 1) has lower threshold (2R+1)σ = range() > |χ| and steps down;
-      // for m = R the upper threshold (2R+1)σ = range() > |χ| never steps up.
-      // The two tests exclude each other ((2m−1)σ ≤ (2m+1)σ after rounding
-      // too), so adding both 0/1 terms is the if/else-if of the definition.
-      m += static_cast<std::int32_t>(magnitude >= Scalar(2 * m + 1) * sigma_) -
-           static_cast<std::int32_t>(magnitude < Scalar(2 * m - 1) * sigma_);
+      if constexpr (std::is_same<Scalar, double>::value) {
+        // double: a candidate that is never too high, so only the upper
+        // threshold has to be tested (this runs for every state component of
+        // every agent at every instant). t is scaled by (1 − 2^−40): with
+        // unit roundoff u = 2^−53, the four roundings (|χ|/σ, +1, ×½(1 − 2^−40),
+        // and (2m+1)σ itself; the exact product is representable when it is
+        // subnormal) move t by a factor within (1 ± u)^4, so for the exact
+        // answer m* ∈ [0, R]: |χ| < (2m*+1)σ(1+u) gives t < (m*+1)(1+u)^4(1 − 2^−40)
+        // < m* + 1, and |χ| ≥ (2m*−1)σ(1−u) gives t ≥ m*(1−u)^4(1 − 2^−40)
+        // > m* − 1 as m* ≤ 2^23. The candidate floor(t) is m* − 1 or m* (t < R + 1 ≤
+        // 2^23: the cast is safe), and one test against (2m+1)σ, computed as the
+        // definition writes it, decides; the result is exactly the two-sided one
+        // below. (float's u = 2^−24 leaves no room for such a margin at R ~ 2^23.)
+        constexpr Scalar kHalfBelow = 0.5 * (1.0 - 0x1p-40);  // exact in double
+        const Scalar t = (magnitude / sigma_ + Scalar(1)) * kHalfBelow;
+        m = static_cast<std::int32_t>(t);
+        m += static_cast<std::int32_t>(magnitude >= Scalar(2 * m + 1) * sigma_);
+      } else {
+        const Scalar t = (magnitude / sigma_ + Scalar(1)) / Scalar(2);
+        m = static_cast<std::int32_t>(t);
+        // No range checks are needed around the correction (this is the hot path:
+        // every component of every agent at every instant): for m = 0 the lower
+        // threshold −σ is below any |χ| ≥ 0; a candidate of R + 1 (t rounded up
+        // to R + 1) has lower threshold (2R+1)σ = range() > |χ| and steps down;
+        // for m = R the upper threshold (2R+1)σ = range() > |χ| never steps up.
+        // The two tests exclude each other ((2m−1)σ ≤ (2m+1)σ after rounding
+        // too), so adding both 0/1 terms is the if/else-if of the definition.
+        m += static_cast<std::int32_t>(magnitude >= Scalar(2 * m + 1) * sigma_) -
+             static_cast<std::int32_t>(magnitude < Scalar(2 * m - 1) * sigma_);
+      }
     }
     return negative ? -m : m;
   }
