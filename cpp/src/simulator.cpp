@@ -401,6 +401,103 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
 
 // ---------------------------------------------------------------- shared mode
 
+/// The two per-instant loops of shared mode, out of line for the same reason as
+/// FaithfulLoop (so that the firmware calls inside them are inlined).
+template <class Scalar, int N_, int W_, int V_>
+struct SharedLoop {
+  using T = Types<Scalar, N_, W_, V_>;
+  // Fixed sizes: Eigen evaluates `v += B * u` coefficient-wise as v + (B u), so
+  // a precomputed B u gives the same bits. Run-time sizes go through GEMV,
+  // which accumulates differently (signed zeros): keep the plain expressions.
+  static constexpr bool kReuseBu = N_ != Eigen::Dynamic && W_ != Eigen::Dynamic;
+
+  const typename T::Model& model;
+  std::int64_t N;
+  Eigen::Index n, w;
+  const std::int64_t* indptr;
+  typename T::State* x;
+  typename T::Obs* obs;
+  typename T::Encoder* enc;
+  typename T::Input* u;
+  const typename T::State* const* nb_x;
+  const typename T::State* nb_wv;
+  // Scratch, sized during setup (run-time-size kernels would allocate otherwise).
+  typename T::State& next;
+  typename T::State& coupling;
+  typename T::State& bu;
+  typename T::Output& y;
+
+  // Plant, observer, encoder and the agent's decoder (the one copy all its
+  // neighbours share): the same expressions as LinearPlant::step,
+  // Agent::measure/prepare/finish (so the rounding is the same). The decoder
+  // of agent i only needs agent i's own z(k), so it is advanced right after
+  // encoding, while everything is still in registers. B u(k−1) is formed once
+  // for the plant and the observer (Observer::advance_with_bu: same value).
+  QCDOS_HOST_NOINLINE void advance(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
+    const Scalar step = theta_prev * model.two_sigma;
+    // Locals, so that the compiler can keep them in registers (stores to the
+    // output arrays could otherwise alias them).
+    typename T::State next = this->next, bu = this->bu;
+    typename T::Output y = this->y;
+    typename T::State* x = this->x;
+    typename T::Obs* obs = this->obs;
+    typename T::Encoder* enc = this->enc;
+    const typename T::Input* u = this->u;
+    const typename T::Model& model = this->model;
+    const std::int64_t N = this->N;
+    const Eigen::Index n = this->n;
+    for (std::int64_t i = 0; i < N; ++i) {
+      if constexpr (kReuseBu) {
+        bu.noalias() = model.B * u[i];
+        next.noalias() = model.A * x[i];
+        next += bu;
+        x[i] = next;
+        y.noalias() = model.C * x[i];
+        obs[i].advance_with_bu(model, y, bu);
+      } else {
+        next.noalias() = model.A * x[i];
+        next.noalias() += model.B * u[i];
+        x[i] = next;
+        y.noalias() = model.C * x[i];
+        obs[i].advance(model, y, u[i]);
+      }
+      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
+      if (!jam) enc[i].update(model.A, step);
+      else enc[i].predict(model.A);
+      put(out.x + (row + i) * n, x[i]);
+      put(out.xhat + (row + i) * n, obs[i].estimate());
+      put(out.xtilde + (row + i) * n, enc[i].value());
+      put(out.z + (row + i) * n, enc[i].indices());
+    }
+  }
+
+  // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
+  QCDOS_HOST_NOINLINE void control(const SimOutputs<Scalar>& out, std::int64_t row, bool jam) const {
+    typename T::State coupling = this->coupling;
+    const typename T::Encoder* enc = this->enc;
+    typename T::Input* u = this->u;
+    const typename T::State* const* nb_x = this->nb_x;
+    const typename T::State* nb_wv = this->nb_wv;
+    const std::int64_t* indptr = this->indptr;
+    const std::int64_t N = this->N;
+    const Eigen::Index w = this->w;
+    if (!jam) {
+      for (std::int64_t i = 0; i < N; ++i) {
+        const typename T::State& xi = enc[i].value();
+        coupling.setZero();
+        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) coupling += nb_wv[e].cwiseProduct(*nb_x[e] - xi);
+        u[i].noalias() = model.K * coupling;
+        put(out.u + (row + i) * w, u[i]);
+      }
+    } else {
+      for (std::int64_t i = 0; i < N; ++i) {
+        u[i].setZero();
+        put(out.u + (row + i) * w, u[i]);
+      }
+    }
+  }
+};
+
 template <class Scalar, int N_, int W_, int V_>
 SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, SimReport rep) {
   using T = Types<Scalar, N_, W_, V_>;
@@ -428,16 +525,20 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   // Each edge's neighbour decoder value, resolved once (enc is never resized).
   std::vector<const typename T::State*> nb_x(static_cast<std::size_t>(nnz));
   for (std::int64_t e = 0; e < nnz; ++e) nb_x[e] = &enc[indices[e]].value();
-  // Fixed sizes: Eigen evaluates `v += B * u` coefficient-wise as v + (B u), so
-  // a precomputed B u gives the same bits. Run-time sizes go through GEMV,
-  // which accumulates differently (signed zeros): keep the plain expressions.
-  constexpr bool kReuseBu = N_ != Eigen::Dynamic && W_ != Eigen::Dynamic;
   typename T::State next, coupling, bu;
   next.setZero(n);
   bu.setZero(n);
   coupling.setZero(n);
   typename T::Output y;
   y.setZero(v);
+
+  // Each edge's weight as a vector (w, …, w): the coupling term is then a
+  // component-wise product, the same multiplications as a_ij·(x̃_j − x̃_i)
+  // without a broadcast per edge.
+  std::vector<typename T::State> nb_wv(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) nb_wv[e].setConstant(n, nb_w[e]);
+  SharedLoop<Scalar, N_, W_, V_> loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(),
+                                      nb_x.data(), nb_wv.data(), next, coupling, bu, y};
 
   tl.rewind();
   out.jammed[0] = tl.advance_to(0);
@@ -463,51 +564,8 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
     out.jammed[k] = jam;
     const Scalar theta_prev = zoom.theta();
     const std::int64_t row = k * N;
-    const Scalar step = theta_prev * model.two_sigma;
-    // Plant, observer, encoder and the agent's decoder (the one copy all its
-    // neighbours share): the same expressions as LinearPlant::step,
-    // Agent::measure/prepare/finish (so the rounding is the same). The decoder
-    // of agent i only needs agent i's own z(k), so it is advanced right after
-    // encoding, while everything is still in registers. B u(k−1) is formed once
-    // for the plant and the observer (Observer::advance_with_bu: same value).
-    for (std::int64_t i = 0; i < N; ++i) {
-      if constexpr (kReuseBu) {
-        bu.noalias() = model.B * u[i];
-        next.noalias() = model.A * x[i];
-        next += bu;
-        x[i] = next;
-        y.noalias() = model.C * x[i];
-        obs[i].advance_with_bu(model, y, bu);
-      } else {
-        next.noalias() = model.A * x[i];
-        next.noalias() += model.B * u[i];
-        x[i] = next;
-        y.noalias() = model.C * x[i];
-        obs[i].advance(model, y, u[i]);
-      }
-      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
-      if (!jam) enc[i].update(model.A, step);
-      else enc[i].predict(model.A);
-      put(out.x + (row + i) * n, x[i]);
-      put(out.xhat + (row + i) * n, obs[i].estimate());
-      put(out.xtilde + (row + i) * n, enc[i].value());
-      put(out.z + (row + i) * n, enc[i].indices());
-    }
-    // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
-    if (!jam) {
-      for (std::int64_t i = 0; i < N; ++i) {
-        const typename T::State& xi = enc[i].value();
-        coupling.setZero();
-        for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) coupling += nb_w[e] * (*nb_x[e] - xi);
-        u[i].noalias() = model.K * coupling;
-        put(out.u + (row + i) * w, u[i]);
-      }
-    } else {
-      for (std::int64_t i = 0; i < N; ++i) {
-        u[i].setZero();
-        put(out.u + (row + i) * w, u[i]);
-      }
-    }
+    loop.advance(out, row, jam, theta_prev);
+    loop.control(out, row, jam);
     zoom.update(!jam);
     out.theta[k] = zoom.theta();
     record_zero_counters(out, k);

@@ -16,6 +16,12 @@
 
 #include "qcdos/uniform_quantizer.hpp"
 
+#if defined(__GNUC__)
+#define QCDOS_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define QCDOS_ALWAYS_INLINE inline
+#endif
+
 namespace qcdos {
 
 template <class Scalar, int StateSize>
@@ -75,7 +81,10 @@ class StateEncoder {
   }
 
   /// Computes z(k) from x̂(k), x̃(k−1) and θ(k−1). Returns true on overflow.
-  bool encode(const StateMatrix& A, const State& xhat, Scalar theta_prev,
+  /// Forced inline (GCC/Clang): it runs once per agent and instant and has one
+  /// call site in the firmware (Agent::prepare), so inlining costs no flash,
+  /// but GCC's size heuristics leave it out of line at -O2.
+  QCDOS_ALWAYS_INLINE bool encode(const StateMatrix& A, const State& xhat, Scalar theta_prev,
               const UniformQuantizer<Scalar>& quantizer) noexcept {
     prediction_.noalias() = A * decoder_.value();  // A x̃(k−1): reused by update/predict below
     prediction_fresh_ = true;
