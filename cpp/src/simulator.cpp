@@ -229,6 +229,10 @@ struct FaithfulLoop {
   std::int64_t nnz;
 
   QCDOS_HOST_NOINLINE PhaseError sample(bool* overflow_row) const {
+    AgentT* const agents = this->agents;
+    Plant* const plants = this->plants;
+    const std::int64_t N = this->N;
+    const bool wire_bytes = this->wire_bytes;
     for (std::int64_t i = 0; i < N; ++i) {
       AgentT& a = agents[i];
       plants[i].step(a.input());
@@ -276,6 +280,8 @@ struct FaithfulLoop {
 
   template <class Input>
   QCDOS_HOST_NOINLINE PhaseError finish(Input& u_scratch, std::int64_t& partial) const {
+    AgentT* const agents = this->agents;
+    const std::int64_t N = this->N;
     for (std::int64_t i = 0; i < N; ++i) {
       const Status s = agents[i].finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
@@ -286,15 +292,23 @@ struct FaithfulLoop {
 
   QCDOS_HOST_NOINLINE void record(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta0, std::int64_t& copies,
                                   std::int64_t& theta_mismatches) const {
+    // Locals: stores to the output arrays could otherwise alias these pointers.
+    Scalar* const out_x = out.x;
+    Scalar* const out_xhat = out.xhat;
+    Scalar* const out_xtilde = out.xtilde;
+    std::int32_t* const out_z = out.z;
+    Scalar* const out_u = out.u;
+    std::int64_t mismatched_theta = 0;
     for (std::int64_t i = 0; i < N; ++i) {
       const AgentT& a = agents[i];
-      put(out.x + (row + i) * n, plants[i].state());
-      put(out.xhat + (row + i) * n, a.estimate());
-      put(out.xtilde + (row + i) * n, a.own_decoded());
-      put(out.z + (row + i) * n, a.outgoing_indices());
-      put(out.u + (row + i) * w, a.input());
-      theta_mismatches += a.theta() != theta0 ? 1 : 0;
+      put(out_x + (row + i) * n, plants[i].state());
+      put(out_xhat + (row + i) * n, a.estimate());
+      put(out_xtilde + (row + i) * n, a.own_decoded());
+      put(out_z + (row + i) * n, a.outgoing_indices());
+      put(out_u + (row + i) * w, a.input());
+      mismatched_theta += a.theta() != theta0 ? 1 : 0;
     }
+    theta_mismatches += mismatched_theta;
     // Every decoder copy against its sender's own copy, one flat loop over the links.
     std::int64_t differ = 0;
     for (std::int64_t e = 0; e < nnz; ++e) differ += bitwise_differ(*edges[e].copy, *edges[e].own) ? 1 : 0;
@@ -446,6 +460,11 @@ struct SharedLoop {
     const typename T::Model& model = this->model;
     const std::int64_t N = this->N;
     const Eigen::Index n = this->n;
+    Scalar* const out_x = out.x;
+    Scalar* const out_xhat = out.xhat;
+    Scalar* const out_xtilde = out.xtilde;
+    std::int32_t* const out_z = out.z;
+    bool* const out_overflow = out.overflow;
     for (std::int64_t i = 0; i < N; ++i) {
       if constexpr (kReuseBu) {
         bu.noalias() = model.B * u[i];
@@ -461,13 +480,13 @@ struct SharedLoop {
         y.noalias() = model.C * x[i];
         obs[i].advance(model, y, u[i]);
       }
-      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
+      out_overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
       if (!jam) enc[i].update(model.A, step);
       else enc[i].predict(model.A);
-      put(out.x + (row + i) * n, x[i]);
-      put(out.xhat + (row + i) * n, obs[i].estimate());
-      put(out.xtilde + (row + i) * n, enc[i].value());
-      put(out.z + (row + i) * n, enc[i].indices());
+      put(out_x + (row + i) * n, x[i]);
+      put(out_xhat + (row + i) * n, obs[i].estimate());
+      put(out_xtilde + (row + i) * n, enc[i].value());
+      put(out_z + (row + i) * n, enc[i].indices());
     }
   }
 
@@ -481,18 +500,19 @@ struct SharedLoop {
     const std::int64_t* indptr = this->indptr;
     const std::int64_t N = this->N;
     const Eigen::Index w = this->w;
+    Scalar* const out_u = out.u;
     if (!jam) {
       for (std::int64_t i = 0; i < N; ++i) {
         const typename T::State& xi = enc[i].value();
         coupling.setZero();
         for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) coupling += nb_wv[e].cwiseProduct(*nb_x[e] - xi);
         u[i].noalias() = model.K * coupling;
-        put(out.u + (row + i) * w, u[i]);
+        put(out_u + (row + i) * w, u[i]);
       }
     } else {
       for (std::int64_t i = 0; i < N; ++i) {
         u[i].setZero();
-        put(out.u + (row + i) * w, u[i]);
+        put(out_u + (row + i) * w, u[i]);
       }
     }
   }

@@ -10,6 +10,8 @@
 
 #include <Eigen/Core>
 
+#include "qcdos/status.hpp"  // QCDOS_ALWAYS_INLINE
+
 namespace qcdos {
 
 enum class ObserverKind : unsigned char {
@@ -40,9 +42,10 @@ class Observer {
     y_prev_ = y0;
   }
 
-  /// Instant k ≥ 1, given y(k) just measured and u(k−1).
+  /// Instant k ≥ 1, given y(k) just measured and u(k−1). Forced inline: one
+  /// call site in the firmware (Agent::prepare).
   template <class Model>
-  void advance(const Model& model, const Output& y_now, const Input& u_prev) noexcept {
+  QCDOS_ALWAYS_INLINE void advance(const Model& model, const Output& y_now, const Input& u_prev) noexcept {
     if (model.observer_kind == ObserverKind::measured_state) {
       set_from_measurement(y_now);
     } else {

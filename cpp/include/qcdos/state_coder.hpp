@@ -14,13 +14,8 @@
 
 #include <Eigen/Core>
 
+#include "qcdos/status.hpp"
 #include "qcdos/uniform_quantizer.hpp"
-
-#if defined(__GNUC__)
-#define QCDOS_ALWAYS_INLINE inline __attribute__((always_inline))
-#else
-#define QCDOS_ALWAYS_INLINE inline
-#endif
 
 namespace qcdos {
 
@@ -81,9 +76,7 @@ class StateEncoder {
   }
 
   /// Computes z(k) from x̂(k), x̃(k−1) and θ(k−1). Returns true on overflow.
-  /// Forced inline (GCC/Clang): it runs once per agent and instant and has one
-  /// call site in the firmware (Agent::prepare), so inlining costs no flash,
-  /// but GCC's size heuristics leave it out of line at -O2.
+  /// Forced inline: one call site in the firmware (Agent::prepare).
   QCDOS_ALWAYS_INLINE bool encode(const StateMatrix& A, const State& xhat, Scalar theta_prev,
               const UniformQuantizer<Scalar>& quantizer) noexcept {
     prediction_.noalias() = A * decoder_.value();  // A x̃(k−1): reused by update/predict below

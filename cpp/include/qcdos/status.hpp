@@ -7,6 +7,16 @@
 
 #include <cstdint>
 
+// For per-instant functions with a single call site in the firmware: inlining
+// them costs no flash, but GCC's size heuristics at -O2 can leave them out of line.
+#ifndef QCDOS_ALWAYS_INLINE
+#if defined(__GNUC__)
+#define QCDOS_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define QCDOS_ALWAYS_INLINE inline
+#endif
+#endif
+
 namespace qcdos {
 
 enum class Status : std::uint8_t {
