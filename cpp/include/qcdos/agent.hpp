@@ -193,10 +193,14 @@ class Agent {
     if (success) {
       const Scalar step = zoom_.theta() * model_->two_sigma;  // θ(k−1)·2σ
       encoder_.update(A, step);
-      coupling_.setZero();
-      for (Neighbour& nb : neighbours_) {
-        nb.decoder.update(A, step, nb.z);
-        coupling_ += nb.weight * (nb.decoder.value() - encoder_.value());
+      if constexpr (StateSize != Eigen::Dynamic) {
+        // A local accumulator stays in registers (the member could alias the
+        // decoder copies being written); same operations in the same order.
+        State coupling;
+        update_neighbours(A, step, coupling);
+        coupling_ = coupling;
+      } else {
+        update_neighbours(A, step, coupling_);  // run-time size: no temporary (no heap)
       }
       u_.noalias() = model_->K * coupling_;
     } else {
@@ -273,6 +277,16 @@ class Agent {
     bool out_of_range = false;
     for (Eigen::Index c = 0; c < n; ++c) out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
     return !out_of_range;
+  }
+
+  // Successful instant: every neighbour's decoder copy advances with its z(k),
+  // and coupling = Σ_j a_ij (x̃_j − x̃_i) in slot order.
+  void update_neighbours(const typename Model::StateMatrix& A, Scalar step, State& coupling) noexcept {
+    coupling.setZero();
+    for (Neighbour& nb : neighbours_) {
+      nb.decoder.update(A, step, nb.z);
+      coupling += nb.weight * (nb.decoder.value() - encoder_.value());
+    }
   }
 
   // The sync byte of the packet for instant k counts the successes before k.
