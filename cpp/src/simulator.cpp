@@ -109,13 +109,14 @@ inline void put(Scalar* dst, const Eigen::PlainObjectBase<Derived>& v) noexcept 
   std::memcpy(dst, v.data(), sizeof(Scalar) * static_cast<std::size_t>(v.size()));
 }
 
-template <class A, class B>
-inline bool bitwise_differ(const A& a, const B& b) noexcept {
+/// True when the n = a.size() scalars of `a` and those at `b` differ in any bit.
+template <class A>
+inline bool bitwise_differ(const A& a, const typename A::Scalar* b) noexcept {
   constexpr std::size_t bytes = sizeof(typename A::Scalar) * static_cast<std::size_t>(A::SizeAtCompileTime);
   if constexpr (A::SizeAtCompileTime != Eigen::Dynamic && bytes % 8 == 0 && bytes <= 64) {
     // Fixed size: OR of the XORed 64-bit words, straight-line (no call, no loop).
     const unsigned char* pa = reinterpret_cast<const unsigned char*>(a.data());
-    const unsigned char* pb = reinterpret_cast<const unsigned char*>(b.data());
+    const unsigned char* pb = reinterpret_cast<const unsigned char*>(b);
     std::uint64_t diff = 0;
     for (std::size_t o = 0; o < bytes; o += 8) {
       std::uint64_t wa, wb;
@@ -125,7 +126,7 @@ inline bool bitwise_differ(const A& a, const B& b) noexcept {
     }
     return diff != 0;
   } else {
-    return std::memcmp(a.data(), b.data(), sizeof(typename A::Scalar) * static_cast<std::size_t>(a.size())) != 0;
+    return std::memcmp(a.data(), b, sizeof(typename A::Scalar) * static_cast<std::size_t>(a.size())) != 0;
   }
 }
 
@@ -216,22 +217,28 @@ struct FaithfulLoop {
   double link_loss;
   LinkRng* rng;
   /// Per directed link e = (j → i) in delivery order (CSR): the receiver, the
-  /// receiver's slot for j, the sender, and the two decoder copies compared
-  /// after every instant (addresses are stable: nothing is resized after setup).
+  /// receiver's slot for j, the sender's index j, and i's decoder copy of x̃_j
+  /// compared after every instant (addresses are stable: nothing is resized).
   struct Edge {
     AgentT* receiver;
-    const AgentT* sender;
+    std::int64_t sender;
     std::size_t slot;
-    const typename AgentT::State* copy;  ///< i's decoder copy of x̃_j
-    const typename AgentT::State* own;   ///< j's own x̃_j
+    const typename AgentT::State* copy;
   };
   const Edge* edges;
   std::int64_t nnz;
+  /// The packets of the current instant, one header per sender; their indices
+  /// are the trace's z row. Receivers read these compact arrays instead of
+  /// the senders' Agent objects: with a random graph the latter means a cache
+  /// miss per link, the former stays in cache.
+  PacketHeader* outbox;
 
-  QCDOS_HOST_NOINLINE PhaseError sample(bool* overflow_row) const {
+  QCDOS_HOST_NOINLINE PhaseError sample(bool* overflow_row, std::int32_t* z_row) const {
     AgentT* const agents = this->agents;
     Plant* const plants = this->plants;
+    PacketHeader* const outbox = this->outbox;
     const std::int64_t N = this->N;
+    const Eigen::Index n = this->n;
     const bool wire_bytes = this->wire_bytes;
     for (std::int64_t i = 0; i < N; ++i) {
       AgentT& a = agents[i];
@@ -241,6 +248,8 @@ struct FaithfulLoop {
       s = a.prepare();
       if (is_error(s)) return PhaseError{"prepare", s};
       overflow_row[i] = s == Status::quantizer_overflow;
+      outbox[i] = a.outgoing_header();
+      put(z_row + i * n, a.outgoing_indices());  // z(k) is final once prepared
       if (wire_bytes) {
         s = a.write_packet(buffers + i * pkt, pkt, lengths[i]);
         if (s != Status::ok) return PhaseError{"write_packet", s};
@@ -249,14 +258,14 @@ struct FaithfulLoop {
     return PhaseError{};
   }
 
-  QCDOS_HOST_NOINLINE void deliver(std::int64_t& sync, std::int64_t& rejected) const {
+  QCDOS_HOST_NOINLINE void deliver(const std::int32_t* z_row, std::int64_t& sync, std::int64_t& rejected) const {
     const bool by_bytes = wire_bytes, drops = lossy;
     const double loss = link_loss;
     if (!by_bytes && !drops) {
       // The common case: every link delivers (header, indices); one flat loop over the links.
       for (std::int64_t e = 0; e < nnz; ++e) {
         const Edge& l = edges[e];
-        const Status s = l.receiver->receive_from_slot(l.slot, l.sender->outgoing_header(), l.sender->outgoing_indices().data());
+        const Status s = l.receiver->receive_from_slot(l.slot, outbox[l.sender], z_row + l.sender * n);
         if (s != Status::ok) {
           if (s == Status::packet_sync_mismatch) ++sync;
           else ++rejected;
@@ -270,8 +279,7 @@ struct FaithfulLoop {
         if (drops && rng->next() < loss) continue;
         const std::int64_t j = indices[e];
         const Status s = by_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
-                                  : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), agents[j].outgoing_header(),
-                                                        agents[j].outgoing_indices().data());
+                                  : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), outbox[j], z_row + j * n);
         if (s == Status::packet_sync_mismatch) ++sync;
         else if (s != Status::ok) ++rejected;
       }
@@ -296,7 +304,6 @@ struct FaithfulLoop {
     Scalar* const out_x = out.x;
     Scalar* const out_xhat = out.xhat;
     Scalar* const out_xtilde = out.xtilde;
-    std::int32_t* const out_z = out.z;
     Scalar* const out_u = out.u;
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = 0; i < N; ++i) {
@@ -304,14 +311,15 @@ struct FaithfulLoop {
       put(out_x + (row + i) * n, plants[i].state());
       put(out_xhat + (row + i) * n, a.estimate());
       put(out_xtilde + (row + i) * n, a.own_decoded());
-      put(out_z + (row + i) * n, a.outgoing_indices());
-      put(out_u + (row + i) * w, a.input());
+      put(out_u + (row + i) * w, a.input());  // (z was recorded when the packet was prepared)
       mismatched_theta += a.theta() != theta0 ? 1 : 0;
     }
     theta_mismatches += mismatched_theta;
-    // Every decoder copy against its sender's own copy, one flat loop over the links.
+    // Every decoder copy against its sender's own copy (just recorded in the
+    // compact xtilde row), one flat loop over the links.
+    const Scalar* const xtilde_row = out_xtilde + row * n;
     std::int64_t differ = 0;
-    for (std::int64_t e = 0; e < nnz; ++e) differ += bitwise_differ(*edges[e].copy, *edges[e].own) ? 1 : 0;
+    for (std::int64_t e = 0; e < nnz; ++e) differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].sender * n) ? 1 : 0;
     copies += differ;
   }
 };
@@ -354,7 +362,8 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   const std::size_t pkt = p.wire_bytes ? packet_size(static_cast<std::size_t>(n), p.R) : 0;
   std::vector<std::uint8_t> buffers(static_cast<std::size_t>(N) * pkt);
   std::vector<std::size_t> lengths(p.wire_bytes ? static_cast<std::size_t>(N) : 0);
-  rep.bytes_per_agent = sizeof(AgentT) + sizeof(typename T::Plant) + pkt + (p.wire_bytes ? sizeof(std::size_t) : 0);
+  rep.bytes_per_agent = sizeof(AgentT) + sizeof(typename T::Plant) + sizeof(PacketHeader) + pkt +
+                        (p.wire_bytes ? sizeof(std::size_t) : 0);
 
   LinkRng rng(p.seed);
   const bool lossy = p.link_loss > 0.0;
@@ -382,21 +391,21 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   for (std::int64_t i = 0; i < N; ++i)
     for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
       const std::size_t slot = static_cast<std::size_t>(e - indptr[i]);
-      const AgentT& sender = agents[indices[e]];
-      edges[e] = typename Loop::Edge{&agents[i], &sender, slot, &agents[i].neighbour(slot).decoder.value(), &sender.own_decoded()};
+      edges[e] = typename Loop::Edge{&agents[i], indices[e], slot, &agents[i].neighbour(slot).decoder.value()};
     }
+  std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
-                  lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz};
+                  lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz, outbox.data()};
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);
     out.jammed[k] = jam;
     const std::int64_t row = k * N;
     // 2. sample, observe, encode, transmit.
-    PhaseError err = loop.sample(out.overflow + row);
+    PhaseError err = loop.sample(out.overflow + row, out.z + row * n);
     if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
     // 3. deliveries.
     std::int64_t sync = 0, partial = 0, copies = 0;
-    if (!jam) loop.deliver(sync, rep.rejected_packets);
+    if (!jam) loop.deliver(out.z + row * n, sync, rep.rejected_packets);
     // 4. close the instant.
     err = loop.finish(u_scratch, partial);
     if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
