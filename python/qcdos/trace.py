@@ -211,8 +211,14 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
     a few hundred instants of the paper's example in double.)
     """
     eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else np.finfo(np.float64).eps
-    mag = np.abs(x).max(axis=(1, 2))
+    # Three reductions over agents and no full-size temporaries: rounding is
+    # monotone, so max_i |x_i - m| = max(fl(max_i x_i - m), fl(m - min_i x_i))
+    # exactly, and max_i |x_i| = max(|max_i x_i|, |min_i x_i|).
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite x is flagged below
-        dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
+        hi = x.max(axis=1)
+        lo = x.min(axis=1)
+        mean = x.mean(axis=1)
+        mag = np.maximum(np.abs(hi), np.abs(lo)).max(axis=1)
+        dev = np.maximum(hi - mean, mean - lo).max(axis=1)
     lost = (dev <= ulps * eps * mag) & (mag > 0)
     return lost | ~np.isfinite(mag)

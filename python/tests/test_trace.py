@@ -138,3 +138,34 @@ def test_report_flags_loss_before_a_resolved_final_instant(general, trace100):
     assert r["outcome"]["final_resolution_lost"] is False and r["outcome"]["resolution_lost_from"] is None
     assert r["verdict"][0].startswith("Consensus reached")
     assert not any("resolution" in s for s in r["verdict"])
+
+
+def test_resolution_lost_equals_its_definition():
+    """The three-reduction implementation flags exactly the instants the
+    definition max_i |x_i - mean| <= 64 eps max_i |x_i| flags (rounding is monotone)."""
+    from qcdos.trace import resolution_lost
+
+    def definition(x, ulps=64.0):
+        eps = np.finfo(x.dtype).eps
+        mag = np.abs(x).max(axis=(1, 2))
+        with np.errstate(over="ignore", invalid="ignore"):
+            dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
+        return ((dev <= ulps * eps * mag) & (mag > 0)) | ~np.isfinite(mag)
+
+    rng = np.random.default_rng(5)
+    flagged = 0
+    for trial in range(150):
+        k, N, n = rng.integers(1, 30), rng.integers(2, 20), rng.integers(1, 4)
+        common = rng.normal(size=(k, 1, n)) * 10.0 ** rng.integers(-5, 300)
+        x = common + rng.normal(size=(k, N, n)) * 10.0 ** rng.integers(-320, 5)
+        if trial % 7 == 0:
+            x[rng.integers(k)] = np.inf
+        if trial % 11 == 0:
+            x[rng.integers(k), 0, 0] = np.nan
+        for dtype in (np.float64, np.float32):
+            with np.errstate(over="ignore"):
+                xx = x.astype(dtype)
+            expected = definition(xx)
+            assert np.array_equal(resolution_lost(xx), expected), trial
+            flagged += int(expected.sum())
+    assert flagged > 100  # the cases exercise both outcomes
