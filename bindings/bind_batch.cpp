@@ -11,27 +11,16 @@
 #include <vector>
 
 #include "common.hpp"
+#include "sim_common.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 #include "qcdos_host/batch.hpp"
 
 namespace py = pybind11;
+using qcdos::bindings::as_array;
+using qcdos::bindings::CArray;
 using qcdos::bindings::raise_config;
 
 namespace {
-
-template <class T>
-using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
-
-template <class T>
-CArray<T> as_array(py::handle obj, const std::string& name, py::ssize_t ndim) {
-  CArray<T> arr = CArray<T>::ensure(obj);
-  if (!arr) {
-    PyErr_Clear();
-    raise_config(name.c_str(), "expected a numeric array");
-  }
-  if (arr.ndim() != ndim) raise_config(name.c_str(), "expected a " + std::to_string(ndim) + "-D array");
-  return arr;
-}
 
 struct Keep {
   std::vector<py::object> arrays;  // keeps every converted input alive during the run
@@ -44,35 +33,6 @@ struct Keep {
   }
 };
 
-[[noreturn]] void raise_status(const qcdos::host::SimReport& rep, std::size_t r) {
-  using qcdos::host::SimStatus;
-  const std::string msg = "run " + std::to_string(r) + ": " + rep.message;
-  switch (rep.status) {
-    case SimStatus::dos_mismatch: raise_config("dos", msg);
-    case SimStatus::link_loss_shared: raise_config("link_loss", msg);
-    case SimStatus::too_many_agents: raise_config("mode", msg);
-    case SimStatus::model_refused: raise_config("scenarios", msg);
-    case SimStatus::agent_refused: raise_config("scenarios", msg);
-    case SimStatus::firmware_error:
-      qcdos::bindings::raise_error("AgentStateError", msg + " at instant " + std::to_string(rep.instant),
-                                   qcdos::Status::invalid_argument);
-    default: raise_config("simulate_many", msg);
-  }
-}
-
-py::dict meta_of(const qcdos::host::SimReport& rep) {
-  py::dict meta;
-  meta["kernel"] = rep.kernel;
-  meta["dos_events"] = rep.dos_events;
-  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
-  meta["rejected_packets"] = rep.rejected_packets;
-  meta["theta_mismatches"] = rep.theta_mismatches;
-  meta["wire_id_colours"] = rep.wire_id_colours;
-  meta["short_addresses"] = rep.short_addresses;
-  meta["bytes_per_agent"] = rep.bytes_per_agent;
-  return meta;
-}
-
 template <class Scalar>
 py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsigned threads, double threshold) {
   const std::size_t runs = problems.size();
@@ -81,38 +41,7 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
   if (!summary) {
     outs.resize(runs);
     for (std::size_t r = 0; r < runs; ++r) {
-      const auto& p = problems[r];
-      const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
-      py::array_t<Scalar> x({S, N, py::ssize_t(p.n)}), xhat({S, N, py::ssize_t(p.n)}), xtilde({S, N, py::ssize_t(p.n)});
-      py::array_t<Scalar> u({S, N, py::ssize_t(p.w)}), theta(S);
-      py::array_t<std::int32_t> z({S, N, py::ssize_t(p.n)});
-      py::array_t<bool> jammed(S), overflow({S, N});
-      py::array_t<std::int64_t> partial(S), sync(S), copies(S);
-      auto& o = outs[r];
-      o.x = x.mutable_data();
-      o.xhat = xhat.mutable_data();
-      o.xtilde = xtilde.mutable_data();
-      o.u = u.mutable_data();
-      o.theta = theta.mutable_data();
-      o.z = z.mutable_data();
-      o.jammed = jammed.mutable_data();
-      o.overflow = overflow.mutable_data();
-      o.partial_deliveries = partial.mutable_data();
-      o.sync_mismatches = sync.mutable_data();
-      o.copy_mismatches = copies.mutable_data();
-      py::dict d;
-      d["x"] = x;
-      d["xhat"] = xhat;
-      d["xtilde"] = xtilde;
-      d["u"] = u;
-      d["theta"] = theta;
-      d["z"] = z;
-      d["jammed"] = jammed;
-      d["overflow"] = overflow;
-      d["partial_deliveries"] = partial;
-      d["sync_mismatches"] = sync;
-      d["copy_mismatches"] = copies;
-      traces.append(d);
+      traces.append(qcdos::bindings::allocate_trace(problems[r], outs[r]));
     }
   }
   std::vector<qcdos::host::SimReport> reports;
@@ -122,7 +51,8 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
     qcdos::host::run_batch(problems, outs, reports, sums, threads, threshold);
   }
   for (std::size_t r = 0; r < runs; ++r)
-    if (reports[r].status != qcdos::host::SimStatus::ok) raise_status(reports[r], r);
+    if (reports[r].status != qcdos::host::SimStatus::ok)
+      qcdos::bindings::raise_status(reports[r], "scenarios", "scenarios", "run " + std::to_string(r) + ": ");
   const py::ssize_t R = static_cast<py::ssize_t>(runs);
   py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R);
   py::array_t<std::int64_t> mx(R), ov(R);
@@ -138,7 +68,7 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
     mx.mutable_data()[r] = s.max_index;
     ov.mutable_data()[r] = s.overflow_count;
     cons.mutable_data()[r] = s.consensus;
-    metas.append(meta_of(reports[r]));
+    metas.append(qcdos::bindings::meta_of(reports[r]));
   }
   py::dict sd;
   sd["disagreement0"] = d0;

@@ -9,27 +9,16 @@
 #include <vector>
 
 #include "common.hpp"
+#include "sim_common.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 #include "qcdos_host/simulator.hpp"
 
 namespace py = pybind11;
+using qcdos::bindings::as_array;
+using qcdos::bindings::CArray;
 using qcdos::bindings::raise_config;
 
 namespace {
-
-template <class T>
-using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
-
-template <class T>
-CArray<T> as_array(py::handle obj, const char* name, py::ssize_t ndim) {
-  CArray<T> arr = CArray<T>::ensure(obj);
-  if (!arr) {
-    PyErr_Clear();
-    raise_config(name, "expected a numeric array");
-  }
-  if (arr.ndim() != ndim) raise_config(name, "expected a " + std::to_string(ndim) + "-D array");
-  return arr;
-}
 
 void check_shape(const py::array& a, const char* name, std::initializer_list<py::ssize_t> shape) {
   std::size_t d = 0;
@@ -43,64 +32,15 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
 
 template <class Scalar>
 py::dict run(qcdos::host::SimProblem& p) {
-  const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
-  py::array_t<Scalar> x({S, N, py::ssize_t(p.n)}), xhat({S, N, py::ssize_t(p.n)}), xtilde({S, N, py::ssize_t(p.n)});
-  py::array_t<Scalar> u({S, N, py::ssize_t(p.w)}), theta(S);
-  py::array_t<std::int32_t> z({S, N, py::ssize_t(p.n)});
-  py::array_t<bool> jammed(S), overflow({S, N});
-  py::array_t<std::int64_t> partial(S), sync(S), copies(S);
   qcdos::host::SimOutputs<Scalar> out;
-  out.x = x.mutable_data();
-  out.xhat = xhat.mutable_data();
-  out.xtilde = xtilde.mutable_data();
-  out.u = u.mutable_data();
-  out.theta = theta.mutable_data();
-  out.z = z.mutable_data();
-  out.jammed = jammed.mutable_data();
-  out.overflow = overflow.mutable_data();
-  out.partial_deliveries = partial.mutable_data();
-  out.sync_mismatches = sync.mutable_data();
-  out.copy_mismatches = copies.mutable_data();
+  py::dict d = qcdos::bindings::allocate_trace(p, out);
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
     rep = qcdos::host::run_network(p, out);
   }
-  using qcdos::host::SimStatus;
-  switch (rep.status) {
-    case SimStatus::ok: break;
-    case SimStatus::dos_mismatch: raise_config("dos", rep.message);
-    case SimStatus::link_loss_shared: raise_config("link_loss", rep.message);
-    case SimStatus::too_many_agents: raise_config("mode", rep.message);
-    case SimStatus::model_refused: raise_config("scenario", rep.message);
-    case SimStatus::agent_refused: raise_config("laplacian", rep.message);
-    case SimStatus::invalid_argument: raise_config("simulate", rep.message);
-    case SimStatus::firmware_error:
-      qcdos::bindings::raise_error("AgentStateError", rep.message + " at instant " + std::to_string(rep.instant),
-                                   qcdos::Status::invalid_argument);
-  }
-  py::dict d;
-  d["x"] = x;
-  d["xhat"] = xhat;
-  d["xtilde"] = xtilde;
-  d["u"] = u;
-  d["theta"] = theta;
-  d["z"] = z;
-  d["jammed"] = jammed;
-  d["overflow"] = overflow;
-  d["partial_deliveries"] = partial;
-  d["sync_mismatches"] = sync;
-  d["copy_mismatches"] = copies;
-  py::dict meta;
-  meta["kernel"] = rep.kernel;
-  meta["dos_events"] = rep.dos_events;
-  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
-  meta["rejected_packets"] = rep.rejected_packets;
-  meta["theta_mismatches"] = rep.theta_mismatches;
-  meta["wire_id_colours"] = rep.wire_id_colours;
-  meta["short_addresses"] = rep.short_addresses;
-  meta["bytes_per_agent"] = rep.bytes_per_agent;
-  d["meta"] = meta;
+  if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
+  d["meta"] = qcdos::bindings::meta_of(rep);
   return d;
 }
 

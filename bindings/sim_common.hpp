@@ -1,0 +1,99 @@
+// Pieces shared by the simulator and batch bindings: input conversion, the
+// NumPy trace arrays whose buffers the simulator writes into (no copies), the
+// run report as a meta dict, and SimStatus -> Python exceptions.
+#pragma once
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <string>
+
+#include "common.hpp"
+#include "qcdos_host/simulator.hpp"
+
+namespace qcdos::bindings {
+
+template <class T>
+using CArray = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+template <class T>
+CArray<T> as_array(py::handle obj, const std::string& name, py::ssize_t ndim) {
+  CArray<T> arr = CArray<T>::ensure(obj);
+  if (!arr) {
+    PyErr_Clear();
+    raise_config(name.c_str(), "expected a numeric array");
+  }
+  if (arr.ndim() != ndim) raise_config(name.c_str(), "expected a " + std::to_string(ndim) + "-D array");
+  return arr;
+}
+
+/// Allocates the trace arrays of one run (instants 0..steps) and points `out`
+/// at their buffers; returns them as the dict that becomes a qcdos.Trace.
+template <class Scalar>
+py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out) {
+  const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
+  const py::ssize_t n = p.n, w = p.w;
+  py::array_t<Scalar> x({S, N, n}), xhat({S, N, n}), xtilde({S, N, n}), u({S, N, w}), theta(S);
+  py::array_t<std::int32_t> z({S, N, n});
+  py::array_t<bool> jammed(S), overflow({S, N});
+  py::array_t<std::int64_t> partial(S), sync(S), copies(S);
+  out.x = x.mutable_data();
+  out.xhat = xhat.mutable_data();
+  out.xtilde = xtilde.mutable_data();
+  out.u = u.mutable_data();
+  out.theta = theta.mutable_data();
+  out.z = z.mutable_data();
+  out.jammed = jammed.mutable_data();
+  out.overflow = overflow.mutable_data();
+  out.partial_deliveries = partial.mutable_data();
+  out.sync_mismatches = sync.mutable_data();
+  out.copy_mismatches = copies.mutable_data();
+  py::dict d;
+  d["x"] = x;
+  d["xhat"] = xhat;
+  d["xtilde"] = xtilde;
+  d["u"] = u;
+  d["theta"] = theta;
+  d["z"] = z;
+  d["jammed"] = jammed;
+  d["overflow"] = overflow;
+  d["partial_deliveries"] = partial;
+  d["sync_mismatches"] = sync;
+  d["copy_mismatches"] = copies;
+  return d;
+}
+
+/// The run report as the Trace's meta dict.
+inline py::dict meta_of(const host::SimReport& rep) {
+  py::dict meta;
+  meta["kernel"] = rep.kernel;
+  meta["dos_events"] = rep.dos_events;
+  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
+  meta["rejected_packets"] = rep.rejected_packets;
+  meta["theta_mismatches"] = rep.theta_mismatches;
+  meta["wire_id_colours"] = rep.wire_id_colours;
+  meta["short_addresses"] = rep.short_addresses;
+  meta["bytes_per_agent"] = rep.bytes_per_agent;
+  return meta;
+}
+
+/// Raises the Python error for a failed run; `scenario_field` and `graph_field`
+/// name the arguments blamed for a refused model and a refused neighbour list,
+/// `context` prefixes the message (e.g. "run 3: ").
+[[noreturn]] inline void raise_status(const host::SimReport& rep, const char* scenario_field, const char* graph_field,
+                                      const std::string& context = "") {
+  using host::SimStatus;
+  const std::string msg = context + rep.message;
+  switch (rep.status) {
+    case SimStatus::dos_mismatch: raise_config("dos", msg);
+    case SimStatus::link_loss_shared: raise_config("link_loss", msg);
+    case SimStatus::too_many_agents: raise_config("mode", msg);
+    case SimStatus::model_refused: raise_config(scenario_field, msg);
+    case SimStatus::agent_refused: raise_config(graph_field, msg);
+    case SimStatus::firmware_error:
+      raise_error("AgentStateError", msg + " at instant " + std::to_string(rep.instant), Status::invalid_argument);
+    default: raise_config("simulate", msg);
+  }
+}
+
+}  // namespace qcdos::bindings
