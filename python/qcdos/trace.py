@@ -214,11 +214,17 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
     # Three reductions over agents and no full-size temporaries: rounding is
     # monotone, so max_i |x_i - m| = max(fl(max_i x_i - m), fl(m - min_i x_i))
     # exactly, and max_i |x_i| = max(|max_i x_i|, |min_i x_i|).
+    # Component by component: reductions over the agent axis of one strided
+    # component are several times faster in NumPy than over the middle axis of
+    # the whole (steps+1, N, n) array.
+    mag = np.zeros(x.shape[0], dtype=x.dtype)
+    dev = np.zeros(x.shape[0], dtype=x.dtype)
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite x is flagged below
-        hi = x.max(axis=1)
-        lo = x.min(axis=1)
-        mean = x.mean(axis=1)
-        mag = np.maximum(np.abs(hi), np.abs(lo)).max(axis=1)
-        dev = np.maximum(hi - mean, mean - lo).max(axis=1)
+        for c in range(x.shape[2]):
+            xc = x[:, :, c]
+            hi, lo, mean = xc.max(axis=1), xc.min(axis=1), xc.mean(axis=1)
+            # np.maximum propagates NaN, so a non-finite state leaves mag non-finite
+            mag = np.maximum(mag, np.maximum(np.abs(hi), np.abs(lo)))
+            dev = np.maximum(dev, np.maximum(hi - mean, mean - lo))
     lost = (dev <= ulps * eps * mag) & (mag > 0)
     return lost | ~np.isfinite(mag)

@@ -146,10 +146,13 @@ def test_resolution_lost_equals_its_definition():
     from qcdos.trace import resolution_lost
 
     def definition(x, ulps=64.0):
+        # max over agents i and components c of |x_ic - mean_c| (the mean of each
+        # component over the agents, as NumPy computes it), against 64 ulps of max |x|
         eps = np.finfo(x.dtype).eps
         mag = np.abs(x).max(axis=(1, 2))
         with np.errstate(over="ignore", invalid="ignore"):
-            dev = np.abs(x - x.mean(axis=1, keepdims=True)).max(axis=(1, 2))
+            means = np.stack([x[:, :, c].mean(axis=1) for c in range(x.shape[2])], axis=1)
+            dev = np.abs(x - means[:, None, :]).max(axis=(1, 2))
         return ((dev <= ulps * eps * mag) & (mag > 0)) | ~np.isfinite(mag)
 
     rng = np.random.default_rng(5)
