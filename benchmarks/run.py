@@ -31,8 +31,9 @@ def best_of(fn, repeats):
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
-        fn()
+        result = fn()
         times.append(time.perf_counter() - t)
+        del result  # free the trace before the next run (fair to the next backend too)
     return min(times)
 
 
@@ -170,9 +171,9 @@ def main(argv=None):
     t = time.perf_counter()
     sc2 = oscillator(N2)
     res["setup_N2_s"] = time.perf_counter() - t
-    res["N2"] = wall_times(sc2, None, s2, 3 if a.quick else 1)
+    res["N2"] = wall_times(sc2, None, s2, 3)  # best of 3: first runs pay fresh-memory page faults
     sc3 = oscillator(N3)
-    res["N3"] = wall_times(sc3, None, s3, 1)
+    res["N3"] = wall_times(sc3, None, s3, 3)
     res["sizes"] = {"N2": [N2, s2], "N3": [N3, s3]}
     # (4) instructions and allocations.
     compile_tools()
