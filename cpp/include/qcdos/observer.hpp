@@ -46,6 +46,26 @@ class Observer {
   /// call site in the firmware (Agent::prepare).
   template <class Model>
   QCDOS_ALWAYS_INLINE void advance(const Model& model, const Output& y_now, const Input& u_prev) noexcept {
+    advance_adding(model, y_now, model.B * u_prev);
+  }
+
+  /// Same as advance() for a caller that already has the product B u(k−1)
+  /// (the shared-mode simulator computes it for the plant step). advance()
+  /// adds the lazily evaluated B·u_prev, which is rounded as the same sum
+  /// B(:,0)u0 + B(:,1)u1 + … before it is added, so the result is bit-identical
+  /// for fixed sizes (the simulator uses it only there).
+  template <class Model>
+  void advance_with_bu(const Model& model, const Output& y_now, const State& bu_prev) noexcept {
+    advance_adding(model, y_now, bu_prev);
+  }
+
+  const State& estimate() const noexcept { return xhat_; }
+
+ private:
+  // The observer equation with the input term B u(k−1) given as an Eigen
+  // expression (the product, evaluated lazily) or as a precomputed vector.
+  template <class Model, class InputTerm>
+  QCDOS_ALWAYS_INLINE void advance_adding(const Model& model, const Output& y_now, const InputTerm& bu_prev) noexcept {
     if (model.observer_kind == ObserverKind::measured_state) {
       set_from_measurement(y_now);
     } else {
@@ -53,35 +73,13 @@ class Observer {
       Output innovation = y_prev_;
       innovation.noalias() -= model.C * xhat_;
       State next = model.A * xhat_;
-      next.noalias() += model.B * u_prev;
+      next.noalias() += bu_prev;
       next.noalias() += model.F * innovation;
       xhat_ = next;
     }
     y_prev_ = y_now;
   }
 
-  /// Same as advance() for a caller that already has the product B u(k−1)
-  /// (the shared-mode simulator computes it for the plant step). advance()
-  /// adds the lazily evaluated B·u_prev, which is rounded as the same sum
-  /// B(:,0)u0 + B(:,1)u1 + … before it is added, so the result is bit-identical.
-  template <class Model>
-  void advance_with_bu(const Model& model, const Output& y_now, const State& bu_prev) noexcept {
-    if (model.observer_kind == ObserverKind::measured_state) {
-      set_from_measurement(y_now);
-    } else {
-      Output innovation = y_prev_;
-      innovation.noalias() -= model.C * xhat_;
-      State next = model.A * xhat_;
-      next += bu_prev;
-      next.noalias() += model.F * innovation;
-      xhat_ = next;
-    }
-    y_prev_ = y_now;
-  }
-
-  const State& estimate() const noexcept { return xhat_; }
-
- private:
   // measured_state needs v == n; AgentModel::configure refuses it otherwise, so
   // for fixed sizes with v != n this branch is never taken and compiles to nothing.
   void set_from_measurement(const Output& y) noexcept {
