@@ -39,19 +39,26 @@ struct Scratch {
   std::size_t jammed_cap = 0, overflow_cap = 0;
   std::vector<std::int64_t> partial, sync, copies;
 
+  std::vector<std::int64_t> z_max_abs, overflow_count;
+
+  /// Summary recording: two rows of per-agent data (instant 0 and the latest),
+  /// per-instant arrays of steps + 1 entries. Memory is independent of steps × N.
   SimOutputs<Scalar> bind(const SimProblem& p) {
     const std::size_t S = static_cast<std::size_t>(p.steps + 1), N = static_cast<std::size_t>(p.N);
-    x.resize(S * N * p.n);
-    xhat.resize(S * N * p.n);
-    xtilde.resize(S * N * p.n);
-    z.resize(S * N * p.n);
-    u.resize(S * N * p.w);
+    const std::size_t rows = std::min<std::size_t>(S, 2);
+    x.resize(rows * N * p.n);
+    xhat.resize(rows * N * p.n);
+    xtilde.resize(rows * N * p.n);
+    z.resize(rows * N * p.n);
+    u.resize(rows * N * p.w);
     theta.resize(S);
     partial.resize(S);
     sync.resize(S);
     copies.resize(S);
+    z_max_abs.resize(S);
+    overflow_count.resize(S);
     if (jammed_cap < S) jammed.reset(new bool[jammed_cap = S]);
-    if (overflow_cap < S * N) overflow.reset(new bool[overflow_cap = S * N]);
+    if (overflow_cap < rows * N) overflow.reset(new bool[overflow_cap = rows * N]);
     SimOutputs<Scalar> o;
     o.x = x.data();
     o.xhat = xhat.data();
@@ -64,6 +71,9 @@ struct Scratch {
     o.partial_deliveries = partial.data();
     o.sync_mismatches = sync.data();
     o.copy_mismatches = copies.data();
+    o.latest_only = true;
+    o.z_max_abs = z_max_abs.data();
+    o.overflow_count = overflow_count.data();
     return o;
   }
 };
@@ -114,15 +124,21 @@ RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double 
   RunSummary s;
   const std::int64_t S = p.steps + 1, N = p.N, n = p.n;
   s.disagreement0 = disagreement_at(p, out.x, 0);
-  s.disagreement_final = disagreement_at(p, out.x, p.steps);
+  s.disagreement_final = disagreement_at(p, out.x, out.row_of(p.steps, N) / N);
   if (s.disagreement0 == 0.0) s.ratio = s.disagreement_final == 0.0 ? 0.0 : std::numeric_limits<double>::infinity();
   else s.ratio = s.disagreement_final / s.disagreement0;
-  std::int64_t mx = 0;
-  const std::int64_t nz = S * N * n;
-  for (std::int64_t e = 0; e < nz; ++e) mx = std::max<std::int64_t>(mx, std::llabs(static_cast<long long>(out.z[e])));
+  std::int64_t mx = 0, ov = 0;
+  if (out.latest_only) {  // the simulator tallied each instant before its row was reused
+    for (std::int64_t k = 0; k < S; ++k) {
+      mx = std::max(mx, out.z_max_abs[k]);
+      ov += out.overflow_count[k];
+    }
+  } else {
+    const std::int64_t nz = S * N * n;
+    for (std::int64_t e = 0; e < nz; ++e) mx = std::max<std::int64_t>(mx, std::llabs(static_cast<long long>(out.z[e])));
+    for (std::int64_t e = 0; e < S * N; ++e) ov += out.overflow[e] ? 1 : 0;
+  }
   s.max_index = mx;
-  std::int64_t ov = 0;
-  for (std::int64_t e = 0; e < S * N; ++e) ov += out.overflow[e] ? 1 : 0;
   s.overflow_count = ov;
   double lo = static_cast<double>(out.theta[0]), hi = lo;
   for (std::int64_t k = 1; k < S; ++k) {

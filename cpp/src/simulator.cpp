@@ -169,6 +169,18 @@ struct Types {
   }
 };
 
+/// Summary recording: what the overwritten rows held that a summary needs.
+template <class Scalar>
+void tally_latest(const SimOutputs<Scalar>& out, std::int64_t k, std::int64_t row, std::int64_t N, Eigen::Index n) {
+  if (!out.latest_only) return;
+  std::int64_t zmax = 0, overflows = 0;
+  const std::int32_t* z = out.z + row * n;
+  for (std::int64_t e = 0; e < N * n; ++e) zmax = std::max<std::int64_t>(zmax, z[e] < 0 ? -std::int64_t{z[e]} : z[e]);
+  for (std::int64_t i = 0; i < N; ++i) overflows += out.overflow[row + i] ? 1 : 0;
+  out.z_max_abs[k] = zmax;
+  out.overflow_count[k] = overflows;
+}
+
 template <class Scalar>
 void record_zero_counters(const SimOutputs<Scalar>& out, std::int64_t k) {
   out.partial_deliveries[k] = 0;
@@ -385,6 +397,7 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   }
   out.theta[0] = agents[0].theta();
   record_zero_counters(out, 0);
+  tally_latest(out, 0, 0, N, n);
 
   using Loop = FaithfulLoop<Scalar, AgentT, typename T::Plant>;
   std::vector<typename Loop::Edge> edges(static_cast<std::size_t>(nnz));
@@ -399,7 +412,7 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);
     out.jammed[k] = jam;
-    const std::int64_t row = k * N;
+    const std::int64_t row = out.row_of(k, N);
     // 2. sample, observe, encode, transmit.
     PhaseError err = loop.sample(out.overflow + row, out.z + row * n);
     if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
@@ -412,6 +425,7 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
     // 5. record; every decoder copy must equal the sender's own copy, bit for bit.
     const Scalar theta0 = agents[0].theta();
     loop.record(out, row, theta0, copies, rep.theta_mismatches);
+    tally_latest(out, k, row, N, n);
     out.theta[k] = theta0;
     out.partial_deliveries[k] = partial;
     out.sync_mismatches[k] = sync;
@@ -587,14 +601,16 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   }
   out.theta[0] = zoom.theta();
   record_zero_counters(out, 0);
+  tally_latest(out, 0, 0, N, n);
 
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);
     out.jammed[k] = jam;
     const Scalar theta_prev = zoom.theta();
-    const std::int64_t row = k * N;
+    const std::int64_t row = out.row_of(k, N);
     loop.advance(out, row, jam, theta_prev);
     loop.control(out, row, jam);
+    tally_latest(out, k, row, N, n);
     zoom.update(!jam);
     out.theta[k] = zoom.theta();
     record_zero_counters(out, k);

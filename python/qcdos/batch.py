@@ -8,9 +8,11 @@ threads (``std::thread``), and each run calls the same
 trace is bit-identical to the one ``simulate`` returns.
 
 With ``summary=True`` (default) no trace is kept: each worker runs into its
-own scratch buffers, reused from run to run, and reduces them to the summary
-statistics of :func:`summarize` in C++. Memory is therefore ``threads`` times
-one run's trace, independent of the number of runs.
+own scratch buffers, reused from run to run, that hold two rows of per-agent
+data (instant 0 and the latest one) and per-instant scalars; the simulator
+tallies what the summary needs from each instant before its row is reused.
+Memory is therefore ``threads`` times (2 N agent rows + steps scalars),
+independent of the number of runs and of the number of steps.
 """
 
 from __future__ import annotations

@@ -141,3 +141,41 @@ def test_progress_chunks_give_the_same_results():
         assert np.array_equal(plain[key], chunked[key]), key
     traces = qcdos.simulate_many(ex.scenario, masks[:9], 100, threads=2, summary=False, progress=True)
     assert len(traces) == 9 and traces[8].equals(qcdos.simulate(ex.scenario, masks[8], 100))
+
+
+def test_summary_tallies_match_the_traces_when_encoders_saturate():
+    """summary=True keeps only two rows per run; the per-instant tallies of max |z|
+    and overflow must still equal what the full traces show (R small: saturation)."""
+    import qcdos
+
+    ex = qcdos.examples.paper_general(seed=0)
+    sc = ex.scenario.replace(R=1, theta0=0.05)
+    masks = [qcdos.random_schedule(10.0, 15, 1.9, seed).jammed(100, 0.1) for seed in range(4)]
+    res = qcdos.simulate_many(sc, masks, 100, mode="shared", threads=2)
+    for r, mask in enumerate(masks):
+        tr = qcdos.simulate(sc, mask, 100, mode="shared")
+        assert res["overflow_count"][r] == int(tr.overflow.sum()) > 0
+        assert res["max_index"][r] == int(np.abs(tr.z).max())
+        assert res["ratio"][r] == qcdos.summarize(tr)["ratio"]
+
+
+def test_summary_memory_does_not_grow_with_steps():
+    """A 2000-agent run over 20000 instants would need ~3 GB as a full trace; the
+    summary recorder holds two rows per agent plus per-instant scalars."""
+    import resource
+
+    import networkx as nx
+
+    import qcdos
+
+    N, steps = 2000, 20000
+    L = nx.laplacian_matrix(nx.cycle_graph(N)).astype(float).tocsr()
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    sc = qcdos.Scenario(A, h * np.eye(2), np.eye(2), np.eye(2), L, np.random.default_rng(0).uniform(-1, 1, (N, 2)),
+                        0.999, 1.2, 1.0, 0.5, 20, F=None, delta_t=h)
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB
+    res = qcdos.simulate_many(sc, [None, None], steps, mode="shared", threads=2)
+    grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
+    assert res["theta_min"][0] < res["theta_max"][0]
+    assert grown_mib < 100, f"summary run grew the peak RSS by {grown_mib:.0f} MiB"

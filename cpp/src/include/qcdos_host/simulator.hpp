@@ -96,6 +96,18 @@ struct SimOutputs {
   std::int64_t* partial_deliveries = nullptr;
   std::int64_t* sync_mismatches = nullptr;
   std::int64_t* copy_mismatches = nullptr;
+  /// Summary recording (simulate_many(summary=True)): the per-agent arrays x,
+  /// xhat, xtilde, u, z and overflow then hold two rows only, instant 0 and the
+  /// latest instant (row min(k, 1)), so memory does not grow with the number of
+  /// steps; the per-instant arrays keep steps + 1 entries, and the simulator
+  /// fills z_max_abs[k] (max |z| over agents) and overflow_count[k] (saturated
+  /// encoders) so that nothing a summary needs is lost.
+  bool latest_only = false;
+  std::int64_t* z_max_abs = nullptr;
+  std::int64_t* overflow_count = nullptr;
+
+  /// Row offset (in agents) of instant k in the per-agent arrays.
+  std::int64_t row_of(std::int64_t k, std::int64_t N) const noexcept { return (latest_only && k > 1 ? 1 : k) * N; }
 };
 
 struct SimReport {
