@@ -26,7 +26,7 @@ import numpy as np
 from .errors import ConfigError
 from .scenario import Scenario
 from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _WIRES
-from .trace import Trace
+from .trace import Trace, float_dtype
 
 __all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
 
@@ -156,12 +156,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
     if mode == "shared" and wire == "bytes":
         raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-    try:
-        dt_ = np.dtype(dtype)
-    except TypeError as exc:
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dtype!r}") from exc
-    if dt_ not in (np.dtype(np.float64), np.dtype(np.float32)):
-        raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt_}")
+    dt_ = float_dtype(dtype)
 
     scen_list = _as_list(scenarios, lambda s: isinstance(s, Scenario))
     dos_list = _as_list(dos, lambda d: d is None or _is_mask(d) or hasattr(d, "jammed"))
