@@ -29,6 +29,7 @@
 #include "qcdos/packet.hpp"
 #include "qcdos/state_coder.hpp"
 #include "qcdos_host/dos_timeline.hpp"
+#include "shared_pair_kernel.hpp"
 
 namespace qcdos::host {
 
@@ -447,6 +448,10 @@ struct SharedLoop {
   // a precomputed B u gives the same bits. Run-time sizes go through GEMV,
   // which accumulates differently (signed zeros): keep the plain expressions.
   static constexpr bool kReuseBu = N_ != Eigen::Dynamic && W_ != Eigen::Dynamic;
+  static constexpr bool kFixed = kReuseBu && V_ != Eigen::Dynamic;
+  /// Two agents per SSE2 register (shared_pair_kernel.hpp) where it applies.
+  static constexpr bool kPairs = std::is_same<Scalar, double>::value && kFixed && detail::kPairKernelApplies<N_, W_, V_>;
+  using Pair = typename detail::PairStorage<Scalar, N_, W_, V_>::type;
 
   const typename T::Model& model;
   std::int64_t N;
@@ -463,6 +468,10 @@ struct SharedLoop {
   typename T::State& coupling;
   typename T::State& bu;
   typename T::Output& y;
+  const std::int64_t* indices;
+  const Scalar* weights;
+  bool unit_weights;  ///< every a_ij == 1: the coupling skips the multiplications (1·d == d exactly)
+  Pair* pairs;        ///< kPairs: ceil(N/2) pairs, u has N + 1 entries (the last one zero)
 
   // Plant, observer, encoder and the agent's decoder (the one copy all its
   // neighbours share): the same expressions as LinearPlant::step,
@@ -470,51 +479,183 @@ struct SharedLoop {
   // of agent i only needs agent i's own z(k), so it is advanced right after
   // encoding, while everything is still in registers. B u(k−1) is formed once
   // for the plant and the observer (Observer::advance_with_bu: same value).
-  QCDOS_HOST_NOINLINE void advance(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
-    const Scalar step = theta_prev * model.two_sigma;
-    // Locals, so that the compiler can keep them in registers (stores to the
-    // output arrays could otherwise alias them).
-    typename T::State next = this->next, bu = this->bu;
-    typename T::Output y = this->y;
-    typename T::State* x = this->x;
-    typename T::Obs* obs = this->obs;
-    typename T::Encoder* enc = this->enc;
-    const typename T::Input* u = this->u;
-    const typename T::Model& model = this->model;
-    const std::int64_t N = this->N;
-    const Eigen::Index n = this->n;
-    Scalar* const out_x = out.x;
-    Scalar* const out_xhat = out.xhat;
-    Scalar* const out_xtilde = out.xtilde;
-    std::int32_t* const out_z = out.z;
-    bool* const out_overflow = out.overflow;
-    for (std::int64_t i = 0; i < N; ++i) {
-      if constexpr (kReuseBu) {
-        bu.noalias() = model.B * u[i];
-        next.noalias() = model.A * x[i];
-        next += bu;
-        x[i] = next;
-        y.noalias() = model.C * x[i];
-        obs[i].advance_with_bu(model, y, bu);
+  void advance(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
+    if constexpr (kPairs) {
+      const bool measured = model.observer_kind == ObserverKind::measured_state;
+      if (measured) {
+        if (jam) advance_pairs<ObserverKind::measured_state, false>(out, row, theta_prev);
+        else advance_pairs<ObserverKind::measured_state, true>(out, row, theta_prev);
       } else {
-        next.noalias() = model.A * x[i];
-        next.noalias() += model.B * u[i];
-        x[i] = next;
-        y.noalias() = model.C * x[i];
-        obs[i].advance(model, y, u[i]);
+        if (jam) advance_pairs<ObserverKind::luenberger, false>(out, row, theta_prev);
+        else advance_pairs<ObserverKind::luenberger, true>(out, row, theta_prev);
       }
-      out_overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
+    } else if constexpr (kReuseBu) {
+      // Fixed sizes: the observer kind and the channel outcome become template
+      // parameters, so the loop body has no per-agent branch on them.
+      const bool measured = model.observer_kind == ObserverKind::measured_state;
+      if (measured) {
+        if (jam) advance_fixed<ObserverKind::measured_state, false>(out, row, theta_prev);
+        else advance_fixed<ObserverKind::measured_state, true>(out, row, theta_prev);
+      } else {
+        if (jam) advance_fixed<ObserverKind::luenberger, false>(out, row, theta_prev);
+        else advance_fixed<ObserverKind::luenberger, true>(out, row, theta_prev);
+      }
+    } else {
+      advance_dynamic(out, row, jam, theta_prev);
+    }
+  }
+
+  /// The matrices the loop reads, copied into the loop's own frame: the
+  /// compiler may then keep them in registers (a reference to the model could
+  /// alias the output arrays it stores to). The observer kind is a constant
+  /// here (Observer reads `model.observer_kind`).
+  template <ObserverKind Kind>
+  struct LoopModel {
+    static constexpr ObserverKind observer_kind = Kind;
+    typename T::Model::StateMatrix A;
+    typename T::Model::InputMatrix B;
+    typename T::Model::OutputMatrix C;
+    typename T::Model::ObserverGain F;
+  };
+
+  template <ObserverKind Kind, bool Success>
+  QCDOS_HOST_NOINLINE void advance_fixed(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+    const LoopModel<Kind> m{model.A, model.B, model.C, model.F};
+    const UniformQuantizer<Scalar> quantizer = model.quantizer;
+    const Scalar step = theta_prev * model.two_sigma;
+    typename T::State* const x = this->x;
+    typename T::Obs* const obs = this->obs;
+    typename T::Encoder* const enc = this->enc;
+    const typename T::Input* const u = this->u;
+    const std::int64_t N = this->N;
+    constexpr Eigen::Index n = N_;
+    Scalar* const out_x = out.x + row * n;
+    Scalar* const out_xhat = out.xhat + row * n;
+    Scalar* const out_xtilde = out.xtilde + row * n;
+    std::int32_t* const out_z = out.z + row * n;
+    bool* const out_overflow = out.overflow + row;
+    for (std::int64_t i = 0; i < N; ++i) {
+      typename T::State bu, next;
+      typename T::Output y;
+      bu.noalias() = m.B * u[i];
+      next.noalias() = m.A * x[i];
+      next += bu;
+      x[i] = next;
+      y.noalias() = m.C * next;
+      obs[i].advance_with_bu(m, y, bu);
+      out_overflow[i] = enc[i].encode_and_close(m.A, obs[i].estimate(), theta_prev, quantizer, Success, step);
+      put(out_x + i * n, next);
+      put(out_xhat + i * n, obs[i].estimate());
+      put(out_xtilde + i * n, enc[i].value());
+      put(out_z + i * n, enc[i].indices());
+    }
+  }
+
+#if QCDOS_QUANTIZER_SSE2
+  template <ObserverKind Kind, bool Success>
+  QCDOS_HOST_NOINLINE void advance_pairs(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+    using K = detail::PairKernel<N_, W_, V_>;
+    const typename K::Coefficients k(model);
+    const UniformQuantizer<double> quantizer = model.quantizer;
+    const __m128d theta = _mm_set1_pd(theta_prev), step = _mm_set1_pd(theta_prev * model.two_sigma);
+    constexpr Eigen::Index n = N_, w = W_;
+    Pair* const pairs = this->pairs;
+    const double* const u = this->u[0].data();  // N + 1 contiguous inputs of w doubles
+    double* const out_x = out.x + row * n;
+    double* const out_xhat = out.xhat + row * n;
+    double* const out_xtilde = out.xtilde + row * n;
+    std::int32_t* const out_z = out.z + row * n;
+    bool* const out_overflow = out.overflow + row;
+    const std::int64_t full = N / 2;
+    for (std::int64_t p = 0; p < full; ++p) {
+      const std::int64_t i = 2 * p;
+      K::template advance_pair<Kind, Success, true>(pairs[p], k, quantizer, theta, step, u + i * w, u + (i + 1) * w,
+                                                     out_x + i * n, out_xhat + i * n, out_xtilde + i * n,
+                                                     out_z + i * n, out_overflow + i);
+    }
+    if (N % 2 != 0) {  // the last agent alone in lane 0; lane 1 is padding (zero input, never recorded)
+      const std::int64_t i = N - 1;
+      K::template advance_pair<Kind, Success, false>(pairs[full], k, quantizer, theta, step, u + i * w, u + N * w,
+                                                      out_x + i * n, out_xhat + i * n, out_xtilde + i * n,
+                                                      out_z + i * n, out_overflow + i);
+    }
+  }
+#else
+  template <ObserverKind Kind, bool Success>
+  void advance_pairs(const SimOutputs<Scalar>&, std::int64_t, Scalar) const {}
+#endif
+
+  QCDOS_HOST_NOINLINE void advance_dynamic(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
+    const Scalar step = theta_prev * model.two_sigma;
+    typename T::State& next = this->next;  // run-time sizes: the scratch sized during setup (no heap here)
+    typename T::Output& y = this->y;
+    for (std::int64_t i = 0; i < N; ++i) {
+      next.noalias() = model.A * x[i];
+      next.noalias() += model.B * u[i];
+      x[i] = next;
+      y.noalias() = model.C * x[i];
+      obs[i].advance(model, y, u[i]);
+      out.overflow[row + i] = enc[i].encode(model.A, obs[i].estimate(), theta_prev, model.quantizer);
       if (!jam) enc[i].update(model.A, step);
       else enc[i].predict(model.A);
-      put(out_x + (row + i) * n, x[i]);
-      put(out_xhat + (row + i) * n, obs[i].estimate());
-      put(out_xtilde + (row + i) * n, enc[i].value());
-      put(out_z + (row + i) * n, enc[i].indices());
+      put(out.x + (row + i) * n, x[i]);
+      put(out.xhat + (row + i) * n, obs[i].estimate());
+      put(out.xtilde + (row + i) * n, enc[i].value());
+      put(out.z + (row + i) * n, enc[i].indices());
     }
   }
 
   // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
-  QCDOS_HOST_NOINLINE void control(const SimOutputs<Scalar>& out, std::int64_t row, bool jam) const {
+  void control(const SimOutputs<Scalar>& out, std::int64_t row, bool jam) const {
+    if constexpr (kFixed) {
+      if (jam) control_jammed(out, row);
+      else if (unit_weights) control_fixed<true>(out, row);
+      else control_fixed<false>(out, row);
+    } else {
+      control_dynamic(out, row, jam);
+    }
+  }
+
+  // Fixed sizes: the neighbours' x̃_j(k) are read from the trace row that
+  // advance() has just written (AoS, compact: a random graph's neighbours stay
+  // in cache better than in the state arrays). u = K Σ_j a_ij (x̃_j − x̃_i), the
+  // sum from zero in slot order, as Agent::finish.
+  template <bool UnitWeights>
+  QCDOS_HOST_NOINLINE void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row) const {
+    using State = typename T::State;
+    const typename T::Model::FeedbackGain K = model.K;
+    typename T::Input* const u = this->u;
+    const std::int64_t* const indptr = this->indptr;
+    const std::int64_t* const indices = this->indices;
+    const Scalar* const weights = this->weights;
+    const std::int64_t N = this->N;
+    constexpr Eigen::Index n = N_, w = W_;
+    const Scalar* const xt = out.xtilde + row * n;
+    Scalar* const out_u = out.u + row * w;
+    std::int64_t e = indptr[0];
+    for (std::int64_t i = 0; i < N; ++i) {
+      const State xi = Eigen::Map<const State>(xt + i * n);
+      State coupling = State::Zero();
+      for (const std::int64_t end = indptr[i + 1]; e < end; ++e) {
+        const State xj = Eigen::Map<const State>(xt + indices[e] * n);
+        if constexpr (UnitWeights) coupling += xj - xi;
+        else coupling += weights[e] * (xj - xi);
+      }
+      typename T::Input ui;
+      ui.noalias() = K * coupling;
+      u[i] = ui;
+      put(out_u + i * w, ui);
+    }
+  }
+
+  QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t row) const {
+    for (std::int64_t i = 0; i < N; ++i) {
+      u[i].setZero();
+      put(out.u + (row + i) * w, u[i]);
+    }
+  }
+
+  QCDOS_HOST_NOINLINE void control_dynamic(const SimOutputs<Scalar>& out, std::int64_t row, bool jam) const {
     typename T::State coupling = this->coupling;
     const typename T::Encoder* enc = this->enc;
     typename T::Input* u = this->u;
@@ -560,7 +701,8 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   std::vector<typename T::State> x(static_cast<std::size_t>(N));
   std::vector<typename T::Obs> obs(static_cast<std::size_t>(N));
   std::vector<typename T::Encoder> enc(static_cast<std::size_t>(N));
-  std::vector<typename T::Input> u(static_cast<std::size_t>(N));
+  // One spare input (zero): the pair kernel's padding lane when N is odd.
+  std::vector<typename T::Input> u(static_cast<std::size_t>(N) + 1);
   ZoomParameter<Scalar> zoom = model.zoom;
   zoom.reset();
   rep.bytes_per_agent = sizeof(typename T::State) + sizeof(typename T::Obs) + sizeof(typename T::Encoder) +
@@ -580,8 +722,13 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   // without a broadcast per edge.
   std::vector<typename T::State> nb_wv(static_cast<std::size_t>(nnz));
   for (std::int64_t e = 0; e < nnz; ++e) nb_wv[e].setConstant(n, nb_w[e]);
-  SharedLoop<Scalar, N_, W_, V_> loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(),
-                                      nb_x.data(), nb_wv.data(), next, coupling, bu, y};
+  bool unit_weights = true;
+  for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
+  using Loop = SharedLoop<Scalar, N_, W_, V_>;
+  std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
+  u[N].setZero(w);
+  Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
+            next, coupling, bu, y, indices, nb_w.data(), unit_weights, pairs.data()};
 
   tl.rewind();
   out.jammed[0] = tl.advance_to(0);
@@ -602,6 +749,35 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   out.theta[0] = zoom.theta();
   record_zero_counters(out, 0);
   tally_latest(out, 0, 0, N, n);
+#if QCDOS_QUANTIZER_SSE2
+  if constexpr (Loop::kPairs) {
+    // Instant 0 into the lanes: agent i is lane i % 2 of pair i / 2; the
+    // padding lane of an odd N holds zeros.
+    auto lane = [](__m128d& v, std::int64_t l, double value) {
+      alignas(16) double two[2];
+      _mm_store_pd(two, v);
+      two[l] = value;
+      v = _mm_load_pd(two);
+    };
+    for (auto& pr : pairs) {
+      for (auto& c : pr.x) c = _mm_setzero_pd();
+      for (auto& c : pr.xhat) c = _mm_setzero_pd();
+      for (auto& c : pr.y_prev) c = _mm_setzero_pd();
+      for (auto& c : pr.xtilde) c = _mm_setzero_pd();
+    }
+    for (std::int64_t i = 0; i < N; ++i) {
+      typename Loop::Pair& pr = pairs[i / 2];
+      y = model.C * x[i];
+      for (Eigen::Index c = 0; c < n; ++c) {
+        lane(pr.x[c], i % 2, x[i](c));
+        lane(pr.xhat[c], i % 2, obs[i].estimate()(c));
+        lane(pr.xtilde[c], i % 2, enc[i].value()(c));
+      }
+      for (Eigen::Index c = 0; c < v; ++c) lane(pr.y_prev[c], i % 2, y(c));
+    }
+    rep.bytes_per_agent = sizeof(typename Loop::Pair) / 2 + sizeof(typename T::Input);
+  }
+#endif
 
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);

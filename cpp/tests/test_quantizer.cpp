@@ -1,6 +1,12 @@
 // Quantizer and zoom-parameter boundary behaviour in float and double.
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
+#include <random>
+#include <vector>
+
+#include <Eigen/Core>
 
 #include "check.hpp"
 #include "qcdos/uniform_quantizer.hpp"
@@ -48,6 +54,50 @@ void quantizer_cases() {
   QCDOS_CHECK_EQ(qcdos::index_bits(1 << 20), 22);
 }
 
+// The vector Q_R (two components: SSE2 on x86-64 hosts, see
+// QCDOS_QUANTIZER_SSE2) must give exactly the per-component scalar index() and
+// the same overflow flag, on interval boundaries and their neighbours, random
+// magnitudes over many decades, ±0, subnormals, ±Inf and NaN of either sign.
+template <class S>
+void vector_matches_scalar() {
+  std::mt19937_64 rng(7);
+  const S inf = std::numeric_limits<S>::infinity(), nan = std::numeric_limits<S>::quiet_NaN();
+  long checked = 0;
+  for (std::int32_t R : {1, 2, 5, 19, 1000, 1 << 20, qcdos::kMaxQuantizerR}) {
+    for (S sigma : {S(0.5), S(0.1), S(3e-7), S(7.25), std::numeric_limits<S>::denorm_min() * S(8)}) {
+      qcdos::UniformQuantizer<S> q;
+      if (q.configure(R, sigma) != Status::ok) continue;
+      std::vector<S> values = {S(0), -S(0), inf, -inf, nan, -nan, std::numeric_limits<S>::max(),
+                               std::numeric_limits<S>::denorm_min(), q.range(), -q.range()};
+      std::uniform_int_distribution<std::int32_t> level(0, R);
+      for (int k = 0; k < 200; ++k) {
+        const std::int32_t m = k < 4 ? (k < 2 ? k : R - (k - 2)) : level(rng);
+        for (S b : {S(2 * m - 1) * q.sigma(), S(2 * m + 1) * q.sigma()}) {
+          values.push_back(b);
+          values.push_back(std::nextafter(b, S(0)));
+          values.push_back(std::nextafter(b, inf));
+        }
+      }
+      std::uniform_real_distribution<double> decade(-12.0, 8.0);
+      for (int k = 0; k < 400; ++k) values.push_back(S(std::pow(10.0, decade(rng))) * q.range() * S(1e-3));
+      for (std::size_t a = 0; a < values.size(); ++a) {
+        const S c0 = (a & 1) ? -values[a] : values[a];
+        const S c1 = values[(a * 7 + 3) % values.size()];
+        Eigen::Matrix<S, 2, 1> chi(c0, c1);
+        Eigen::Matrix<std::int32_t, 2, 1> z;
+        const bool vector_overflow = q.index(chi, z);
+        bool o0 = false, o1 = false;
+        const std::int32_t s0 = q.index(c0, o0), s1 = q.index(c1, o1);
+        QCDOS_CHECK_EQ(z(0), s0);
+        QCDOS_CHECK_EQ(z(1), s1);
+        QCDOS_CHECK(vector_overflow == (o0 || o1));
+        ++checked;
+      }
+    }
+  }
+  QCDOS_CHECK(checked > 10000);
+}
+
 template <class S>
 void zoom_cases() {
   qcdos::ZoomParameter<S> z;
@@ -72,6 +122,8 @@ void zoom_cases() {
 int main() {
   quantizer_cases<float>();
   quantizer_cases<double>();
+  vector_matches_scalar<float>();
+  vector_matches_scalar<double>();
   zoom_cases<float>();
   zoom_cases<double>();
   QCDOS_TEST_MAIN_END();

@@ -124,6 +124,41 @@ def test_faithful_equals_shared_bitwise(name):
     assert f.theta[k_end] < f.theta[0]
 
 
+@pytest.mark.parametrize("unit_weights", [True, False])
+@pytest.mark.parametrize("sizes", [(1, 1, 1), (2, 1, 1), (2, 2, 1)])
+def test_shared_pair_kernel_edge_cases(sizes, unit_weights):
+    """Shared mode runs two agents per SIMD register: odd N (a padding lane),
+    unit weights (no multiplication), saturating quantizers, jammed instants and
+    the measured-state observer must all match faithful mode bit for bit."""
+    n, w, v = sizes
+    N = 7
+    rng = np.random.default_rng(n * 10 + w + unit_weights)
+    W = np.zeros((N, N))
+    for i in range(N):  # a ring with one chord
+        W[i, (i + 1) % N] = W[(i + 1) % N, i] = 1.0 if unit_weights else rng.uniform(0.5, 2.0)
+    W[0, 3] = W[3, 0] = 1.0 if unit_weights else 1.7
+    L = np.diag(W.sum(axis=1)) - W
+    A = np.diag([1.05] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.05, 0.05, (n, n)), 1)
+    B = np.eye(n)[:, :w]
+    K = 0.3 * np.eye(n)[:w, :]
+    measured = n == 1
+    C = np.eye(n) if measured else rng.uniform(0.5, 1.5, (v, n))
+    F = None if measured else observer_gain(A, C, 0.5)
+    # theta0 small against x0: the first instants saturate (overflow), then the zoom catches up
+    sc = Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=rng.uniform(-20, 20, (N, n)), gamma1=0.9,
+                  gamma2=1.3, theta0=0.5, sigma=0.5, R=3)
+    mask = rng.random(121) < 0.25
+    mask[0] = False
+    f = simulate(sc, mask, 120, mode="faithful")
+    s = simulate(sc, mask, 120, mode="shared")
+    assert s.meta["kernel"] == f"shared<double,{n},{w},{v}>"
+    assert f.overflow.any() and f.jammed.sum() > 10  # saturation and DoS really happen
+    assert np.abs(f.z).max() == 3
+    assert f.equals(s)
+    for field in ("x", "xhat", "xtilde", "u", "z", "overflow"):
+        assert np.array_equal(getattr(f, field), getattr(s, field)), field
+
+
 def test_faithful_matches_reference_on_paper_example():
     sc = paper_general()
     dos = dos_schedule(10.0, seed=7)

@@ -86,6 +86,25 @@ class StateEncoder {
     return quantizer.index(innovation, z_);
   }
 
+  /// encode() immediately followed by update(A, step) if `success`, else by
+  /// predict(A): for a caller that knows the outcome of instant k before it
+  /// encodes (the shared-mode simulator, where the DoS is global and known).
+  /// The same operations in the same order, so the same bits, without keeping
+  /// the prediction A x̃(k−1) between two calls.
+  QCDOS_ALWAYS_INLINE bool encode_and_close(const StateMatrix& A, const State& xhat, Scalar theta_prev,
+                                            const UniformQuantizer<Scalar>& quantizer, bool success,
+                                            Scalar step) noexcept {
+    State prediction;
+    prediction.noalias() = A * decoder_.value();
+    State innovation = xhat - prediction;
+    innovation /= theta_prev;
+    const bool overflow = quantizer.index(innovation, z_);
+    if (success) decoder_.update_from_prediction(prediction, step, z_);
+    else decoder_.set(prediction);
+    prediction_fresh_ = false;
+    return overflow;
+  }
+
   /// The encoder's own copy of the decoder, advanced with the same rule. After
   /// encode() the product A x̃(k−1) is already known; it is the same value the
   /// decoders compute (same operands, same operations), so reusing it keeps

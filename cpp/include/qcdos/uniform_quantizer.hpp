@@ -19,6 +19,18 @@
 
 #include "qcdos/status.hpp"
 
+// Two double components at once with SSE2 (every x86-64 host has it): the same
+// IEEE operations lane by lane as the scalar index() below, so the indices are
+// identical (tested against it in cpp/tests/test_quantizer.cpp); it halves the
+// quantizer's share of the simulator's per-agent work. Other targets (the
+// Cortex-M4F build) use the scalar code. Define QCDOS_NO_SIMD to force it.
+#if defined(__SSE2__) && !defined(QCDOS_NO_SIMD)
+#include <emmintrin.h>
+#define QCDOS_QUANTIZER_SSE2 1
+#else
+#define QCDOS_QUANTIZER_SSE2 0
+#endif
+
 namespace qcdos {
 
 /// Largest supported R: indices are int32 and thresholds (2m±1)σ must be
@@ -120,9 +132,20 @@ class UniformQuantizer {
   Scalar value(std::int32_t z) const noexcept { return Scalar(2) * sigma_ * Scalar(z); }
 
   /// Vector version Q_R: writes the indices, returns true if any component overflowed.
+  /// Forced inline: it runs once per agent and instant, and inlined into that
+  /// loop its constants are loaded once instead of at every call.
   template <class InDerived, class OutDerived>
-  bool index(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z) const noexcept {
+  QCDOS_ALWAYS_INLINE bool index(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z) const noexcept {
     constexpr int size = InDerived::SizeAtCompileTime;
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (size == 2 && std::is_same<Scalar, double>::value) {
+      std::int32_t pair[2];
+      const bool overflow = index_pair(chi.coeff(0), chi.coeff(1), pair);
+      z.coeffRef(0) = pair[0];
+      z.coeffRef(1) = pair[1];
+      return overflow;
+    } else
+#endif
     if constexpr (size != Eigen::Dynamic && size <= 8) {
       // Fixed small sizes: fully unrolled (GCC does not peel this loop at -O2,
       // and it runs once per agent and instant).
@@ -138,7 +161,53 @@ class UniformQuantizer {
     }
   }
 
+#if QCDOS_QUANTIZER_SSE2
+  /// Host SIMD form of index(Scalar, bool&) for double: two independent values,
+  /// one per 64-bit lane of `chi`, whatever they stand for (two components of
+  /// one agent, or one component of two agents). Writes the indices to the two
+  /// low int32 lanes of `m` (lane l of chi → dword l) and returns the overflow
+  /// flags as bits (bit l set: lane l overflowed).
+  ///
+  /// Every lane runs the scalar double path's operations in the same order:
+  /// magnitude, candidate t = (|χ|/σ + 1)·½(1 − 2^−40) truncated, one test
+  /// against (2m+1)σ, so the indices are identical (tested against it in
+  /// cpp/tests/test_quantizer.cpp). Lanes with !(|χ| < (2R+1)σ) (saturated,
+  /// ±Inf, NaN) compute a meaningless candidate (cvttpd2dq gives 0x80000000 for
+  /// out-of-range input: defined by the instruction, no C++ cast involved) that
+  /// the final select replaces by R.
+  template <class Dummy = Scalar>
+  QCDOS_ALWAYS_INLINE int index_lanes(__m128d chi, __m128i& m) const noexcept {
+    static_assert(std::is_same<Dummy, double>::value, "index_lanes is the double-precision path");
+    constexpr double kHalfBelow = 0.5 * (1.0 - 0x1p-40);  // as in index()
+    const __m128d magnitude = _mm_and_pd(chi, _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL)));
+    const __m128d sigma = _mm_set1_pd(sigma_), range = _mm_set1_pd(range_);
+    const __m128d t = _mm_mul_pd(_mm_add_pd(_mm_div_pd(magnitude, sigma), _mm_set1_pd(1.0)), _mm_set1_pd(kHalfBelow));
+    m = _mm_cvttpd_epi32(t);  // int32 lanes 0, 1
+    const __m128i odd = _mm_add_epi32(_mm_add_epi32(m, m), _mm_set1_epi32(1));
+    const __m128d upper = _mm_mul_pd(_mm_cvtepi32_pd(odd), sigma);  // (2m+1)σ, as Scalar(2m+1)·σ
+    // 64-bit lane masks to the int32 layout of m: dwords 0 and 2 → 0 and 1.
+    const __m128i step_up = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmple_pd(upper, magnitude)), _MM_SHUFFLE(3, 3, 2, 0));
+    m = _mm_sub_epi32(m, step_up);  // mask −1: m + 1
+    const __m128i saturated = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmpnlt_pd(magnitude, range)), _MM_SHUFFLE(3, 3, 2, 0));
+    m = _mm_or_si128(_mm_andnot_si128(saturated, m), _mm_and_si128(saturated, _mm_set1_epi32(R_)));
+    // Sign bit of each lane (its high dword) → 0 or −1; (m ^ s) − s negates where set.
+    const __m128i sign = _mm_srai_epi32(_mm_shuffle_epi32(_mm_castpd_si128(chi), _MM_SHUFFLE(3, 3, 3, 1)), 31);
+    m = _mm_sub_epi32(_mm_xor_si128(m, sign), sign);
+    // Overflow: !(|χ| ≤ (2R+1)σ), NaN included.
+    return _mm_movemask_pd(_mm_cmpnle_pd(magnitude, range));
+  }
+#endif
+
  private:
+#if QCDOS_QUANTIZER_SSE2
+  QCDOS_ALWAYS_INLINE bool index_pair(double c0, double c1, std::int32_t* z) const noexcept {
+    __m128i m;
+    const int overflow = index_lanes(_mm_set_pd(c1, c0), m);  // lane 0 = component 0
+    _mm_storel_epi64(reinterpret_cast<__m128i*>(z), m);  // both indices, one store
+    return overflow != 0;
+  }
+#endif
+
   template <class InDerived, class OutDerived, Eigen::Index... C>
   bool index_unrolled(const Eigen::MatrixBase<InDerived>& chi, Eigen::MatrixBase<OutDerived>& z,
                       std::integer_sequence<Eigen::Index, C...>) const noexcept {
