@@ -67,6 +67,7 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
 inline py::dict meta_of(const host::SimReport& rep) {
   py::dict meta;
   meta["kernel"] = rep.kernel;
+  meta["simd"] = rep.simd;
   meta["dos_events"] = rep.dos_events;
   meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
   meta["rejected_packets"] = rep.rejected_packets;

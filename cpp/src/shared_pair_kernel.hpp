@@ -28,6 +28,14 @@
 #include <emmintrin.h>
 #endif
 
+// Loops over the (at most two) components: GCC at -O2 does not always peel
+// them, and a rolled loop keeps its arrays in memory instead of registers.
+#if defined(__GNUC__)
+#define QCDOS_UNROLL _Pragma("GCC unroll 4")
+#else
+#define QCDOS_UNROLL
+#endif
+
 namespace qcdos::host::detail {
 
 /// Sizes the pair kernel handles (double only; see the file comment).
@@ -54,12 +62,18 @@ struct PairKernel {
   struct Coefficients {
     __m128d A[N_][N_], B[N_][W_], C[V_][N_], F[N_][V_];
     explicit Coefficients(const Model& m) noexcept {
+      QCDOS_UNROLL
       for (int r = 0; r < N_; ++r) {
+        QCDOS_UNROLL
         for (int c = 0; c < N_; ++c) A[r][c] = _mm_set1_pd(m.A(r, c));
+        QCDOS_UNROLL
         for (int c = 0; c < W_; ++c) B[r][c] = _mm_set1_pd(m.B(r, c));
+        QCDOS_UNROLL
         for (int c = 0; c < V_; ++c) F[r][c] = _mm_set1_pd(m.F(r, c));
       }
+      QCDOS_UNROLL
       for (int r = 0; r < V_; ++r)
+        QCDOS_UNROLL
         for (int c = 0; c < N_; ++c) C[r][c] = _mm_set1_pd(m.C(r, c));
     }
   };
@@ -68,6 +82,7 @@ struct PairKernel {
   template <int Rows, int D>
   static QCDOS_ALWAYS_INLINE void product(const __m128d (&M)[Rows][D], const __m128d (&v)[D], __m128d (&out)[Rows]) noexcept {
     static_assert(D <= 2, "one addition per row keeps Eigen's order");
+    QCDOS_UNROLL
     for (int r = 0; r < Rows; ++r) {
       __m128d acc = _mm_mul_pd(M[r][0], v[0]);
       if constexpr (D == 2) acc = _mm_add_pd(acc, _mm_mul_pd(M[r][1], v[1]));
@@ -112,24 +127,30 @@ struct PairKernel {
     gather<W_>(u0, u1, u);
     product(k.B, u, bu);                                  // B u(k−1)
     product(k.A, s.x, next);                              // A x(k−1)
+    QCDOS_UNROLL
     for (int r = 0; r < N_; ++r) s.x[r] = _mm_add_pd(next[r], bu[r]);
     product(k.C, s.x, y);                                 // y(k) = C x(k)
     if constexpr (Kind == ObserverKind::measured_state) {
+      QCDOS_UNROLL
       for (int r = 0; r < N_; ++r) s.xhat[r] = y[r];      // v == n, C = I
     } else {
       __m128d cx[V_], innovation[V_], ax[N_], fe[N_];
       product(k.C, s.xhat, cx);
+      QCDOS_UNROLL
       for (int r = 0; r < V_; ++r) innovation[r] = _mm_sub_pd(s.y_prev[r], cx[r]);  // y(k−1) − C x̂(k−1)
       product(k.A, s.xhat, ax);
       product(k.F, innovation, fe);
+      QCDOS_UNROLL
       for (int r = 0; r < N_; ++r) s.xhat[r] = _mm_add_pd(_mm_add_pd(ax[r], bu[r]), fe[r]);
     }
+    QCDOS_UNROLL
     for (int r = 0; r < V_; ++r) s.y_prev[r] = y[r];
     // Encoder: z = Q((x̂ − A x̃(k−1)) / θ(k−1)); decoder x̃ = A x̃(k−1) [+ θ 2σ z].
     __m128d prediction[N_];
     product(k.A, s.xtilde, prediction);
     __m128i z[N_];
     int overflow = 0;
+    QCDOS_UNROLL
     for (int r = 0; r < N_; ++r) {
       overflow |= q.index_lanes(_mm_div_pd(_mm_sub_pd(s.xhat[r], prediction[r]), theta_prev), z[r]);
       if constexpr (Success) s.xtilde[r] = _mm_add_pd(prediction[r], _mm_mul_pd(step, _mm_cvtepi32_pd(z[r])));

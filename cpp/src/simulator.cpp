@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <random>
@@ -203,6 +204,34 @@ SimReport failure(SimReport rep, SimStatus s, std::string message, std::int64_t 
 #else
 #define QCDOS_HOST_NOINLINE
 #endif
+
+// x86-64 hosts: the shared-mode loops are compiled twice, for the baseline
+// (SSE2) and for AVX2, and the AVX2 copy runs where the CPU has it. Same source,
+// same IEEE operations (128-bit, VEX-encoded: three-operand forms need fewer
+// register copies; no FMA: target("avx2") does not enable it and
+// -ffp-contract=off forbids contraction), so the same bits — tested by running
+// both (QCDOS_SIMD=baseline in the environment forces the SSE2 copy).
+#if QCDOS_QUANTIZER_SSE2 && defined(__x86_64__) && defined(__GNUC__)
+#define QCDOS_HOST_AVX2_CLONES 1
+#define QCDOS_TARGET_AVX2 __attribute__((target("avx2")))
+#else
+#define QCDOS_HOST_AVX2_CLONES 0
+#define QCDOS_TARGET_AVX2
+#endif
+
+/// Which copy of the shared-mode loops runs: "avx2", "sse2" (the baseline) or
+/// "scalar" (no SIMD kernels in this build).
+const char* shared_simd_level() noexcept {
+#if QCDOS_HOST_AVX2_CLONES
+  const char* forced = std::getenv("QCDOS_SIMD");
+  if (forced != nullptr && std::strcmp(forced, "baseline") == 0) return "sse2";
+  return __builtin_cpu_supports("avx2") ? "avx2" : "sse2";
+#elif QCDOS_QUANTIZER_SSE2
+  return "sse2";
+#else
+  return "scalar";
+#endif
+}
 
 struct PhaseError {
   const char* what = nullptr;  ///< the failing firmware call, nullptr if none failed
@@ -468,10 +497,11 @@ struct SharedLoop {
   typename T::State& coupling;
   typename T::State& bu;
   typename T::Output& y;
-  const std::int64_t* indices;
+  const std::int64_t* offsets;  ///< per link j → i: j·n, where x̃_j starts in a trace row
   const Scalar* weights;
   bool unit_weights;  ///< every a_ij == 1: the coupling skips the multiplications (1·d == d exactly)
   Pair* pairs;        ///< kPairs: ceil(N/2) pairs, u has N + 1 entries (the last one zero)
+  bool wide;          ///< run the AVX2 copies of the fixed-size loops (shared_simd_level)
 
   // Plant, observer, encoder and the agent's decoder (the one copy all its
   // neighbours share): the same expressions as LinearPlant::step,
@@ -553,7 +583,25 @@ struct SharedLoop {
 
 #if QCDOS_QUANTIZER_SSE2
   template <ObserverKind Kind, bool Success>
-  QCDOS_HOST_NOINLINE void advance_pairs(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+  void advance_pairs(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+#if QCDOS_HOST_AVX2_CLONES
+    if (wide) return advance_pairs_avx2<Kind, Success>(out, row, theta_prev);
+#endif
+    advance_pairs_baseline<Kind, Success>(out, row, theta_prev);
+  }
+  template <ObserverKind Kind, bool Success>
+  QCDOS_HOST_NOINLINE void advance_pairs_baseline(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+    advance_pairs_body<Kind, Success>(out, row, theta_prev);
+  }
+#if QCDOS_HOST_AVX2_CLONES
+  template <ObserverKind Kind, bool Success>
+  QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void advance_pairs_avx2(const SimOutputs<Scalar>& out, std::int64_t row,
+                                                                Scalar theta_prev) const {
+    advance_pairs_body<Kind, Success>(out, row, theta_prev);
+  }
+#endif
+  template <ObserverKind Kind, bool Success>
+  QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
     using K = detail::PairKernel<N_, W_, V_>;
     const typename K::Coefficients k(model);
     const UniformQuantizer<double> quantizer = model.quantizer;
@@ -621,25 +669,53 @@ struct SharedLoop {
   // in cache better than in the state arrays). u = K Σ_j a_ij (x̃_j − x̃_i), the
   // sum from zero in slot order, as Agent::finish.
   template <bool UnitWeights>
-  QCDOS_HOST_NOINLINE void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row) const {
+  void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row) const {
+#if QCDOS_HOST_AVX2_CLONES
+    if (wide) return control_fixed_avx2<UnitWeights>(out, row);
+#endif
+    control_fixed_baseline<UnitWeights>(out, row);
+  }
+  template <bool UnitWeights>
+  QCDOS_HOST_NOINLINE void control_fixed_baseline(const SimOutputs<Scalar>& out, std::int64_t row) const {
+    control_fixed_body<UnitWeights>(out, row);
+  }
+#if QCDOS_HOST_AVX2_CLONES
+  template <bool UnitWeights>
+  QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void control_fixed_avx2(const SimOutputs<Scalar>& out, std::int64_t row) const {
+    control_fixed_body<UnitWeights>(out, row);
+  }
+#endif
+  template <bool UnitWeights>
+  QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t row) const {
     using State = typename T::State;
     const typename T::Model::FeedbackGain K = model.K;
     typename T::Input* const u = this->u;
     const std::int64_t* const indptr = this->indptr;
-    const std::int64_t* const indices = this->indices;
+    const std::int64_t* const offsets = this->offsets;
     const Scalar* const weights = this->weights;
     const std::int64_t N = this->N;
     constexpr Eigen::Index n = N_, w = W_;
     const Scalar* const xt = out.xtilde + row * n;
     Scalar* const out_u = out.u + row * w;
-    std::int64_t e = indptr[0];
     for (std::int64_t i = 0; i < N; ++i) {
       const State xi = Eigen::Map<const State>(xt + i * n);
       State coupling = State::Zero();
-      for (const std::int64_t end = indptr[i + 1]; e < end; ++e) {
-        const State xj = Eigen::Map<const State>(xt + indices[e] * n);
-        if constexpr (UnitWeights) coupling += xj - xi;
-        else coupling += weights[e] * (xj - xi);
+      // Two links per iteration (fewer loop tests), still added one by one in slot order.
+      const std::int64_t* o = offsets + indptr[i];
+      const std::int64_t* const end = offsets + indptr[i + 1];
+      const Scalar* wt = weights + indptr[i];
+      for (; end - o >= 2; o += 2, wt += 2) {
+        if constexpr (UnitWeights) {
+          coupling += Eigen::Map<const State>(xt + o[0]) - xi;
+          coupling += Eigen::Map<const State>(xt + o[1]) - xi;
+        } else {
+          coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
+          coupling += wt[1] * (Eigen::Map<const State>(xt + o[1]) - xi);
+        }
+      }
+      if (o != end) {
+        if constexpr (UnitWeights) coupling += Eigen::Map<const State>(xt + o[0]) - xi;
+        else coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
       }
       typename T::Input ui;
       ui.noalias() = K * coupling;
@@ -724,11 +800,15 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   for (std::int64_t e = 0; e < nnz; ++e) nb_wv[e].setConstant(n, nb_w[e]);
   bool unit_weights = true;
   for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
+  std::vector<std::int64_t> offsets(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) offsets[e] = indices[e] * n;
   using Loop = SharedLoop<Scalar, N_, W_, V_>;
   std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
   u[N].setZero(w);
   Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
-            next, coupling, bu, y, indices, nb_w.data(), unit_weights, pairs.data()};
+            next, coupling, bu, y, offsets.data(), nb_w.data(), unit_weights, pairs.data(),
+            std::strcmp(shared_simd_level(), "avx2") == 0};
+  rep.simd = Loop::kFixed ? shared_simd_level() : "scalar";
 
   tl.rewind();
   out.jammed[0] = tl.advance_to(0);

@@ -159,6 +159,22 @@ def test_shared_pair_kernel_edge_cases(sizes, unit_weights):
         assert np.array_equal(getattr(f, field), getattr(s, field)), field
 
 
+@pytest.mark.parametrize("name", ["paper_general", "paper_scalar", "n2_w1_v1_N50"])
+def test_shared_avx2_and_baseline_copies_agree(name, monkeypatch):
+    """The fixed-size shared loops exist as an SSE2 (baseline) and an AVX2 copy,
+    chosen at run time; QCDOS_SIMD=baseline forces the former. Same bits."""
+    sc = SCENARIOS[name][0]()
+    dos = random_schedule(30.0, 45, 0.15 * 30.0, np.random.default_rng(3))
+    wide = simulate(sc, dos, 300, mode="shared")
+    monkeypatch.setenv("QCDOS_SIMD", "baseline")
+    base = simulate(sc, dos, 300, mode="shared")
+    assert base.meta["simd"] == "sse2"
+    if wide.meta["simd"] != "avx2":
+        pytest.skip(f"this CPU runs the {wide.meta['simd']} copy only")
+    assert wide.equals(base)
+    assert simulate(sc, dos, 300, mode="faithful").equals(base)
+
+
 def test_faithful_matches_reference_on_paper_example():
     sc = paper_general()
     dos = dos_schedule(10.0, seed=7)

@@ -115,6 +115,7 @@ struct SimReport {
   std::string message;           ///< what went wrong (empty on success)
   std::int64_t instant = -1;     ///< instant of the failure / first disagreement, if any
   std::string kernel;            ///< instantiation used, e.g. "faithful<double,2,2,1,nb4>"
+  std::string simd = "scalar";   ///< shared mode, fixed sizes: "avx2" or "sse2" copy of the loops ran
   std::size_t dos_events = 0;    ///< on/off events processed within the horizon
   std::int64_t zoom_guard_from = -1;  ///< first instant θ was clamped (agent 0), -1 if never
   std::int64_t rejected_packets = 0;  ///< packets refused for reasons other than the sync byte
