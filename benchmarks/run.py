@@ -63,7 +63,9 @@ def wall_times(sc, dos, steps, repeats, with_ref=True):
 
     out = {}
     for mode in ("faithful", "shared"):
-        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode), repeats)
+        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode), repeats)  # threads: every CPU
+    out["shared_1thread"] = best_of(lambda: simulate(sc, dos, steps, mode="shared", threads=1), repeats)
+    out["shared_threads"] = simulate(sc, None, 1, mode="shared").meta["threads"]
     if with_ref:
         out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference"), repeats)
     return out
@@ -76,12 +78,26 @@ def compile_tools():
                     os.path.join(BUILD, "sim_loop")], check=True)
     subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/agent_step.cpp"), "-o",
                     os.path.join(BUILD, "agent_step")], check=True)
+    subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/first_touch.cpp"), *src, "-o",
+                    os.path.join(BUILD, "first_touch"), "-pthread"], check=True)
 
 
-def callgrind_ir(exe, *args):
+def first_touch(N, steps, threads):
+    """Kernel wall time into fresh vs pre-touched output buffers (best of 3)."""
+    res = {}
+    for pretouch in (0, 1):
+        r = subprocess.run([os.path.join(BUILD, "first_touch"), str(N), str(steps), str(threads), str(pretouch)],
+                           capture_output=True, text=True, check=True)
+        res["pretouched" if pretouch else "fresh"] = float(re.search(r"seconds=([0-9.]+)", r.stdout).group(1))
+        res["threads"] = int(re.search(r"threads=(\d+)", r.stdout).group(1))
+    return res
+
+
+def callgrind_ir(exe, *args, env=None):
     out = os.path.join(BUILD, "cg.out")
     r = subprocess.run(["valgrind", "--tool=callgrind", "--instr-atstart=no", f"--callgrind-out-file={out}",
-                        os.path.join(BUILD, exe), *map(str, args)], capture_output=True, text=True, check=True)
+                        os.path.join(BUILD, exe), *map(str, args)], capture_output=True, text=True, check=True,
+                       env=env)
     m = re.search(r"Collected\s*:\s*(\d+)", r.stderr)
     return int(m.group(1))
 
@@ -92,6 +108,10 @@ def instructions(N, s1, s2):
                             ("sim_shared", "sim_loop", "shared")):
         a, b = callgrind_ir(exe, N, s1, mode), callgrind_ir(exe, N, s2, mode)
         res[name] = (b - a) / (N * (s2 - s1))
+    # The shared loops' SSE2 baseline copy (the one every x86-64 CPU can run).
+    env = dict(os.environ, QCDOS_SIMD="baseline")
+    a, b = callgrind_ir("sim_loop", N, s1, "shared", env=env), callgrind_ir("sim_loop", N, s2, "shared", env=env)
+    res["sim_shared_baseline"] = (b - a) / (N * (s2 - s1))
     return res
 
 
@@ -149,6 +169,14 @@ def memory(Ns, mode):
     return {"points": rows, "bytes_per_agent_fit": float(slope), "intercept": float(icpt), "max_rel_residual": resid}
 
 
+def simulate_simd_level():
+    from qcdos import examples
+    from qcdos.simulate import simulate
+
+    ex = examples.paper_general()
+    return simulate(ex.scenario, None, 1, mode="shared").meta["simd"]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
@@ -179,7 +207,9 @@ def main(argv=None):
     compile_tools()
     Ni = 500 if a.quick else 1000
     res["instructions"] = instructions(Ni, 10, 30)
+    res["simd"] = simulate_simd_level()
     res["allocations"] = allocations(Ni, 10, 30)
+    res["first_touch"] = {t: first_touch(N2, s2, t) for t in (1, os.cpu_count() or 1)}
     # (5) memory.
     Ns = [5_000, 10_000, 20_000] if a.quick else [10_000, 30_000, 100_000]
     res["memory"] = {m: memory(Ns, m) for m in ("faithful", "shared")}
@@ -189,15 +219,23 @@ def main(argv=None):
 
     lines = []
     ok = lambda c: "met" if c else "MISSED"
-    lines.append(f"{'case':34s} {'faithful s':>11s} {'shared s':>10s} {'reference s':>12s} {'ref/faith':>10s} {'ref/shared':>10s}")
+    lines.append(f"{'case':34s} {'faithful s':>11s} {'shared s':>10s} {'shared 1T s':>12s} {'reference s':>12s} "
+                 f"{'ref/faith':>10s} {'ref/shared':>10s} {'ref/shared1T':>12s}")
     for case, label in (("N4", f"N=4 paper_general, {steps1} instants"), ("N2", f"N={N2} oscillator, {s2} instants"),
                         ("N3", f"N={N3} oscillator, {s3} instants")):
         r = res[case]
         rf, rs = ratio(case)
-        lines.append(f"{label:34s} {r['faithful']:11.4f} {r['shared']:10.4f} {r['reference']:12.4f} {rf:10.1f} {rs:10.1f}")
+        lines.append(f"{label:34s} {r['faithful']:11.4f} {r['shared']:10.4f} {r['shared_1thread']:12.4f} "
+                     f"{r['reference']:12.4f} {rf:10.1f} {rs:10.1f} {r['reference'] / r['shared_1thread']:12.1f}")
+    lines.append(f"(shared: {res['N2']['shared_threads']} threads at N={N2}; faithful: 1 thread; reference: NumPy)")
     ins = res["instructions"]
     lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10): "
-                 f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, sim shared {ins['sim_shared']:.1f}")
+                 f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, "
+                 f"sim shared {ins['sim_shared']:.1f} ({res['simd']} copy; SSE2 baseline copy {ins['sim_shared_baseline']:.1f})")
+    for t, ft in res["first_touch"].items():
+        lines.append(f"shared kernel, N={N2} x {s2} instants, {ft['threads']} thread(s): {ft['fresh']:.4f} s into fresh "
+                     f"buffers, {ft['pretouched']:.4f} s into pre-touched ones (first-touch page faults: "
+                     f"{ft['fresh'] / ft['pretouched']:.1f}x)")
     al = res["allocations"]
     lines.append(f"heap allocations in run_network (10 / 30 steps): faithful {al['faithful']}, shared {al['shared']}")
     for m in ("faithful", "shared"):
@@ -210,13 +248,14 @@ def main(argv=None):
     tg = {
         "C++ >= 100x reference, N=4 (faithful)": rf4 >= 100, "C++ >= 100x reference, N=4 (shared)": rs4 >= 100,
         f"C++ >= 10x reference, N={N2} (faithful)": rf2 >= 10, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
-        "shared <= 120 instr/agent-instant": ins["sim_shared"] <= 120,
+        f"shared <= 120 instr/agent-instant ({res['simd']} copy)": ins["sim_shared"] <= 120,
+        "shared <= 120 instr/agent-instant (SSE2 baseline copy)": ins["sim_shared_baseline"] <= 120,
         "faithful <= 200 instr/agent-instant": ins["sim_faithful"] <= 200,
         "no heap allocation in the instant loop": all(c[0] == c[1] for c in al.values()),
         "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
     }
     for k, v in tg.items():
-        lines.append(f"  {k:45s} {ok(v)}")
+        lines.append(f"  {k:55s} {ok(v)}")
     res["targets"] = tg
     text = "\n".join(lines)
     print(text)

@@ -49,7 +49,7 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
                           py::object indices_o, py::object weights_o, py::object x0_o, long long steps,
                           py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
                           double link_loss, unsigned long long seed, bool wire_bytes, const std::string& dtype,
-                          bool force_dynamic) {
+                          bool force_dynamic, int threads) {
   auto A = as_array<double>(A_o, "A", 2);
   const py::ssize_t n = A.shape(0);
   check_shape(A, "A", {n, n});
@@ -113,6 +113,8 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   p.seed = seed;
   p.wire_bytes = wire_bytes;
   p.force_dynamic = force_dynamic;
+  if (threads < 1) raise_config("threads", "expected an integer >= 1");
+  p.threads = threads;
   if (dtype == "float64") return run<double>(p);
   if (dtype == "float32") return run<float>(p);
   raise_config("dtype", "expected 'float64' or 'float32'");
@@ -126,7 +128,7 @@ void bind_simulator(py::module_& m) {
         py::arg("indices"), py::arg("weights"), py::arg("x0"), py::arg("steps"), py::arg("jammed"),
         py::arg("intervals"), py::arg("delta_t"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
         py::arg("seed") = 0, py::arg("wire_bytes") = false, py::arg("dtype") = "float64",
-        py::arg("force_dynamic") = false,
+        py::arg("force_dynamic") = false, py::arg("threads") = 1,
         "Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. "
         "Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.");
 }

@@ -68,6 +68,7 @@ inline py::dict meta_of(const host::SimReport& rep) {
   py::dict meta;
   meta["kernel"] = rep.kernel;
   meta["simd"] = rep.simd;
+  meta["threads"] = rep.threads;
   meta["dos_events"] = rep.dos_events;
   meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
   meta["rejected_packets"] = rep.rejected_packets;

@@ -20,7 +20,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <limits>
+#include <atomic>
 #include <random>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
@@ -232,6 +234,37 @@ const char* shared_simd_level() noexcept {
   return "scalar";
 #endif
 }
+
+/// Barrier for the few threads of one shared-mode run, which meet once or
+/// three times per instant (thousands of times per run, microseconds apart):
+/// spin on a generation counter with the CPU's pause hint, then yield, so that
+/// an oversubscribed machine is not starved by the waiting thread.
+class SpinBarrier {
+ public:
+  explicit SpinBarrier(int count) noexcept : count_(count) {}
+  void arrive_and_wait() noexcept {
+    const unsigned generation = generation_.load(std::memory_order_acquire);
+    if (waiting_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
+      waiting_.store(0, std::memory_order_relaxed);
+      generation_.store(generation + 1, std::memory_order_release);
+      return;
+    }
+    for (int spin = 0; generation_.load(std::memory_order_acquire) == generation; ++spin) {
+      if (spin < 4000) {
+#if QCDOS_QUANTIZER_SSE2
+        _mm_pause();
+#endif
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
+
+ private:
+  const int count_;
+  std::atomic<int> waiting_{0};
+  std::atomic<unsigned> generation_{0};
+};
 
 struct PhaseError {
   const char* what = nullptr;  ///< the failing firmware call, nullptr if none failed
@@ -509,15 +542,19 @@ struct SharedLoop {
   // of agent i only needs agent i's own z(k), so it is advanced right after
   // encoding, while everything is still in registers. B u(k−1) is formed once
   // for the plant and the observer (Observer::advance_with_bu: same value).
-  void advance(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
+  /// Agents [first, last) (first even: whole pairs); the Eigen kernels below
+  /// run all agents (they share scratch vectors: one thread only).
+  void advance(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev, std::int64_t first = 0,
+               std::int64_t last = -1) const {
+    if (last < 0) last = N;
     if constexpr (kPairs) {
       const bool measured = model.observer_kind == ObserverKind::measured_state;
       if (measured) {
-        if (jam) advance_pairs<ObserverKind::measured_state, false>(out, row, theta_prev);
-        else advance_pairs<ObserverKind::measured_state, true>(out, row, theta_prev);
+        if (jam) advance_pairs<ObserverKind::measured_state, false>(out, row, theta_prev, first, last);
+        else advance_pairs<ObserverKind::measured_state, true>(out, row, theta_prev, first, last);
       } else {
-        if (jam) advance_pairs<ObserverKind::luenberger, false>(out, row, theta_prev);
-        else advance_pairs<ObserverKind::luenberger, true>(out, row, theta_prev);
+        if (jam) advance_pairs<ObserverKind::luenberger, false>(out, row, theta_prev, first, last);
+        else advance_pairs<ObserverKind::luenberger, true>(out, row, theta_prev, first, last);
       }
     } else if constexpr (kReuseBu) {
       // Fixed sizes: the observer kind and the channel outcome become template
@@ -583,25 +620,26 @@ struct SharedLoop {
 
 #if QCDOS_QUANTIZER_SSE2
   template <ObserverKind Kind, bool Success>
-  void advance_pairs(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+  void advance_pairs(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev, std::int64_t first, std::int64_t last) const {
 #if QCDOS_HOST_AVX2_CLONES
-    if (wide) return advance_pairs_avx2<Kind, Success>(out, row, theta_prev);
+    if (wide) return advance_pairs_avx2<Kind, Success>(out, row, theta_prev, first, last);
 #endif
-    advance_pairs_baseline<Kind, Success>(out, row, theta_prev);
+    advance_pairs_baseline<Kind, Success>(out, row, theta_prev, first, last);
   }
   template <ObserverKind Kind, bool Success>
-  QCDOS_HOST_NOINLINE void advance_pairs_baseline(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
-    advance_pairs_body<Kind, Success>(out, row, theta_prev);
+  QCDOS_HOST_NOINLINE void advance_pairs_baseline(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev, std::int64_t first, std::int64_t last) const {
+    advance_pairs_body<Kind, Success>(out, row, theta_prev, first, last);
   }
 #if QCDOS_HOST_AVX2_CLONES
   template <ObserverKind Kind, bool Success>
   QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void advance_pairs_avx2(const SimOutputs<Scalar>& out, std::int64_t row,
-                                                                Scalar theta_prev) const {
-    advance_pairs_body<Kind, Success>(out, row, theta_prev);
+                                                                Scalar theta_prev, std::int64_t first,
+                                                                std::int64_t last) const {
+    advance_pairs_body<Kind, Success>(out, row, theta_prev, first, last);
   }
 #endif
   template <ObserverKind Kind, bool Success>
-  QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev) const {
+  QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta_prev, std::int64_t first, std::int64_t last) const {
     using K = detail::PairKernel<N_, W_, V_>;
     const typename K::Coefficients k(model);
     const UniformQuantizer<double> quantizer = model.quantizer;
@@ -614,15 +652,15 @@ struct SharedLoop {
     double* const out_xtilde = out.xtilde + row * n;
     std::int32_t* const out_z = out.z + row * n;
     bool* const out_overflow = out.overflow + row;
-    const std::int64_t full = N / 2;
-    for (std::int64_t p = 0; p < full; ++p) {
+    const std::int64_t full = last / 2;  // pairs [first / 2, full) are whole
+    for (std::int64_t p = first / 2; p < full; ++p) {
       const std::int64_t i = 2 * p;
       K::template advance_pair<Kind, Success, true>(pairs[p], k, quantizer, theta, step, u + i * w, u + (i + 1) * w,
                                                      out_x + i * n, out_xhat + i * n, out_xtilde + i * n,
                                                      out_z + i * n, out_overflow + i);
     }
-    if (N % 2 != 0) {  // the last agent alone in lane 0; lane 1 is padding (zero input, never recorded)
-      const std::int64_t i = N - 1;
+    if (last % 2 != 0) {  // the last agent (last == N) alone in lane 0; lane 1 is padding (zero input, never recorded)
+      const std::int64_t i = last - 1;
       K::template advance_pair<Kind, Success, false>(pairs[full], k, quantizer, theta, step, u + i * w, u + N * w,
                                                       out_x + i * n, out_xhat + i * n, out_xtilde + i * n,
                                                       out_z + i * n, out_overflow + i);
@@ -630,7 +668,7 @@ struct SharedLoop {
   }
 #else
   template <ObserverKind Kind, bool Success>
-  void advance_pairs(const SimOutputs<Scalar>&, std::int64_t, Scalar) const {}
+  void advance_pairs(const SimOutputs<Scalar>&, std::int64_t, Scalar, std::int64_t, std::int64_t) const {}
 #endif
 
   QCDOS_HOST_NOINLINE void advance_dynamic(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, Scalar theta_prev) const {
@@ -654,11 +692,13 @@ struct SharedLoop {
   }
 
   // Control: the neighbour sum in the agents' slot order (CSR, ascending j).
-  void control(const SimOutputs<Scalar>& out, std::int64_t row, bool jam) const {
+  void control(const SimOutputs<Scalar>& out, std::int64_t row, bool jam, std::int64_t first = 0,
+               std::int64_t last = -1) const {
+    if (last < 0) last = N;
     if constexpr (kFixed) {
-      if (jam) control_jammed(out, row);
-      else if (unit_weights) control_fixed<true>(out, row);
-      else control_fixed<false>(out, row);
+      if (jam) control_jammed(out, row, first, last);
+      else if (unit_weights) control_fixed<true>(out, row, first, last);
+      else control_fixed<false>(out, row, first, last);
     } else {
       control_dynamic(out, row, jam);
     }
@@ -669,35 +709,34 @@ struct SharedLoop {
   // in cache better than in the state arrays). u = K Σ_j a_ij (x̃_j − x̃_i), the
   // sum from zero in slot order, as Agent::finish.
   template <bool UnitWeights>
-  void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row) const {
+  void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
 #if QCDOS_HOST_AVX2_CLONES
-    if (wide) return control_fixed_avx2<UnitWeights>(out, row);
+    if (wide) return control_fixed_avx2<UnitWeights>(out, row, first, last);
 #endif
-    control_fixed_baseline<UnitWeights>(out, row);
+    control_fixed_baseline<UnitWeights>(out, row, first, last);
   }
   template <bool UnitWeights>
-  QCDOS_HOST_NOINLINE void control_fixed_baseline(const SimOutputs<Scalar>& out, std::int64_t row) const {
-    control_fixed_body<UnitWeights>(out, row);
+  QCDOS_HOST_NOINLINE void control_fixed_baseline(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
+    control_fixed_body<UnitWeights>(out, row, first, last);
   }
 #if QCDOS_HOST_AVX2_CLONES
   template <bool UnitWeights>
-  QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void control_fixed_avx2(const SimOutputs<Scalar>& out, std::int64_t row) const {
-    control_fixed_body<UnitWeights>(out, row);
+  QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void control_fixed_avx2(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
+    control_fixed_body<UnitWeights>(out, row, first, last);
   }
 #endif
   template <bool UnitWeights>
-  QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t row) const {
+  QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
     using State = typename T::State;
     const typename T::Model::FeedbackGain K = model.K;
     typename T::Input* const u = this->u;
     const std::int64_t* const indptr = this->indptr;
     const std::int64_t* const offsets = this->offsets;
     const Scalar* const weights = this->weights;
-    const std::int64_t N = this->N;
     constexpr Eigen::Index n = N_, w = W_;
     const Scalar* const xt = out.xtilde + row * n;
     Scalar* const out_u = out.u + row * w;
-    for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t i = first; i < last; ++i) {
       const State xi = Eigen::Map<const State>(xt + i * n);
       State coupling = State::Zero();
       // Two links per iteration (fewer loop tests), still added one by one in slot order.
@@ -724,8 +763,9 @@ struct SharedLoop {
     }
   }
 
-  QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t row) const {
-    for (std::int64_t i = 0; i < N; ++i) {
+  QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first,
+                                          std::int64_t last) const {
+    for (std::int64_t i = first; i < last; ++i) {
       u[i].setZero();
       put(out.u + (row + i) * w, u[i]);
     }
@@ -859,20 +899,72 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   }
 #endif
 
+  // The channel outcome and θ of every instant depend on the DoS timeline
+  // only (global DoS): one serial pass first, so that the agents' loops below
+  // can run on several threads without sharing the zoom state.
+  std::vector<char> jams(static_cast<std::size_t>(steps) + 1, 0);
+  std::vector<Scalar> thetas(static_cast<std::size_t>(steps) + 1);
+  thetas[0] = zoom.theta();
   for (std::int64_t k = 1; k <= steps; ++k) {
     const bool jam = tl.advance_to(k);
     out.jammed[k] = jam;
-    const Scalar theta_prev = zoom.theta();
-    const std::int64_t row = out.row_of(k, N);
-    loop.advance(out, row, jam, theta_prev);
-    loop.control(out, row, jam);
-    tally_latest(out, k, row, N, n);
+    jams[k] = jam;
     zoom.update(!jam);
-    out.theta[k] = zoom.theta();
+    thetas[k] = zoom.theta();
+    out.theta[k] = thetas[k];
     record_zero_counters(out, k);
     if (rep.zoom_guard_from < 0 && zoom.guard_engaged()) rep.zoom_guard_from = k;
   }
   rep.dos_events = tl.processed();
+
+  // Threads: the pair kernels only (the Eigen kernels share scratch vectors),
+  // each thread a contiguous range of whole pairs, and at least 512 agents
+  // each (below that the barriers cost more than they save). Not with summary
+  // recording (latest_only): its one reused row would need two more barriers
+  // per instant, and simulate_many already runs one task per thread.
+  const std::int64_t n_pairs = (N + 1) / 2;
+  int team = 1;
+  if constexpr (Loop::kPairs)
+    if (!out.latest_only) team = static_cast<int>(std::max<std::int64_t>(1, std::min<std::int64_t>(p.threads, N / 512)));
+  auto first_of = [&](int t) { return std::min<std::int64_t>(N, 2 * (n_pairs * t / team)); };
+  SpinBarrier barrier(team);
+  auto instants = [&](int t) {
+    const std::int64_t first = first_of(t), last = t + 1 == team ? N : first_of(t + 1);
+    for (std::int64_t k = 1; k <= steps; ++k) {
+      const std::int64_t row = out.row_of(k, N);
+      loop.advance(out, row, jams[k] != 0, thetas[k - 1], first, last);
+      // Control reads every agent's x̃(k) from row k, so all of advance(k)
+      // must be done; nothing else is shared: advance(k+1) writes row k+1 and
+      // the thread's own agents (whose u(k) this thread's control wrote).
+      if (team > 1) barrier.arrive_and_wait();
+      loop.control(out, row, jams[k] != 0, first, last);
+      tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
+    }
+  };
+  if (team > 1) {
+    std::vector<std::thread> workers;
+    std::atomic<int> go{0};  // 1: run, −1: a thread could not be started, run serially
+    try {
+      for (int t = 1; t < team; ++t)
+        workers.emplace_back([&, t] {
+          int g;
+          while ((g = go.load(std::memory_order_acquire)) == 0) std::this_thread::yield();
+          if (g > 0) instants(t);
+        });
+    } catch (...) {  // std::system_error: no more threads
+      go.store(-1, std::memory_order_release);
+      for (auto& th : workers) th.join();
+      workers.clear();
+      team = 1;
+    }
+    if (team > 1) {
+      go.store(1, std::memory_order_release);
+      instants(0);
+      for (auto& th : workers) th.join();
+    }
+  }
+  if (team == 1) instants(0);
+  rep.threads = team;
   return rep;
 }
 
@@ -930,6 +1022,7 @@ SimReport validate(const SimProblem& p) {
                    "per-link loss needs mode='faithful'");
   if (p.mode == SimMode::shared && p.wire_bytes) return bad("wire_bytes needs mode='faithful'");
   if (p.jammed[0]) return bad("jammed[0] must be False (no transmission at instant 0)");
+  if (p.threads < 1) return bad("threads must be >= 1");
   return rep;
 }
 

@@ -21,6 +21,7 @@ always exactly the schedule's mask.
 from __future__ import annotations
 
 import numbers
+import os
 
 import numpy as np
 
@@ -75,7 +76,7 @@ def _choice(field: str, value, allowed) -> str:
 
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
              link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
-             storage: str = "auto") -> Trace:
+             storage: str = "auto", threads: int | None = None) -> Trace:
     """Simulate a network of agents running the paper's scheme.
 
     Parameters
@@ -104,6 +105,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     dtype : {numpy.float64, numpy.float32}
         Working precision. The C++ backend runs float32 with run-time-size
         (Eigen::Dynamic) kernels only.
+    threads : int or None, keyword-only
+        C++ shared mode: threads for the agents' loops (``None``: every CPU,
+        ``os.cpu_count()``). Only the fixed-size double kernels use more than
+        one, and only with at least 512 agents per thread; the trace is the
+        same bit for bit for any count. ``meta["threads"]`` says how many ran.
     wire : {"indices", "bytes"}, keyword-only
         Faithful mode: hand each receiver the packet header and indices
         (``Agent.receive``), or serialise and parse real packet bytes with CRC
@@ -127,8 +133,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         instants while delta crosses the threshold; ``meta["resolution_lost_for_good_from"]``
         is the instant from which it stays on to the end (None if it is off
         at the last instant). Other ``meta`` keys (C++):
-        ``kernel`` (instantiation used), ``dos_events``, ``zoom_guard`` (first
-        instant theta was clamped, or None), ``rejected_packets``,
+        ``kernel`` (instantiation used), ``simd`` (shared mode: ``"avx2"`` or
+        ``"sse2"`` copy of the fixed-size loops, chosen at run time;
+        ``QCDOS_SIMD=baseline`` in the environment forces ``"sse2"``;
+        ``"scalar"`` otherwise), ``threads``, ``dos_events``, ``zoom_guard``
+        (first instant theta was clamped, or None), ``rejected_packets``,
         ``wire_id_colours``, ``short_addresses``, ``bytes_per_agent``.
 
     Raises
@@ -158,6 +167,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
+    threads = _threads(threads)
     mask, intervals = _dos(dos, steps, scenario.delta_t)
 
     if backend == "reference":
@@ -170,7 +180,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
                                            "global DoS; per-link loss needs mode='faithful'")
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage)
+        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage, threads)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
@@ -180,7 +190,15 @@ def _reference(scenario, mask, steps, dt_) -> Trace:
     return simulate_reference(scenario, mask, steps, dtype=dt_.type)
 
 
-def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage) -> Trace:
+def _threads(threads) -> int:
+    if threads is None:
+        return os.cpu_count() or 1
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
+        raise ConfigError("threads", f"expected an integer >= 1 or None, got {threads!r}")
+    return int(threads)
+
+
+def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1) -> Trace:
     from . import _core
 
     indptr, indices, weights = scenario.adjacency_lists()
@@ -191,7 +209,7 @@ def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, sto
         scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
         np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
         scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
-        dtype=dt_.name, force_dynamic=(storage == "dynamic"))
+        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads)
     meta = dict(out.pop("meta"))
     meta["dtype"] = dt_.name
     meta["wire"] = wire

@@ -175,6 +175,23 @@ def test_shared_avx2_and_baseline_copies_agree(name, monkeypatch):
     assert simulate(sc, dos, 300, mode="faithful").equals(base)
 
 
+def test_shared_threads_give_the_same_trace():
+    """Shared mode splits the agents' loops over threads (>= 512 agents each);
+    the trace must not depend on the count. N odd: the last pair is padded."""
+    sc = random_network(1537, 2, 2, 1, seed=11, p=0.004)
+    dos = random_schedule(20.0, 20, 0.15 * 20.0, np.random.default_rng(5))
+    one = simulate(sc, dos, 120, mode="shared", threads=1)
+    assert one.meta["threads"] == 1
+    for threads in (2, 3):
+        many = simulate(sc, dos, 120, mode="shared", threads=threads)
+        assert many.meta["threads"] == threads
+        assert many.equals(one)
+    assert simulate(sc, dos, 120, mode="shared", threads=64).meta["threads"] == 3  # N // 512
+    assert simulate(sc, dos, 120, mode="faithful").equals(one)
+    with pytest.raises(ConfigError, match="threads"):
+        simulate(sc, dos, 5, mode="shared", threads=0)
+
+
 def test_faithful_matches_reference_on_paper_example():
     sc = paper_general()
     dos = dos_schedule(10.0, seed=7)

@@ -200,6 +200,7 @@ class UniformQuantizer {
 
  private:
 #if QCDOS_QUANTIZER_SSE2
+  template <class Dummy = Scalar>  // a template: explicit instantiations for float must not instantiate it
   QCDOS_ALWAYS_INLINE bool index_pair(double c0, double c1, std::int32_t* z) const noexcept {
     __m128i m;
     const int overflow = index_lanes(_mm_set_pd(c1, c0), m);  // lane 0 = component 0

@@ -78,6 +78,9 @@ struct SimProblem {
   std::uint64_t seed = 0;
   bool wire_bytes = false;     ///< faithful: send serialised packets (encode/CRC/decode)
   bool force_dynamic = false;  ///< use the run-time-size instantiation even for a fixed size
+  /// Shared mode: threads for the agents' loops (results are the same for any
+  /// count). Used by the fixed-size double kernels with ≥ 512 agents per thread.
+  int threads = 1;
 };
 
 /// Output buffers, C order, indexed by instant k = 0..steps first.
@@ -116,6 +119,7 @@ struct SimReport {
   std::int64_t instant = -1;     ///< instant of the failure / first disagreement, if any
   std::string kernel;            ///< instantiation used, e.g. "faithful<double,2,2,1,nb4>"
   std::string simd = "scalar";   ///< shared mode, fixed sizes: "avx2" or "sse2" copy of the loops ran
+  int threads = 1;               ///< threads that ran the instant loop
   std::size_t dos_events = 0;    ///< on/off events processed within the horizon
   std::int64_t zoom_guard_from = -1;  ///< first instant θ was clamped (agent 0), -1 if never
   std::int64_t rejected_packets = 0;  ///< packets refused for reasons other than the sync byte
