@@ -34,11 +34,17 @@ template <class Scalar>
 py::dict run(qcdos::host::SimProblem& p) {
   qcdos::host::SimOutputs<Scalar> out;
   py::dict d = qcdos::bindings::allocate_trace(p, out);
+  const py::ssize_t rows = py::ssize_t(p.steps + 1);
+  py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)});
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
     rep = qcdos::host::run_network(p, out);
+    // For Trace.resolution_lost (see state_extrema).
+    if (rep.status == qcdos::host::SimStatus::ok)
+      qcdos::host::state_extrema(out.x, p.steps + 1, p.N, p.n, x_max.mutable_data(), x_min.mutable_data(), p.threads);
   }
+  d["x_extrema"] = py::make_tuple(x_max, x_min);
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
   d["meta"] = qcdos::bindings::meta_of(rep);
   return d;

@@ -1050,7 +1050,49 @@ SimReport run_any(const SimProblem& p, const SimOutputs<Scalar>& out) {
   return by_mode<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::Dynamic>(p, out, tl, max_degree);
 }
 
+template <class Scalar>
+void extrema_rows(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi, Scalar* lo) {
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  for (std::int64_t k = begin; k < end; ++k) {
+    for (int c = 0; c < n; ++c) {
+      const Scalar* col = x + k * N * n + c;
+      Scalar top = col[0], bottom = col[0];
+      bool any_nan = false;
+      for (std::int64_t i = 0; i < N; ++i) {
+        const Scalar v = col[i * n];
+        any_nan |= v != v;
+        top = v > top ? v : top;
+        bottom = v < bottom ? v : bottom;
+      }
+      hi[k * n + c] = any_nan ? nan : top;
+      lo[k * n + c] = any_nan ? nan : bottom;
+    }
+  }
+}
+
+template <class Scalar>
+void extrema_any(const Scalar* x, std::int64_t rows, std::int64_t N, int n, Scalar* hi, Scalar* lo, int threads) {
+  const std::int64_t team = std::max<std::int64_t>(1, std::min<std::int64_t>({threads, rows, rows * N / 65536 + 1}));
+  std::vector<std::thread> workers;
+  auto range = [&](std::int64_t t) { return rows * t / team; };
+  try {
+    for (std::int64_t t = 1; t < team; ++t)
+      workers.emplace_back([=] { extrema_rows(x, range(t), range(t + 1), N, n, hi, lo); });
+  } catch (...) {  // no more threads: this one does the rest
+    extrema_rows(x, range(static_cast<std::int64_t>(workers.size()) + 1), rows, N, n, hi, lo);
+  }
+  extrema_rows(x, 0, range(1), N, n, hi, lo);
+  for (auto& th : workers) th.join();
+}
+
 }  // namespace
+
+void state_extrema(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, int threads) {
+  extrema_any(x, rows, N, n, hi, lo, threads);
+}
+void state_extrema(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, int threads) {
+  extrema_any(x, rows, N, n, hi, lo, threads);
+}
 
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out) { return run_any(problem, out); }
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out) { return run_any(problem, out); }

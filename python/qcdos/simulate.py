@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace, float_dtype
+from .trace import Trace, float_dtype, resolution_lost
 
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
@@ -211,6 +211,7 @@ def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, sto
         scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
         dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads)
     meta = dict(out.pop("meta"))
+    out["resolution_lost"] = resolution_lost(out["x"], extrema=out.pop("x_extrema"))
     meta["dtype"] = dt_.name
     meta["wire"] = wire
     return Trace(**out, delta_t=scenario.delta_t, backend="cpp", mode=mode, meta=meta)

@@ -201,7 +201,7 @@ def _meta_json(meta: dict) -> str:
     return json.dumps(meta, default=convert)
 
 
-def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
+def resolution_lost(x: np.ndarray, ulps: float = 64.0, extrema: tuple | None = None) -> np.ndarray:
     """Instants at which delta = x - mean(x) is not resolved by the float type.
 
     delta is a difference of numbers of size max|x|; its absolute rounding error
@@ -209,6 +209,11 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
     such errors the disagreement is dominated by rounding and means nothing.
     (With rho(A) > 1 the common mode grows like rho(A)^k, so this happens after
     a few hundred instants of the paper's example in double.)
+
+    ``extrema``, optional: ``(x.max(axis=1), x.min(axis=1))``, each of shape
+    (steps+1, n), NaN where a component has a NaN, as a producer that already
+    has them passes them (the C++ simulator computes them on its threads).
+    Maxima and minima are exact, so the result is the same either way.
     """
     eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else np.finfo(np.float64).eps
     # Three reductions over agents and no full-size temporaries: rounding is
@@ -222,7 +227,11 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0) -> np.ndarray:
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite x is flagged below
         for c in range(x.shape[2]):
             xc = x[:, :, c]
-            hi, lo, mean = xc.max(axis=1), xc.min(axis=1), xc.mean(axis=1)
+            if extrema is None:
+                hi, lo = xc.max(axis=1), xc.min(axis=1)
+            else:
+                hi, lo = extrema[0][:, c], extrema[1][:, c]
+            mean = xc.mean(axis=1)
             # np.maximum propagates NaN, so a non-finite state leaves mag non-finite
             mag = np.maximum(mag, np.maximum(np.abs(hi), np.abs(lo)))
             dev = np.maximum(dev, np.maximum(hi - mean, mean - lo))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import resource
 
 import numpy as np
@@ -190,6 +191,25 @@ def test_shared_threads_give_the_same_trace():
     assert simulate(sc, dos, 120, mode="faithful").equals(one)
     with pytest.raises(ConfigError, match="threads"):
         simulate(sc, dos, 5, mode="shared", threads=0)
+
+
+@pytest.mark.parametrize("case", ["general_double", "general_float32", "diverging_nan"])
+def test_cpp_resolution_flags_equal_the_numpy_definition(case):
+    """The C++ simulator hands Trace the per-instant max/min of x (computed on its
+    threads); the flags must be those of qcdos.trace.resolution_lost(x) alone,
+    including NaN and infinite states."""
+    from qcdos.trace import resolution_lost
+
+    if case == "diverging_nan":
+        sc = dataclasses.replace(paper_scalar(), A=np.array([[1e30]]), x0=np.array([[1.0], [2.0], [-3.0], [0.5]]))
+        runs = [simulate(sc, None, 40, mode=m) for m in ("faithful", "shared")]
+        assert np.isnan(runs[0].x).any() and np.isinf(runs[0].x).any()
+    else:
+        dtype = np.float32 if case == "general_float32" else np.float64
+        runs = [simulate(paper_general(), None, 400, mode=m, dtype=dtype) for m in ("faithful", "shared")]
+    for t in runs:
+        assert t.resolution_lost.any() and not t.resolution_lost.all()
+        assert np.array_equal(t.resolution_lost, resolution_lost(t.x))
 
 
 def test_faithful_matches_reference_on_paper_example():

@@ -132,6 +132,15 @@ struct SimReport {
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
 
+/// Per instant k and state component c of a (rows, N, n) C-order array x:
+/// hi[k·n + c] = max_i x[k][i][c] and lo[k·n + c] = min_i x[k][i][c], or NaN
+/// for both if any of them is NaN (the values NumPy's max/min give: both are
+/// exact, so they do not depend on the order). Trace.resolution_lost needs
+/// them; computing them here, rows split over `threads`, saves the strided
+/// NumPy reductions over the whole trace.
+void state_extrema(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, int threads);
+void state_extrema(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, int threads);
+
 /// 16-bit wire ids such that no agent shares its id with a neighbour and no two
 /// neighbours of an agent share one (a greedy distance-2 colouring). Identity
 /// when N ≤ 65536. Returns false if more than 65536 ids would be needed.
