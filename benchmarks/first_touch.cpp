@@ -14,7 +14,7 @@
 #include "qcdos_host/simulator.hpp"
 int main(int argc, char** argv) {
   if (argc < 5) return 2;
-  const long N = atol(argv[1]), steps = atol(argv[2]); const int threads = atoi(argv[3]); const bool pretouch = atoi(argv[4]);
+  const long N = atol(argv[1]), steps = atol(argv[2]); const int threads = atoi(argv[3]); const bool pretouch = atoi(argv[4]) != 0;
   const double h=0.1, A[4] = {cos(h), sin(h), -sin(h), cos(h)}, B[4] = {h,0,0,h}, C[2] = {1, 0};
   const double F[2] = {0.5, 0.1}, K[4] = {0.2, 0, 0, 0.2};
   std::vector<std::int64_t> indptr(N + 1), indices;
@@ -38,10 +38,11 @@ int main(int argc, char** argv) {
   if (pretouch) { memset(x,0,S*N*16); memset(xh,0,S*N*16); memset(xt,0,S*N*16); memset(u,0,S*N*16); memset(z,0,S*N*8); memset(ov,0,S*N); }
   qcdos::host::SimOutputs<double> o; o.x = x; o.xhat = xh; o.xtilde = xt; o.u = u; o.theta = th.data(); o.z = z; o.jammed = jo.get(); o.overflow = ov; o.partial_deliveries = pd.data(); o.sync_mismatches = sm.data(); o.copy_mismatches = cm.data();
   auto t0 = std::chrono::steady_clock::now();
-  auto r = qcdos::host::run_network(p, o);
+  const qcdos::host::SimReport r = qcdos::host::run_network(p, o);
   auto t1 = std::chrono::steady_clock::now();
   if (r.status != qcdos::host::SimStatus::ok) return 1;
   best = std::min(best, std::chrono::duration<double>(t1 - t0).count());
+  if (std::getenv("FT_VERBOSE")) printf("rep %d: %.6f\n", rep, std::chrono::duration<double>(t1 - t0).count());
   used = r.threads;
   free(x); free(xh); free(xt); free(u); free(z); free(ov);
   }

@@ -85,12 +85,24 @@ def compile_tools():
 def first_touch(N, steps, threads):
     """Kernel wall time into fresh vs pre-touched output buffers (best of 3)."""
     res = {}
-    for pretouch in (0, 1):
+    for pretouch, key in ((0, "fresh"), (1, "pretouched")):
         r = subprocess.run([os.path.join(BUILD, "first_touch"), str(N), str(steps), str(threads), str(pretouch)],
                            capture_output=True, text=True, check=True)
-        res["pretouched" if pretouch else "fresh"] = float(re.search(r"seconds=([0-9.]+)", r.stdout).group(1))
+        res[key] = float(re.search(r"seconds=([0-9.]+)", r.stdout).group(1))
         res["threads"] = int(re.search(r"threads=(\d+)", r.stdout).group(1))
     return res
+
+
+def trace_first_touch(N, steps, repeats=3):
+    """Allocating the NumPy arrays of a full trace (n = w = 2) and writing one
+    byte per 4 KiB page: the memory cost any backend pays to return a fresh trace."""
+    def touch():
+        S = steps + 1
+        arrays = [np.empty((S, N, 2)) for _ in range(4)] + [np.empty((S, N, 2), np.int32), np.empty((S, N), bool)]
+        for a in arrays:
+            a.reshape(-1).view(np.uint8)[::4096] = 1
+        return arrays
+    return best_of(touch, repeats)
 
 
 def callgrind_ir(exe, *args, env=None):
@@ -210,6 +222,7 @@ def main(argv=None):
     res["simd"] = simulate_simd_level()
     res["allocations"] = allocations(Ni, 10, 30)
     res["first_touch"] = {t: first_touch(N2, s2, t) for t in (1, os.cpu_count() or 1)}
+    res["trace_first_touch"] = trace_first_touch(N2, s2)
     # (5) memory.
     Ns = [5_000, 10_000, 20_000] if a.quick else [10_000, 30_000, 100_000]
     res["memory"] = {m: memory(Ns, m) for m in ("faithful", "shared")}
@@ -236,6 +249,9 @@ def main(argv=None):
         lines.append(f"shared kernel, N={N2} x {s2} instants, {ft['threads']} thread(s): {ft['fresh']:.4f} s into fresh "
                      f"buffers, {ft['pretouched']:.4f} s into pre-touched ones (first-touch page faults: "
                      f"{ft['fresh'] / ft['pretouched']:.1f}x)")
+    tt = res["trace_first_touch"]
+    lines.append(f"allocating that trace's NumPy arrays and touching each 4 KiB page once: {tt:.4f} s, so with only "
+                 f"this cost C++ / reference would be {res['N2']['reference'] / tt:.1f}")
     al = res["allocations"]
     lines.append(f"heap allocations in run_network (10 / 30 steps): faithful {al['faithful']}, shared {al['shared']}")
     for m in ("faithful", "shared"):
