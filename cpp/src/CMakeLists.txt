@@ -6,7 +6,8 @@ add_library(qcdos_host STATIC
   simulator.cpp
   batch.cpp)
 target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(qcdos_host PUBLIC qcdos::qcdos)
+find_package(Threads REQUIRED)  # std::thread: batch workers, threaded instant loops
+target_link_libraries(qcdos_host PUBLIC qcdos::qcdos Threads::Threads)
 # -ffp-contract=off: faithful and shared kernels, and the NumPy reference, must
 # round identically (see the top-level CMakeLists.txt).
 target_compile_options(qcdos_host PRIVATE ${QCDOS_FP_FLAGS})

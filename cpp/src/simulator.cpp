@@ -242,6 +242,8 @@ const char* shared_simd_level() noexcept {
 class SpinBarrier {
  public:
   explicit SpinBarrier(int count) noexcept : count_(count) {}
+  /// Before any thread waits: a new count (no threads could be started).
+  void reset(int count) noexcept { count_ = count; }
   void arrive_and_wait() noexcept {
     const unsigned generation = generation_.load(std::memory_order_acquire);
     if (waiting_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
@@ -261,7 +263,7 @@ class SpinBarrier {
   }
 
  private:
-  const int count_;
+  int count_;
   std::atomic<int> waiting_{0};
   std::atomic<unsigned> generation_{0};
 };
@@ -308,14 +310,17 @@ struct FaithfulLoop {
   /// miss per link, the former stays in cache.
   PacketHeader* outbox;
 
-  QCDOS_HOST_NOINLINE PhaseError sample(bool* overflow_row, std::int32_t* z_row) const {
+  // Every phase takes a range of agents [first, last): the receivers for
+  // deliver() and for the copy check (links are in receiver order, CSR).
+  QCDOS_HOST_NOINLINE PhaseError sample(std::int64_t first, std::int64_t last, bool* overflow_row,
+                                        std::int32_t* z_row, std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
     Plant* const plants = this->plants;
     PacketHeader* const outbox = this->outbox;
-    const std::int64_t N = this->N;
     const Eigen::Index n = this->n;
     const bool wire_bytes = this->wire_bytes;
-    for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t i = first; i < last; ++i) {
+      failed_at = i;
       AgentT& a = agents[i];
       plants[i].step(a.input());
       Status s = a.measure(plants[i].output());
@@ -333,12 +338,13 @@ struct FaithfulLoop {
     return PhaseError{};
   }
 
-  QCDOS_HOST_NOINLINE void deliver(const std::int32_t* z_row, std::int64_t& sync, std::int64_t& rejected) const {
+  QCDOS_HOST_NOINLINE void deliver(std::int64_t first, std::int64_t last, const std::int32_t* z_row, std::int64_t& sync,
+                                   std::int64_t& rejected) const {
     const bool by_bytes = wire_bytes, drops = lossy;
     const double loss = link_loss;
     if (!by_bytes && !drops) {
       // The common case: every link delivers (header, indices); one flat loop over the links.
-      for (std::int64_t e = 0; e < nnz; ++e) {
+      for (std::int64_t e = indptr[first], end = indptr[last]; e < end; ++e) {
         const Edge& l = edges[e];
         const Status s = l.receiver->receive_from_slot(l.slot, outbox[l.sender], z_row + l.sender * n);
         if (s != Status::ok) {
@@ -348,10 +354,10 @@ struct FaithfulLoop {
       }
       return;
     }
-    for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t i = first; i < last; ++i) {
       AgentT& a = agents[i];
       for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
-        if (drops && rng->next() < loss) continue;
+        if (drops && rng->next() < loss) continue;  // one thread only (the draws are in link order)
         const std::int64_t j = indices[e];
         const Status s = by_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
                                   : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), outbox[j], z_row + j * n);
@@ -362,10 +368,11 @@ struct FaithfulLoop {
   }
 
   template <class Input>
-  QCDOS_HOST_NOINLINE PhaseError finish(Input& u_scratch, std::int64_t& partial) const {
+  QCDOS_HOST_NOINLINE PhaseError finish(std::int64_t first, std::int64_t last, Input& u_scratch, std::int64_t& partial,
+                                        std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
-    const std::int64_t N = this->N;
-    for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t i = first; i < last; ++i) {
+      failed_at = i;
       const Status s = agents[i].finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
       else if (is_error(s)) return PhaseError{"finish", s};
@@ -373,28 +380,34 @@ struct FaithfulLoop {
     return PhaseError{};
   }
 
-  QCDOS_HOST_NOINLINE void record(const SimOutputs<Scalar>& out, std::int64_t row, Scalar theta0, std::int64_t& copies,
-                                  std::int64_t& theta_mismatches) const {
+  QCDOS_HOST_NOINLINE void record(std::int64_t first, std::int64_t last, const SimOutputs<Scalar>& out,
+                                  std::int64_t row) const {
     // Locals: stores to the output arrays could otherwise alias these pointers.
     Scalar* const out_x = out.x;
     Scalar* const out_xhat = out.xhat;
     Scalar* const out_xtilde = out.xtilde;
     Scalar* const out_u = out.u;
-    std::int64_t mismatched_theta = 0;
-    for (std::int64_t i = 0; i < N; ++i) {
+    for (std::int64_t i = first; i < last; ++i) {
       const AgentT& a = agents[i];
       put(out_x + (row + i) * n, plants[i].state());
       put(out_xhat + (row + i) * n, a.estimate());
       put(out_xtilde + (row + i) * n, a.own_decoded());
       put(out_u + (row + i) * w, a.input());  // (z was recorded when the packet was prepared)
-      mismatched_theta += a.theta() != theta0 ? 1 : 0;
     }
+  }
+
+  /// After every agent's record(): every decoder copy held by a receiver in
+  /// [first, last) against its sender's own copy (the compact x̃ row), and the
+  /// receivers' θ against agent 0's.
+  QCDOS_HOST_NOINLINE void check(std::int64_t first, std::int64_t last, const SimOutputs<Scalar>& out, std::int64_t row,
+                                 Scalar theta0, std::int64_t& copies, std::int64_t& theta_mismatches) const {
+    std::int64_t mismatched_theta = 0;
+    for (std::int64_t i = first; i < last; ++i) mismatched_theta += agents[i].theta() != theta0 ? 1 : 0;
     theta_mismatches += mismatched_theta;
-    // Every decoder copy against its sender's own copy (just recorded in the
-    // compact xtilde row), one flat loop over the links.
-    const Scalar* const xtilde_row = out_xtilde + row * n;
+    const Scalar* const xtilde_row = out.xtilde + row * n;
     std::int64_t differ = 0;
-    for (std::int64_t e = 0; e < nnz; ++e) differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].sender * n) ? 1 : 0;
+    for (std::int64_t e = indptr[first], end = indptr[last]; e < end; ++e)
+      differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].sender * n) ? 1 : 0;
     copies += differ;
   }
 };
@@ -472,30 +485,122 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
                   lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz, outbox.data()};
+
+  // Channel state per instant (one serial pass: the timeline is a sweep).
+  std::vector<char> jams(static_cast<std::size_t>(steps) + 1, 0);
   for (std::int64_t k = 1; k <= steps; ++k) {
-    const bool jam = tl.advance_to(k);
-    out.jammed[k] = jam;
-    const std::int64_t row = out.row_of(k, N);
-    // 2. sample, observe, encode, transmit.
-    PhaseError err = loop.sample(out.overflow + row, out.z + row * n);
-    if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
-    // 3. deliveries.
+    jams[k] = tl.advance_to(k);
+    out.jammed[k] = jams[k] != 0;
+  }
+  rep.dos_events = tl.processed();
+
+  // Threads: contiguous agent ranges, at least 512 agents each, two barriers
+  // per instant (after sampling, which the deliveries read; after recording,
+  // which the copy check reads). Not with per-link loss (its random draws are
+  // taken in link order) nor with summary recording (one reused row).
+  int team = 1;
+  if (!lossy && !out.latest_only)
+    team = static_cast<int>(std::max<std::int64_t>(1, std::min<std::int64_t>(p.threads, N / 512)));
+  struct Tally {
+    std::vector<std::int64_t> sync, partial, copies;  // per instant
+    std::int64_t rejected = 0, theta_mismatches = 0;
+    PhaseError error;
+    std::int64_t error_agent = -1, error_instant = -1;
+  };
+  std::vector<Tally> tallies(static_cast<std::size_t>(team));
+  for (Tally& t : tallies) {
+    t.sync.assign(static_cast<std::size_t>(steps) + 1, 0);
+    t.partial.assign(static_cast<std::size_t>(steps) + 1, 0);
+    t.copies.assign(static_cast<std::size_t>(steps) + 1, 0);
+  }
+  std::vector<typename T::Input> u_scratches(static_cast<std::size_t>(team), u_scratch);
+  std::atomic<bool> failed{false};
+  SpinBarrier barrier(team);
+  auto instants = [&](int t) {
+    const std::int64_t first = N * t / team, last = N * (t + 1) / team;
+    Tally& tally = tallies[t];
+    auto fail = [&](const PhaseError& e, std::int64_t agent, std::int64_t k) {
+      tally.error = e;
+      tally.error_agent = agent;
+      tally.error_instant = k;
+      failed.store(true, std::memory_order_relaxed);
+    };
+    for (std::int64_t k = 1; k <= steps; ++k) {
+      const std::int64_t row = out.row_of(k, N);
+      std::int64_t at = -1;
+      // 2. sample, observe, encode, transmit.
+      PhaseError err = loop.sample(first, last, out.overflow + row, out.z + row * n, at);
+      if (err.what != nullptr) fail(err, at, k);
+      if (team > 1) barrier.arrive_and_wait();
+      if (failed.load(std::memory_order_relaxed)) return;
+      // 3. deliveries, 4. close the instant, 5. record (the receiver's own agents only).
+      if (jams[k] == 0) loop.deliver(first, last, out.z + row * n, tally.sync[k], tally.rejected);
+      err = loop.finish(first, last, u_scratches[t], tally.partial[k], at);
+      if (err.what != nullptr) fail(err, at, k);
+      loop.record(first, last, out, row);
+      tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
+      if (team > 1) barrier.arrive_and_wait();
+      if (failed.load(std::memory_order_relaxed)) return;
+      // Every decoder copy must equal the sender's own copy, bit for bit.
+      const Scalar theta0 = agents[0].theta();
+      loop.check(first, last, out, row, theta0, tally.copies[k], tally.theta_mismatches);
+      if (t == 0) {
+        out.theta[k] = theta0;
+        if (rep.zoom_guard_from < 0 && agents[0].zoom().guard_engaged()) rep.zoom_guard_from = k;
+      }
+    }
+  };
+  if (team > 1) {
+    std::vector<std::thread> workers;
+    std::atomic<int> go{0};  // 1: run, −1: a thread could not be started, run serially
+    try {
+      for (int t = 1; t < team; ++t)
+        workers.emplace_back([&, t] {
+          int g;
+          while ((g = go.load(std::memory_order_acquire)) == 0) std::this_thread::yield();
+          if (g > 0) instants(t);
+        });
+    } catch (...) {  // std::system_error: no more threads
+      go.store(-1, std::memory_order_release);
+      for (auto& th : workers) th.join();
+      workers.clear();
+      team = 1;
+      barrier.reset(1);
+      tallies.resize(1);
+    }
+    if (team > 1) {
+      go.store(1, std::memory_order_release);
+      instants(0);
+      for (auto& th : workers) th.join();
+    }
+  }
+  if (team == 1) instants(0);
+  rep.threads = team;
+  // The failure a serial run reports: the earliest instant, then the lowest agent.
+  const Tally* bad = nullptr;
+  for (const Tally& t : tallies)
+    if (t.error.what != nullptr &&
+        (bad == nullptr || t.error_instant < bad->error_instant ||
+         (t.error_instant == bad->error_instant && t.error_agent < bad->error_agent)))
+      bad = &t;
+  if (bad != nullptr)
+    return failure(rep, SimStatus::firmware_error, std::string(bad->error.what) + ": " + qcdos::to_string(bad->error.status),
+                   bad->error_instant);
+  for (std::int64_t k = 1; k <= steps; ++k) {
     std::int64_t sync = 0, partial = 0, copies = 0;
-    if (!jam) loop.deliver(out.z + row * n, sync, rep.rejected_packets);
-    // 4. close the instant.
-    err = loop.finish(u_scratch, partial);
-    if (err.what != nullptr) return failure(rep, SimStatus::firmware_error, std::string(err.what) + ": " + qcdos::to_string(err.status), k);
-    // 5. record; every decoder copy must equal the sender's own copy, bit for bit.
-    const Scalar theta0 = agents[0].theta();
-    loop.record(out, row, theta0, copies, rep.theta_mismatches);
-    tally_latest(out, k, row, N, n);
-    out.theta[k] = theta0;
+    for (const Tally& t : tallies) {
+      sync += t.sync[k];
+      partial += t.partial[k];
+      copies += t.copies[k];
+    }
     out.partial_deliveries[k] = partial;
     out.sync_mismatches[k] = sync;
     out.copy_mismatches[k] = copies;
-    if (rep.zoom_guard_from < 0 && agents[0].zoom().guard_engaged()) rep.zoom_guard_from = k;
   }
-  rep.dos_events = tl.processed();
+  for (const Tally& t : tallies) {
+    rep.rejected_packets += t.rejected;
+    rep.theta_mismatches += t.theta_mismatches;
+  }
   return rep;
 }
 

@@ -59,3 +59,18 @@ set_tests_properties(eigen_fallback_cmeel PROPERTIES SKIP_RETURN_CODE 77)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mcu/CMakeLists.txt)
   add_subdirectory(mcu)
 endif()
+
+# The threaded instant loops under ThreadSanitizer (GCC/Clang on Linux): the
+# simulator sources are compiled into the test itself with -fsanitize=thread
+# (the qcdos_host library may carry the ASan flags, which do not mix with it).
+find_package(Threads REQUIRED)
+if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND TARGET qcdos_host)
+  add_executable(test_threads test_threads.cpp ${PROJECT_SOURCE_DIR}/cpp/src/simulator.cpp
+                              ${PROJECT_SOURCE_DIR}/cpp/src/dos_timeline.cpp)
+  target_include_directories(test_threads PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src/include)
+  target_link_libraries(test_threads PRIVATE qcdos::qcdos Threads::Threads)
+  target_compile_options(test_threads PRIVATE -O1 -g ${QCDOS_TEST_FLAGS} -fsanitize=thread)
+  target_link_options(test_threads PRIVATE -fsanitize=thread)
+  add_test(NAME test_threads COMMAND test_threads)
+  set_tests_properties(test_threads PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:exitcode=66")
+endif()

@@ -106,10 +106,12 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         Working precision. The C++ backend runs float32 with run-time-size
         (Eigen::Dynamic) kernels only.
     threads : int or None, keyword-only
-        C++ shared mode: threads for the agents' loops (``None``: every CPU,
-        ``os.cpu_count()``). Only the fixed-size double kernels use more than
-        one, and only with at least 512 agents per thread; the trace is the
-        same bit for bit for any count. ``meta["threads"]`` says how many ran.
+        C++: threads for the agents' loops (``None``: every CPU,
+        ``os.cpu_count()``), each a contiguous range of at least 512 agents;
+        the trace is the same bit for bit for any count. Shared mode uses more
+        than one with the fixed-size double kernels only, faithful mode not
+        with ``link_loss`` (its random draws are taken in link order).
+        ``meta["threads"]`` says how many ran.
     wire : {"indices", "bytes"}, keyword-only
         Faithful mode: hand each receiver the packet header and indices
         (``Agent.receive``), or serialise and parse real packet bytes with CRC

@@ -176,8 +176,8 @@ def test_shared_avx2_and_baseline_copies_agree(name, monkeypatch):
     assert simulate(sc, dos, 300, mode="faithful").equals(base)
 
 
-def test_shared_threads_give_the_same_trace():
-    """Shared mode splits the agents' loops over threads (>= 512 agents each);
+def test_threads_give_the_same_trace():
+    """Both modes split the agents' loops over threads (>= 512 agents each);
     the trace must not depend on the count. N odd: the last pair is padded."""
     sc = random_network(1537, 2, 2, 1, seed=11, p=0.004)
     dos = random_schedule(20.0, 20, 0.15 * 20.0, np.random.default_rng(5))
@@ -188,7 +188,18 @@ def test_shared_threads_give_the_same_trace():
         assert many.meta["threads"] == threads
         assert many.equals(one)
     assert simulate(sc, dos, 120, mode="shared", threads=64).meta["threads"] == 3  # N // 512
-    assert simulate(sc, dos, 120, mode="faithful").equals(one)
+    faithful = simulate(sc, dos, 120, mode="faithful", threads=1)
+    assert faithful.meta["threads"] == 1 and faithful.equals(one)
+    for threads in (2, 3):
+        for wire in ("indices", "bytes"):
+            f = simulate(sc, dos, 120, mode="faithful", threads=threads, wire=wire)
+            assert f.meta["threads"] == threads
+            assert f.equals(faithful)
+            assert not f.copy_mismatches.any()
+    # per-link loss draws its random numbers in link order: one thread
+    lossy = [simulate(sc, dos, 60, mode="faithful", link_loss=0.01, seed=4, threads=t) for t in (1, 2)]
+    assert lossy[1].meta["threads"] == 1 and lossy[0].equals(lossy[1])
+    assert lossy[0].partial_deliveries.any()
     with pytest.raises(ConfigError, match="threads"):
         simulate(sc, dos, 5, mode="shared", threads=0)
 

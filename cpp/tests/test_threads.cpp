@@ -1,0 +1,101 @@
+// The simulator's threaded instant loops (SimProblem::threads) under
+// ThreadSanitizer: faithful mode (packet headers and serialised bytes) and
+// shared mode on 2 and 3 threads must run without a data race report and give
+// exactly the trace of the one-thread run. N odd: the shared kernel's last pair
+// is padded; every 5th instant jammed.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <memory>
+#include <vector>
+
+#include "check.hpp"
+#include "qcdos_host/simulator.hpp"
+
+namespace {
+
+constexpr long kN = 1537, kSteps = 30;
+
+struct Run {
+  std::vector<double> x, xhat, xtilde, u, theta;
+  std::vector<std::int32_t> z;
+  std::unique_ptr<bool[]> jammed, overflow;
+  std::vector<std::int64_t> partial, sync, copies;
+  qcdos::host::SimReport report;
+
+  bool operator==(const Run& o) const {
+    const std::size_t S = kSteps + 1;
+    return x == o.x && xhat == o.xhat && xtilde == o.xtilde && u == o.u && theta == o.theta && z == o.z &&
+           std::memcmp(overflow.get(), o.overflow.get(), S * kN) == 0 && partial == o.partial && sync == o.sync &&
+           copies == o.copies;
+  }
+};
+
+Run run(qcdos::host::SimMode mode, bool wire_bytes, int threads) {
+  static const double A[4] = {1.0, 0.1, -0.1, 1.0}, B[4] = {0.1, 0, 0, 0.1}, C[2] = {1, 0}, F[2] = {0.5, 0.1},
+                      K[4] = {0.2, 0, 0, 0.2};
+  static std::vector<std::int64_t> indptr(kN + 1), indices;
+  static std::vector<double> weights, x0(2 * kN), intervals;
+  static std::unique_ptr<bool[]> jam(new bool[kSteps + 1]());
+  if (indices.empty()) {
+    for (long i = 0; i < kN; ++i) {
+      long nb[4] = {(i + kN - 7) % kN, (i + kN - 1) % kN, (i + 1) % kN, (i + 7) % kN};
+      std::sort(nb, nb + 4);
+      for (long j : nb) indices.push_back(j);
+      indptr[i + 1] = static_cast<std::int64_t>(indices.size());
+    }
+    for (std::size_t e = 0; e < indices.size(); ++e) weights.push_back(e % 3 == 0 ? 1.5 : 1.0);
+    for (long i = 0; i < kN; ++i) {
+      x0[2 * i] = std::sin(0.37 * i);
+      x0[2 * i + 1] = std::cos(0.11 * i);
+    }
+    for (long k = 1; k <= kSteps; ++k)
+      if (k % 5 == 0) {
+        jam[k] = true;
+        intervals.push_back((k - 0.5) * 0.1);
+        intervals.push_back(0.1);
+      }
+  }
+  qcdos::host::SimProblem p;
+  p.n = 2; p.w = 2; p.v = 1; p.N = kN;
+  p.A = A; p.B = B; p.C = C; p.F = F; p.K = K;
+  p.gamma1 = 0.9; p.gamma2 = 1.4; p.theta0 = 2.0; p.sigma = 0.5; p.R = 20;
+  p.indptr = indptr.data(); p.indices = indices.data(); p.weights = weights.data(); p.x0 = x0.data();
+  p.steps = kSteps; p.delta_t = 0.1; p.jammed = jam.get();
+  p.intervals = intervals.data(); p.n_intervals = static_cast<std::int64_t>(intervals.size() / 2);
+  p.mode = mode; p.wire_bytes = wire_bytes; p.threads = threads;
+  const std::size_t S = kSteps + 1;
+  Run r;
+  r.x.assign(S * kN * 2, 0); r.xhat = r.x; r.xtilde = r.x; r.u = r.x; r.theta.assign(S, 0);
+  r.z.assign(S * kN * 2, 0);
+  r.jammed.reset(new bool[S]()); r.overflow.reset(new bool[S * kN]());
+  r.partial.assign(S, 0); r.sync = r.partial; r.copies = r.partial;
+  qcdos::host::SimOutputs<double> o;
+  o.x = r.x.data(); o.xhat = r.xhat.data(); o.xtilde = r.xtilde.data(); o.u = r.u.data(); o.theta = r.theta.data();
+  o.z = r.z.data(); o.jammed = r.jammed.get(); o.overflow = r.overflow.get();
+  o.partial_deliveries = r.partial.data(); o.sync_mismatches = r.sync.data(); o.copy_mismatches = r.copies.data();
+  r.report = qcdos::host::run_network(p, o);
+  return r;
+}
+
+}  // namespace
+
+int main() {
+  using qcdos::host::SimMode;
+  const Run reference = run(SimMode::faithful, false, 1);
+  QCDOS_CHECK(reference.report.status == qcdos::host::SimStatus::ok);
+  QCDOS_CHECK_EQ(reference.report.threads, 1);
+  for (int threads : {2, 3}) {
+    for (bool bytes : {false, true}) {
+      const Run f = run(SimMode::faithful, bytes, threads);
+      QCDOS_CHECK(f.report.status == qcdos::host::SimStatus::ok);
+      QCDOS_CHECK_EQ(f.report.threads, threads);
+      QCDOS_CHECK(f == reference);
+    }
+    const Run s = run(SimMode::shared, false, threads);
+    QCDOS_CHECK(s.report.status == qcdos::host::SimStatus::ok);
+    QCDOS_CHECK_EQ(s.report.threads, threads);
+    QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit
+  }
+  QCDOS_TEST_MAIN_END();
+}
