@@ -18,6 +18,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <type_traits>
 
 #include "qcdos/agent_model.hpp"
@@ -149,10 +150,11 @@ struct PairKernel {
     __m128d prediction[N_];
     product(k.A, s.xtilde, prediction);
     __m128i z[N_];
-    int overflow = 0;
+    __m128d overflow_lanes = _mm_setzero_pd();
     QCDOS_UNROLL
     for (int r = 0; r < N_; ++r) {
-      overflow |= q.index_lanes(_mm_div_pd(_mm_sub_pd(s.xhat[r], prediction[r]), theta_prev), z[r]);
+      overflow_lanes = _mm_or_pd(overflow_lanes,
+                                 q.index_lanes_mask(_mm_div_pd(_mm_sub_pd(s.xhat[r], prediction[r]), theta_prev), z[r]));
       if constexpr (Success) s.xtilde[r] = _mm_add_pd(prediction[r], _mm_mul_pd(step, _mm_cvtepi32_pd(z[r])));
       else s.xtilde[r] = prediction[r];
     }
@@ -167,8 +169,14 @@ struct PairKernel {
       if constexpr (Both) _mm_storel_epi64(reinterpret_cast<__m128i*>(z_row), z[0]);
       else z_row[0] = _mm_cvtsi128_si32(z[0]);
     }
-    overflow_row[0] = (overflow & 1) != 0;
-    if constexpr (Both) overflow_row[1] = (overflow & 2) != 0;
+    const int overflow = _mm_movemask_pd(overflow_lanes);  // bit l: agent 2p + l overflowed
+    if constexpr (Both) {
+      // Both agents' flags with one 2-byte store: bit l of `overflow` → byte l.
+      static constexpr std::uint16_t kBytes[4] = {0x0000, 0x0001, 0x0100, 0x0101};  // little-endian (x86)
+      std::memcpy(overflow_row, &kBytes[overflow], 2);
+    } else {
+      overflow_row[0] = (overflow & 1) != 0;
+    }
   }
 };
 

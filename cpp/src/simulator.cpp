@@ -841,14 +841,22 @@ struct SharedLoop {
     constexpr Eigen::Index n = N_, w = W_;
     const Scalar* const xt = out.xtilde + row * n;
     Scalar* const out_u = out.u + row * w;
+#if QCDOS_QUANTIZER_SSE2
+    __m128d k0 = _mm_setzero_pd(), k1 = _mm_setzero_pd();  // K's columns (n = w = 2)
+    if constexpr (N_ == 2 && W_ == 2) {
+      k0 = _mm_set_pd(K(1, 0), K(0, 0));
+      k1 = _mm_set_pd(K(1, 1), K(0, 1));
+    }
+#endif
+    const std::int64_t* o = offsets + indptr[first];  // walks all links of the range, receiver by receiver
+    const Scalar* wt = weights + indptr[first];
     for (std::int64_t i = first; i < last; ++i) {
       const State xi = Eigen::Map<const State>(xt + i * n);
       State coupling = State::Zero();
       // Two links per iteration (fewer loop tests), still added one by one in slot order.
-      const std::int64_t* o = offsets + indptr[i];
       const std::int64_t* const end = offsets + indptr[i + 1];
-      const Scalar* wt = weights + indptr[i];
-      for (; end - o >= 2; o += 2, wt += 2) {
+      const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
+      for (; o != pairs_end; o += 2, wt += 2) {
         if constexpr (UnitWeights) {
           coupling += Eigen::Map<const State>(xt + o[0]) - xi;
           coupling += Eigen::Map<const State>(xt + o[1]) - xi;
@@ -860,9 +868,23 @@ struct SharedLoop {
       if (o != end) {
         if constexpr (UnitWeights) coupling += Eigen::Map<const State>(xt + o[0]) - xi;
         else coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
+        ++o;
+        ++wt;
       }
       typename T::Input ui;
-      ui.noalias() = K * coupling;
+#if QCDOS_QUANTIZER_SSE2
+      if constexpr (N_ == 2 && W_ == 2 && std::is_same<Scalar, double>::value) {
+        // u = K(:,0) c0 + K(:,1) c1: row r is K(r,0) c0 + K(r,1) c1, the sum
+        // Eigen's fixed-size product forms, without the round trip of the
+        // coupling through memory that GCC makes for it.
+        const __m128d c = _mm_loadu_pd(coupling.data());
+        const __m128d v = _mm_add_pd(_mm_mul_pd(k0, _mm_unpacklo_pd(c, c)), _mm_mul_pd(k1, _mm_unpackhi_pd(c, c)));
+        _mm_storeu_pd(ui.data(), v);
+      } else
+#endif
+      {
+        ui.noalias() = K * coupling;
+      }
       u[i] = ui;
       put(out_u + i * w, ui);
     }

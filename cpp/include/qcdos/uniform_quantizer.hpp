@@ -171,30 +171,41 @@ class UniformQuantizer {
   /// Every lane runs the scalar double path's operations in the same order:
   /// magnitude, candidate t = (|χ|/σ + 1)·½(1 − 2^−40) truncated, one test
   /// against (2m+1)σ, so the indices are identical (tested against it in
-  /// cpp/tests/test_quantizer.cpp). Lanes with !(|χ| < (2R+1)σ) (saturated,
-  /// ±Inf, NaN) compute a meaningless candidate (cvttpd2dq gives 0x80000000 for
-  /// out-of-range input: defined by the instruction, no C++ cast involved) that
-  /// the final select replaces by R.
+  /// cpp/tests/test_quantizer.cpp). Saturated lanes (|χ| ≥ (2R+1)σ, ±Inf,
+  /// NaN) first have their magnitude replaced by the largest double below
+  /// (2R+1)σ: that value lies in the last interval [(2R−1)σ, (2R+1)σ), so the
+  /// same two steps give exactly R, as the scalar path's explicit branch does,
+  /// and no lane converts an out-of-range value. (minpd returns its second
+  /// operand when the first is NaN.)
   template <class Dummy = Scalar>
   QCDOS_ALWAYS_INLINE int index_lanes(__m128d chi, __m128i& m) const noexcept {
+    return _mm_movemask_pd(index_lanes_mask(chi, m));
+  }
+
+  /// index_lanes() returning the overflow flags as a lane mask (all ones where
+  /// the lane overflowed), for a caller that combines several before testing.
+  template <class Dummy = Scalar>
+  QCDOS_ALWAYS_INLINE __m128d index_lanes_mask(__m128d chi, __m128i& m) const noexcept {
     static_assert(std::is_same<Dummy, double>::value, "index_lanes is the double-precision path");
     constexpr double kHalfBelow = 0.5 * (1.0 - 0x1p-40);  // as in index()
     const __m128d magnitude = _mm_and_pd(chi, _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL)));
     const __m128d sigma = _mm_set1_pd(sigma_), range = _mm_set1_pd(range_);
-    const __m128d t = _mm_mul_pd(_mm_add_pd(_mm_div_pd(magnitude, sigma), _mm_set1_pd(1.0)), _mm_set1_pd(kHalfBelow));
-    m = _mm_cvttpd_epi32(t);  // int32 lanes 0, 1
+    // range_ is positive and finite (configure): its bit pattern minus one is
+    // the next double below it.
+    const __m128d below_range = _mm_castsi128_pd(_mm_sub_epi64(_mm_castpd_si128(range), _mm_set1_epi64x(1)));
+    const __m128d clamped = _mm_min_pd(magnitude, below_range);
+    const __m128d t = _mm_mul_pd(_mm_add_pd(_mm_div_pd(clamped, sigma), _mm_set1_pd(1.0)), _mm_set1_pd(kHalfBelow));
+    m = _mm_cvttpd_epi32(t);  // int32 lanes 0, 1 (t < R + 1 ≤ 2^23)
     const __m128i odd = _mm_add_epi32(_mm_add_epi32(m, m), _mm_set1_epi32(1));
     const __m128d upper = _mm_mul_pd(_mm_cvtepi32_pd(odd), sigma);  // (2m+1)σ, as Scalar(2m+1)·σ
     // 64-bit lane masks to the int32 layout of m: dwords 0 and 2 → 0 and 1.
-    const __m128i step_up = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmple_pd(upper, magnitude)), _MM_SHUFFLE(3, 3, 2, 0));
+    const __m128i step_up = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmple_pd(upper, clamped)), _MM_SHUFFLE(3, 3, 2, 0));
     m = _mm_sub_epi32(m, step_up);  // mask −1: m + 1
-    const __m128i saturated = _mm_shuffle_epi32(_mm_castpd_si128(_mm_cmpnlt_pd(magnitude, range)), _MM_SHUFFLE(3, 3, 2, 0));
-    m = _mm_or_si128(_mm_andnot_si128(saturated, m), _mm_and_si128(saturated, _mm_set1_epi32(R_)));
     // Sign bit of each lane (its high dword) → 0 or −1; (m ^ s) − s negates where set.
     const __m128i sign = _mm_srai_epi32(_mm_shuffle_epi32(_mm_castpd_si128(chi), _MM_SHUFFLE(3, 3, 3, 1)), 31);
     m = _mm_sub_epi32(_mm_xor_si128(m, sign), sign);
     // Overflow: !(|χ| ≤ (2R+1)σ), NaN included.
-    return _mm_movemask_pd(_mm_cmpnle_pd(magnitude, range));
+    return _mm_cmpnle_pd(magnitude, range);
   }
 #endif
 
