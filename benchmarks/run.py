@@ -65,7 +65,8 @@ def wall_times(sc, dos, steps, repeats, with_ref=True):
     for mode in ("faithful", "shared"):
         out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode), repeats)  # threads: every CPU
     out["shared_1thread"] = best_of(lambda: simulate(sc, dos, steps, mode="shared", threads=1), repeats)
-    out["shared_threads"] = simulate(sc, None, 1, mode="shared").meta["threads"]
+    for mode in ("faithful", "shared"):
+        out[f"{mode}_threads"] = simulate(sc, None, 1, mode=mode).meta["threads"]
     if with_ref:
         out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference"), repeats)
     return out
@@ -211,7 +212,7 @@ def main(argv=None):
     t = time.perf_counter()
     sc2 = oscillator(N2)
     res["setup_N2_s"] = time.perf_counter() - t
-    res["N2"] = wall_times(sc2, None, s2, 3)  # best of 3: first runs pay fresh-memory page faults
+    res["N2"] = wall_times(sc2, None, s2, 5)  # best of 5: first runs pay fresh-memory page faults
     sc3 = oscillator(N3)
     res["N3"] = wall_times(sc3, None, s3, 3)
     res["sizes"] = {"N2": [N2, s2], "N3": [N3, s3]}
@@ -240,7 +241,8 @@ def main(argv=None):
         rf, rs = ratio(case)
         lines.append(f"{label:34s} {r['faithful']:11.4f} {r['shared']:10.4f} {r['shared_1thread']:12.4f} "
                      f"{r['reference']:12.4f} {rf:10.1f} {rs:10.1f} {r['reference'] / r['shared_1thread']:12.1f}")
-    lines.append(f"(shared: {res['N2']['shared_threads']} threads at N={N2}; faithful: 1 thread; reference: NumPy)")
+    lines.append(f"(threads at N={N2}: faithful {res['N2']['faithful_threads']}, shared {res['N2']['shared_threads']}, "
+                 f"shared 1T 1; reference: NumPy, one thread)")
     ins = res["instructions"]
     lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10): "
                  f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, "
