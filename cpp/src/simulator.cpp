@@ -242,8 +242,6 @@ const char* shared_simd_level() noexcept {
 class SpinBarrier {
  public:
   explicit SpinBarrier(int count) noexcept : count_(count) {}
-  /// Before any thread waits: a new count (no threads could be started).
-  void reset(int count) noexcept { count_ = count; }
   void arrive_and_wait() noexcept {
     const unsigned generation = generation_.load(std::memory_order_acquire);
     if (waiting_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
@@ -263,10 +261,41 @@ class SpinBarrier {
   }
 
  private:
-  int count_;
+  const int count_;
   std::atomic<int> waiting_{0};
   std::atomic<unsigned> generation_{0};
 };
+
+/// Runs body(t) for t = 0 … team − 1, t = 0 on the calling thread, and
+/// returns when all are done. If a thread cannot be started, none runs: team
+/// becomes 1 and body(0) does all the work (the bodies derive their ranges
+/// from `team`, and skip their barriers when it is 1).
+template <class Body>
+void run_on_team(int& team, Body& body) {
+  if (team > 1) {
+    std::vector<std::thread> workers;
+    std::atomic<int> go{0};  // 1: run, −1: a thread could not be started
+    try {
+      for (int t = 1; t < team; ++t)
+        workers.emplace_back([&body, &go, t] {
+          int g;
+          while ((g = go.load(std::memory_order_acquire)) == 0) std::this_thread::yield();
+          if (g > 0) body(t);
+        });
+    } catch (...) {  // std::system_error: no more threads
+      go.store(-1, std::memory_order_release);
+      for (auto& th : workers) th.join();
+      team = 1;
+    }
+    if (team > 1) {
+      go.store(1, std::memory_order_release);
+      body(0);
+      for (auto& th : workers) th.join();
+      return;
+    }
+  }
+  body(0);
+}
 
 struct PhaseError {
   const char* what = nullptr;  ///< the failing firmware call, nullptr if none failed
@@ -550,31 +579,7 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
       }
     }
   };
-  if (team > 1) {
-    std::vector<std::thread> workers;
-    std::atomic<int> go{0};  // 1: run, −1: a thread could not be started, run serially
-    try {
-      for (int t = 1; t < team; ++t)
-        workers.emplace_back([&, t] {
-          int g;
-          while ((g = go.load(std::memory_order_acquire)) == 0) std::this_thread::yield();
-          if (g > 0) instants(t);
-        });
-    } catch (...) {  // std::system_error: no more threads
-      go.store(-1, std::memory_order_release);
-      for (auto& th : workers) th.join();
-      workers.clear();
-      team = 1;
-      barrier.reset(1);
-      tallies.resize(1);
-    }
-    if (team > 1) {
-      go.store(1, std::memory_order_release);
-      instants(0);
-      for (auto& th : workers) th.join();
-    }
-  }
-  if (team == 1) instants(0);
+  run_on_team(team, instants);
   rep.threads = team;
   // The failure a serial run reports: the earliest instant, then the lowest agent.
   const Tally* bad = nullptr;
@@ -1068,29 +1073,7 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
       tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
     }
   };
-  if (team > 1) {
-    std::vector<std::thread> workers;
-    std::atomic<int> go{0};  // 1: run, −1: a thread could not be started, run serially
-    try {
-      for (int t = 1; t < team; ++t)
-        workers.emplace_back([&, t] {
-          int g;
-          while ((g = go.load(std::memory_order_acquire)) == 0) std::this_thread::yield();
-          if (g > 0) instants(t);
-        });
-    } catch (...) {  // std::system_error: no more threads
-      go.store(-1, std::memory_order_release);
-      for (auto& th : workers) th.join();
-      workers.clear();
-      team = 1;
-    }
-    if (team > 1) {
-      go.store(1, std::memory_order_release);
-      instants(0);
-      for (auto& th : workers) th.join();
-    }
-  }
-  if (team == 1) instants(0);
+  run_on_team(team, instants);
   rep.threads = team;
   return rep;
 }
