@@ -67,6 +67,8 @@ int main(int argc, char** argv) {
   p.steps = steps; p.delta_t = dt; p.jammed = jam.get();
   p.intervals = iv.data(); p.n_intervals = static_cast<std::int64_t>(iv.size() / 2);
   p.mode = shared ? qcdos::host::SimMode::shared : qcdos::host::SimMode::faithful;
+  const char* simd = std::getenv("QCDOS_SIMD");  // as the bindings do: "baseline" forces the SSE2 copy
+  p.simd_baseline = simd != nullptr && std::strcmp(simd, "baseline") == 0;
   const std::size_t S = steps + 1;
   std::vector<double> x(S * N * 2), xh(S * N * 2), xt(S * N * 2), u(S * N * 2), th(S);
   std::vector<std::int32_t> z(S * N * 2);

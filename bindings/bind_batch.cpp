@@ -163,6 +163,7 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
     p.link_loss = link_loss;
     p.wire_bytes = wire_bytes;
     p.force_dynamic = force_dynamic;
+    p.simd_baseline = qcdos::bindings::simd_baseline_requested();
     problems.push_back(p);
   }
   if (dtype == "float64") return run<double>(problems, summary, threads, threshold);

@@ -22,7 +22,8 @@ UniformQuantizer<Scalar> make_quantizer(py::object R_obj, double sigma) {
   const long long R = R_obj.cast<long long>();
   if (R < 1 || R > kMaxQuantizerR)
     raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
-  if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "expected a finite value > 0, got " + number_text(sigma));
+  if (!(sigma >= std::numeric_limits<double>::min()) || !std::isfinite(sigma))
+    raise_config("sigma", "expected a finite normal value > 0 (not subnormal), got " + number_text(sigma));
   const Scalar s = to_config_scalar<Scalar>(sigma, "sigma");  // float: finite normal, else ConfigError
   UniformQuantizer<Scalar> q;
   if (q.configure(static_cast<std::int32_t>(R), s) != Status::ok)

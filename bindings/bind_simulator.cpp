@@ -121,6 +121,7 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   p.force_dynamic = force_dynamic;
   if (threads < 1) raise_config("threads", "expected an integer >= 1");
   p.threads = threads;
+  p.simd_baseline = qcdos::bindings::simd_baseline_requested();
   if (dtype == "float64") return run<double>(p);
   if (dtype == "float32") return run<float>(p);
   raise_config("dtype", "expected 'float64' or 'float32'");

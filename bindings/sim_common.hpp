@@ -6,6 +6,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <cstdlib>
 #include <string>
 
 #include "common.hpp"
@@ -61,6 +62,13 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   d["sync_mismatches"] = sync;
   d["copy_mismatches"] = copies;
   return d;
+}
+
+/// QCDOS_SIMD=baseline in the environment: run the SSE2 copy of the shared
+/// loops (read here, with the GIL held, never by the simulator's threads).
+inline bool simd_baseline_requested() {
+  const char* v = std::getenv("QCDOS_SIMD");
+  return v != nullptr && std::string(v) == "baseline";
 }
 
 /// The run report as the Trace's meta dict.

@@ -10,9 +10,10 @@
 // Bit identity with the firmware (faithful mode, the Agent class) is the
 // contract. Every lane performs the scalar operations of the Eigen
 // expressions in Agent/Observer/StateEncoder/LinearPlant in the same order;
-// this needs inner dimensions ≤ 2, where a product sum has one addition
-// (a + b = b + a exactly), so Eigen's evaluation order cannot differ — hence
-// the size limit in kPairKernelApplies. The tests check faithful == shared
+// this needs inner dimensions ≤ 2, where a product sum has one addition, so
+// Eigen's evaluation order cannot change the value (a + b = b + a exactly;
+// only a NaN's payload can follow the operand order, and every NaN arising
+// here is the default NaN) — hence the size limit in kPairKernelApplies. The tests check faithful == shared
 // bitwise and C++ == NumPy reference on every dispatched size.
 #pragma once
 

@@ -212,7 +212,8 @@ SimReport failure(SimReport rep, SimStatus s, std::string message, std::int64_t 
 // same IEEE operations (128-bit, VEX-encoded: three-operand forms need fewer
 // register copies; no FMA: target("avx2") does not enable it and
 // -ffp-contract=off forbids contraction), so the same bits — tested by running
-// both (QCDOS_SIMD=baseline in the environment forces the SSE2 copy).
+// both (SimProblem::simd_baseline, set from QCDOS_SIMD=baseline by the
+// bindings, forces the SSE2 copy).
 #if QCDOS_QUANTIZER_SSE2 && defined(__x86_64__) && defined(__GNUC__)
 #define QCDOS_HOST_AVX2_CLONES 1
 #define QCDOS_TARGET_AVX2 __attribute__((target("avx2")))
@@ -223,14 +224,15 @@ SimReport failure(SimReport rep, SimStatus s, std::string message, std::int64_t 
 
 /// Which copy of the shared-mode loops runs: "avx2", "sse2" (the baseline) or
 /// "scalar" (no SIMD kernels in this build).
-const char* shared_simd_level() noexcept {
+const char* shared_simd_level(bool force_baseline) noexcept {
 #if QCDOS_HOST_AVX2_CLONES
-  const char* forced = std::getenv("QCDOS_SIMD");
-  if (forced != nullptr && std::strcmp(forced, "baseline") == 0) return "sse2";
+  if (force_baseline) return "sse2";
   return __builtin_cpu_supports("avx2") ? "avx2" : "sse2";
 #elif QCDOS_QUANTIZER_SSE2
+  (void)force_baseline;
   return "sse2";
 #else
+  (void)force_baseline;
   return "scalar";
 #endif
 }
@@ -242,13 +244,29 @@ const char* shared_simd_level() noexcept {
 class SpinBarrier {
  public:
   explicit SpinBarrier(int count) noexcept : count_(count) {}
-  void arrive_and_wait() noexcept {
+  void arrive_and_wait() noexcept { (void)arrive_and_wait_any(false); }
+
+  /// Also returns the OR of every thread's `flag` for this crossing, the same
+  /// value for all of them: a collective decision (e.g. "someone failed: stop")
+  /// that a fast thread's next phase cannot change before a slow one reads it.
+  bool arrive_and_wait_any(bool flag) noexcept {
     const unsigned generation = generation_.load(std::memory_order_acquire);
+    if (flag) pending_.store(true, std::memory_order_relaxed);
     if (waiting_.fetch_add(1, std::memory_order_acq_rel) + 1 == count_) {
+      // Last to arrive: every flag is in (the acq_rel counter orders them).
+      // The result of this crossing lives in the slot of its parity until
+      // the crossing after next, which no thread can reach before reading it.
+      results_[generation % 2] = pending_.exchange(false, std::memory_order_relaxed);
       waiting_.store(0, std::memory_order_relaxed);
       generation_.store(generation + 1, std::memory_order_release);
-      return;
+      return results_[generation % 2];
     }
+    wait_for(generation);
+    return results_[generation % 2];
+  }
+
+ private:
+  void wait_for(unsigned generation) const noexcept {
     for (int spin = 0; generation_.load(std::memory_order_acquire) == generation; ++spin) {
       if (spin < 4000) {
 #if QCDOS_QUANTIZER_SSE2
@@ -260,10 +278,11 @@ class SpinBarrier {
     }
   }
 
- private:
   const int count_;
   std::atomic<int> waiting_{0};
   std::atomic<unsigned> generation_{0};
+  std::atomic<bool> pending_{false};
+  bool results_[2] = {false, false};  ///< written by the last arriver before the release store
 };
 
 /// Runs body(t) for t = 0 … team − 1, t = 0 on the calling thread, and
@@ -296,6 +315,16 @@ void run_on_team(int& team, Body& body) {
   }
   body(0);
 }
+
+#ifdef QCDOS_TEST_FAULT_INJECTION
+}  // namespace
+// Test builds only (cpp/tests/test_threads): Agent::prepare "fails" for these
+// agents at this instant, to exercise the threaded error path (no valid input
+// makes the firmware fail inside the loop).
+std::int64_t test_fail_agents[2] = {-1, -1};
+std::int64_t test_fail_instant = -1;
+namespace {
+#endif
 
 struct PhaseError {
   const char* what = nullptr;  ///< the failing firmware call, nullptr if none failed
@@ -351,6 +380,10 @@ struct FaithfulLoop {
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
       AgentT& a = agents[i];
+#ifdef QCDOS_TEST_FAULT_INJECTION
+      if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant)
+        return PhaseError{"prepare", Status::invalid_argument};
+#endif
       plants[i].step(a.input());
       Status s = a.measure(plants[i].output());
       if (s != Status::ok) return PhaseError{"measure", s};
@@ -543,7 +576,6 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
     t.copies.assign(static_cast<std::size_t>(steps) + 1, 0);
   }
   std::vector<typename T::Input> u_scratches(static_cast<std::size_t>(team), u_scratch);
-  std::atomic<bool> failed{false};
   SpinBarrier barrier(team);
   auto instants = [&](int t) {
     const std::int64_t first = N * t / team, last = N * (t + 1) / team;
@@ -552,7 +584,10 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
       tally.error = e;
       tally.error_agent = agent;
       tally.error_instant = k;
-      failed.store(true, std::memory_order_relaxed);
+    };
+    // All threads stop together, after the phase in which any of them failed.
+    auto stop_after_phase = [&](bool failed_here) {
+      return team > 1 ? barrier.arrive_and_wait_any(failed_here) : failed_here;
     };
     for (std::int64_t k = 1; k <= steps; ++k) {
       const std::int64_t row = out.row_of(k, N);
@@ -560,16 +595,14 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
       // 2. sample, observe, encode, transmit.
       PhaseError err = loop.sample(first, last, out.overflow + row, out.z + row * n, at);
       if (err.what != nullptr) fail(err, at, k);
-      if (team > 1) barrier.arrive_and_wait();
-      if (failed.load(std::memory_order_relaxed)) return;
+      if (stop_after_phase(err.what != nullptr)) return;
       // 3. deliveries, 4. close the instant, 5. record (the receiver's own agents only).
       if (jams[k] == 0) loop.deliver(first, last, out.z + row * n, tally.sync[k], tally.rejected);
       err = loop.finish(first, last, u_scratches[t], tally.partial[k], at);
       if (err.what != nullptr) fail(err, at, k);
       loop.record(first, last, out, row);
       tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
-      if (team > 1) barrier.arrive_and_wait();
-      if (failed.load(std::memory_order_relaxed)) return;
+      if (stop_after_phase(err.what != nullptr)) return;
       // Every decoder copy must equal the sender's own copy, bit for bit.
       const Scalar theta0 = agents[0].theta();
       loop.check(first, last, out, row, theta0, tally.copies[k], tally.theta_mismatches);
@@ -979,8 +1012,8 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   u[N].setZero(w);
   Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
             next, coupling, bu, y, offsets.data(), nb_w.data(), unit_weights, pairs.data(),
-            std::strcmp(shared_simd_level(), "avx2") == 0};
-  rep.simd = Loop::kFixed ? shared_simd_level() : "scalar";
+            std::strcmp(shared_simd_level(p.simd_baseline), "avx2") == 0};
+  rep.simd = Loop::kFixed ? shared_simd_level(p.simd_baseline) : "scalar";
 
   tl.rewind();
   out.jammed[0] = tl.advance_to(0);

@@ -70,7 +70,9 @@ if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Cla
   target_include_directories(test_threads PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src/include)
   target_link_libraries(test_threads PRIVATE qcdos::qcdos Threads::Threads)
   target_compile_options(test_threads PRIVATE -O1 -g ${QCDOS_TEST_FLAGS} -fsanitize=thread)
+  target_compile_definitions(test_threads PRIVATE QCDOS_TEST_FAULT_INJECTION)
   target_link_options(test_threads PRIVATE -fsanitize=thread)
   add_test(NAME test_threads COMMAND test_threads)
-  set_tests_properties(test_threads PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:exitcode=66")
+  # TIMEOUT: a thread left waiting at a barrier would hang the run.
+  set_tests_properties(test_threads PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:exitcode=66" TIMEOUT 120)
 endif()

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <limits>
 #include <random>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -20,6 +21,9 @@ void quantizer_cases() {
   QCDOS_CHECK(q.configure(0, S(1)) == Status::invalid_argument);
   QCDOS_CHECK(q.configure(3, S(0)) == Status::invalid_argument);
   QCDOS_CHECK(q.configure(3, std::numeric_limits<S>::quiet_NaN()) == Status::invalid_argument);
+  QCDOS_CHECK(q.configure(3, std::numeric_limits<S>::denorm_min()) == Status::invalid_argument);  // normal σ only
+  QCDOS_CHECK(q.configure(3, std::numeric_limits<S>::min() / S(2)) == Status::invalid_argument);
+  QCDOS_CHECK(q.configure(3, std::numeric_limits<S>::min()) == Status::ok);
   QCDOS_CHECK(q.configure(3, S(0.1)) == Status::ok);
   const S sigma = q.sigma();
   bool o = true;
@@ -64,7 +68,7 @@ void vector_matches_scalar() {
   const S inf = std::numeric_limits<S>::infinity(), nan = std::numeric_limits<S>::quiet_NaN();
   long checked = 0;
   for (std::int32_t R : {1, 2, 5, 19, 1000, 1 << 20, qcdos::kMaxQuantizerR}) {
-    for (S sigma : {S(0.5), S(0.1), S(3e-7), S(7.25), std::numeric_limits<S>::denorm_min() * S(8)}) {
+    for (S sigma : {S(0.5), S(0.1), S(3e-7), S(7.25), std::numeric_limits<S>::min(), std::numeric_limits<S>::min() * S(3)}) {
       qcdos::UniformQuantizer<S> q;
       if (q.configure(R, sigma) != Status::ok) continue;
       std::vector<S> values = {S(0), -S(0), inf, -inf, nan, -nan, std::numeric_limits<S>::max(),
@@ -91,6 +95,18 @@ void vector_matches_scalar() {
         QCDOS_CHECK_EQ(z(0), s0);
         QCDOS_CHECK_EQ(z(1), s1);
         QCDOS_CHECK(vector_overflow == (o0 || o1));
+#if QCDOS_QUANTIZER_SSE2
+        if constexpr (std::is_same<S, double>::value) {
+          // The lane form itself: indices in dwords 0, 1 and one overflow bit per lane.
+          __m128i m;
+          const int bits = q.index_lanes(_mm_set_pd(c1, c0), m);
+          alignas(16) std::int32_t lanes[4];
+          _mm_store_si128(reinterpret_cast<__m128i*>(lanes), m);
+          QCDOS_CHECK_EQ(lanes[0], s0);
+          QCDOS_CHECK_EQ(lanes[1], s1);
+          QCDOS_CHECK_EQ(bits, (o0 ? 1 : 0) | (o1 ? 2 : 0));
+        }
+#endif
         ++checked;
       }
     }

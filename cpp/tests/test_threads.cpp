@@ -2,7 +2,9 @@
 // ThreadSanitizer: faithful mode (packet headers and serialised bytes) and
 // shared mode on 2 and 3 threads must run without a data race report and give
 // exactly the trace of the one-thread run. N odd: the shared kernel's last pair
-// is padded; every 5th instant jammed.
+// is padded; every 5th instant jammed. A firmware failure injected into one or
+// two threads' ranges (QCDOS_TEST_FAULT_INJECTION, this build only) must stop
+// every thread and be reported as the one-thread run reports it.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -11,6 +13,11 @@
 
 #include "check.hpp"
 #include "qcdos_host/simulator.hpp"
+
+namespace qcdos::host {
+extern std::int64_t test_fail_agents[2];
+extern std::int64_t test_fail_instant;
+}  // namespace qcdos::host
 
 namespace {
 
@@ -97,5 +104,25 @@ int main() {
     QCDOS_CHECK_EQ(s.report.threads, threads);
     QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit
   }
+  // Injected failures: at instant 5, agents in the first, the last or two
+  // threads' ranges; each run must return (no thread left at a barrier) with
+  // the report of the one-thread run: the earliest instant, then the lowest agent.
+  const std::int64_t cases[][2] = {{0, -1}, {kN - 1, -1}, {kN / 2 + 3, kN / 3}, {700, 1400}};
+  for (const auto& agents : cases) {
+    qcdos::host::test_fail_agents[0] = agents[0];
+    qcdos::host::test_fail_agents[1] = agents[1];
+    qcdos::host::test_fail_instant = 5;
+    const Run serial = run(SimMode::faithful, false, 1);
+    QCDOS_CHECK(serial.report.status == qcdos::host::SimStatus::firmware_error);
+    QCDOS_CHECK_EQ(serial.report.instant, 5);
+    QCDOS_CHECK(serial.report.message == "prepare: invalid_argument");
+    for (int threads : {2, 3}) {
+      const Run f = run(SimMode::faithful, false, threads);
+      QCDOS_CHECK(f.report.status == qcdos::host::SimStatus::firmware_error);
+      QCDOS_CHECK_EQ(f.report.instant, serial.report.instant);
+      QCDOS_CHECK(f.report.message == serial.report.message);
+    }
+  }
+  qcdos::host::test_fail_agents[0] = qcdos::host::test_fail_agents[1] = qcdos::host::test_fail_instant = -1;
   QCDOS_TEST_MAIN_END();
 }

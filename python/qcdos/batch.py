@@ -18,14 +18,13 @@ independent of the number of runs and of the number of steps.
 from __future__ import annotations
 
 import numbers
-import os
 import sys
 
 import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _WIRES
+from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
 from .trace import Trace, float_dtype
 
 __all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
@@ -119,7 +118,8 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         per-run simulator meta dicts. False: return a list of
         :class:`~qcdos.trace.Trace`, equal to what ``simulate`` returns.
     threads : int or None
-        Worker threads (default: ``os.cpu_count()``, at most the number of runs).
+        Worker threads, at most 1024 (default: every CPU the process may run
+        on, ``qcdos.simulate.available_cpus()``; never more than the runs).
     threshold : float
         Disagreement-ratio threshold of the ``consensus`` flag (default 1e-2).
     progress : bool or None
@@ -143,10 +143,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     storage = _choice("storage", storage, _STORAGES)
     if not isinstance(summary, (bool, np.bool_)):
         raise ConfigError("summary", f"expected True or False, got {summary!r}")
-    if threads is None:
-        threads = os.cpu_count() or 1
-    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= 1024:
-        raise ConfigError("threads", f"expected an integer in [1, 1024] or None, got {threads!r}")
+    threads = _threads(threads)
     if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
         raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
     if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:

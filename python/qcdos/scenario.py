@@ -179,7 +179,10 @@ class Scenario:
         set_("gamma1", g1)
         set_("gamma2", _positive_real("gamma2", self.gamma2))
         set_("theta0", _positive_real("theta0", self.theta0))
-        set_("sigma", _positive_real("sigma", self.sigma))
+        sigma = _positive_real("sigma", self.sigma)
+        if sigma < np.finfo(np.float64).tiny:
+            raise ConfigError("sigma", f"must be a normal number (>= {np.finfo(np.float64).tiny!r}), got {sigma!r}")
+        set_("sigma", sigma)
         set_("delta_t", _positive_real("delta_t", self.delta_t))
         R = self.R
         if isinstance(R, bool):

@@ -106,8 +106,9 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         Working precision. The C++ backend runs float32 with run-time-size
         (Eigen::Dynamic) kernels only.
     threads : int or None, keyword-only
-        C++: threads for the agents' loops (``None``: every CPU,
-        ``os.cpu_count()``), each a contiguous range of at least 512 agents;
+        C++: threads for the agents' loops, at most 1024 (``None``: every
+        CPU the process may run on, ``available_cpus()``), each a contiguous
+        range of at least 512 agents;
         the trace is the same bit for bit for any count. Shared mode uses more
         than one with the fixed-size double kernels only, faithful mode not
         with ``link_loss`` (its random draws are taken in link order).
@@ -192,11 +193,21 @@ def _reference(scenario, mask, steps, dt_) -> Trace:
     return simulate_reference(scenario, mask, steps, dtype=dt_.type)
 
 
-def _threads(threads) -> int:
-    if threads is None:
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one,
+    e.g. under taskset or a container's cpuset), else ``os.cpu_count()``."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
         return os.cpu_count() or 1
-    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or threads < 1:
-        raise ConfigError("threads", f"expected an integer >= 1 or None, got {threads!r}")
+
+
+def _threads(threads) -> int:
+    """The ``threads`` argument: None means every CPU the process may use."""
+    if threads is None:
+        return available_cpus()
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= 1024:
+        raise ConfigError("threads", f"expected an integer in [1, 1024] or None, got {threads!r}")
     return int(threads)
 
 

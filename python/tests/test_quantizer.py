@@ -137,7 +137,11 @@ def test_float32_sigma_must_be_a_normal_float(sigma):
     with pytest.raises(qcdos.ConfigError) as err:
         qcdos.QuantizerF32(3, sigma)
     assert err.value.field == "sigma"
-    assert qcdos.Quantizer(3, sigma if sigma < 1e300 else 1e-3).sigma > 0  # double accepts what it represents
+    if sigma == 5e-324:  # subnormal in double too
+        with pytest.raises(qcdos.ConfigError, match="normal"):
+            qcdos.Quantizer(3, sigma)
+    else:
+        assert qcdos.Quantizer(3, sigma if sigma < 1e300 else 1e-3).sigma > 0  # double accepts what it represents
 
 
 @pytest.mark.parametrize("args, field", [((1e300, 0.5, 2.0), "theta0"), ((1e39, 0.5, 2.0), "theta0"),

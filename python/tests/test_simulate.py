@@ -200,8 +200,9 @@ def test_threads_give_the_same_trace():
     lossy = [simulate(sc, dos, 60, mode="faithful", link_loss=0.01, seed=4, threads=t) for t in (1, 2)]
     assert lossy[1].meta["threads"] == 1 and lossy[0].equals(lossy[1])
     assert lossy[0].partial_deliveries.any()
-    with pytest.raises(ConfigError, match="threads"):
-        simulate(sc, dos, 5, mode="shared", threads=0)
+    for bad in (0, 2**31, 1.5, True):
+        with pytest.raises(ConfigError, match="threads"):
+            simulate(sc, dos, 5, mode="shared", threads=bad)
 
 
 @pytest.mark.parametrize("case", ["general_double", "general_float32", "diverging_nan"])

@@ -51,10 +51,13 @@ class UniformQuantizer {
 
  public:
   /// Sets (R, σ). Returns invalid_argument (and keeps the old values) unless
-  /// 1 ≤ R ≤ kMaxQuantizerR and σ is finite and positive.
+  /// 1 ≤ R ≤ kMaxQuantizerR and σ is finite and a normal positive number: a
+  /// subnormal σ has lost precision already, and FPUs in flush-to-zero or
+  /// denormals-are-zero mode (set by some fast-math libraries, optional on
+  /// microcontrollers) would divide by zero with it.
   Status configure(std::int32_t R, Scalar sigma) noexcept {
     if (R < 1 || R > kMaxQuantizerR) return Status::invalid_argument;
-    if (!(sigma > Scalar(0)) || !std::isfinite(sigma)) return Status::invalid_argument;
+    if (!(sigma >= std::numeric_limits<Scalar>::min()) || !std::isfinite(sigma)) return Status::invalid_argument;
     // (2R+1)σ must itself be finite, or the overflow test is meaningless.
     if (!std::isfinite(Scalar(2 * R + 1) * sigma)) return Status::invalid_argument;
     R_ = R;

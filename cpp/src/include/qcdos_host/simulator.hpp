@@ -81,6 +81,10 @@ struct SimProblem {
   /// Shared mode: threads for the agents' loops (results are the same for any
   /// count). Used by the fixed-size double kernels with ≥ 512 agents per thread.
   int threads = 1;
+  /// Shared mode: run the SSE2 baseline copy of the fixed-size loops even where
+  /// the CPU has AVX2 (the bindings set it from QCDOS_SIMD=baseline, read while
+  /// they hold the GIL: the simulator itself never reads the environment).
+  bool simd_baseline = false;
 };
 
 /// Output buffers, C order, indexed by instant k = 0..steps first.
