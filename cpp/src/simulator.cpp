@@ -17,7 +17,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <limits>
 #include <atomic>
@@ -237,8 +236,8 @@ const char* shared_simd_level(bool force_baseline) noexcept {
 #endif
 }
 
-/// Barrier for the few threads of one shared-mode run, which meet once or
-/// three times per instant (thousands of times per run, microseconds apart):
+/// Barrier for the few threads of one run, which meet once (shared mode) or
+/// twice (faithful) per instant, thousands of times per run, microseconds apart:
 /// spin on a generation counter with the CPU's pause hint, then yield, so that
 /// an oversubscribed machine is not starved by the waiting thread.
 class SpinBarrier {

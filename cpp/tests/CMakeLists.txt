@@ -65,14 +65,17 @@ endif()
 # (the qcdos_host library may carry the ASan flags, which do not mix with it).
 find_package(Threads REQUIRED)
 if(CMAKE_SYSTEM_NAME STREQUAL "Linux" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang" AND TARGET qcdos_host)
-  add_executable(test_threads test_threads.cpp ${PROJECT_SOURCE_DIR}/cpp/src/simulator.cpp
-                              ${PROJECT_SOURCE_DIR}/cpp/src/dos_timeline.cpp)
-  target_include_directories(test_threads PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src/include)
-  target_link_libraries(test_threads PRIVATE qcdos::qcdos Threads::Threads)
-  target_compile_options(test_threads PRIVATE -O1 -g ${QCDOS_TEST_FLAGS} -fsanitize=thread)
-  target_compile_definitions(test_threads PRIVATE QCDOS_TEST_FAULT_INJECTION)
-  target_link_options(test_threads PRIVATE -fsanitize=thread)
-  add_test(NAME test_threads COMMAND test_threads)
-  # TIMEOUT: a thread left waiting at a barrier would hang the run.
-  set_tests_properties(test_threads PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:exitcode=66" TIMEOUT 120)
+  foreach(variant IN ITEMS "" "_no_simd")
+    set(name test_threads${variant})
+    add_executable(${name} test_threads.cpp ${PROJECT_SOURCE_DIR}/cpp/src/simulator.cpp
+                           ${PROJECT_SOURCE_DIR}/cpp/src/dos_timeline.cpp)
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src/include)
+    target_link_libraries(${name} PRIVATE qcdos::qcdos Threads::Threads)
+    target_compile_options(${name} PRIVATE -O1 -g ${QCDOS_TEST_FLAGS} -fsanitize=thread)
+    target_compile_definitions(${name} PRIVATE QCDOS_TEST_FAULT_INJECTION $<$<STREQUAL:${variant},_no_simd>:QCDOS_NO_SIMD>)
+    target_link_options(${name} PRIVATE -fsanitize=thread)
+    add_test(NAME ${name} COMMAND ${name})
+    # TIMEOUT: a thread left waiting at a barrier would hang the run.
+    set_tests_properties(${name} PROPERTIES ENVIRONMENT "TSAN_OPTIONS=halt_on_error=1:exitcode=66" TIMEOUT 120)
+  endforeach()
 endif()

@@ -4,7 +4,9 @@
 // exactly the trace of the one-thread run. N odd: the shared kernel's last pair
 // is padded; every 5th instant jammed. A firmware failure injected into one or
 // two threads' ranges (QCDOS_TEST_FAULT_INJECTION, this build only) must stop
-// every thread and be reported as the one-thread run reports it.
+// every thread and be reported as the one-thread run reports it. Built twice:
+// test_threads_no_simd (QCDOS_NO_SIMD) runs the portable paths that non-x86
+// hosts use (scalar quantizer, Eigen shared kernel) against faithful mode.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -12,6 +14,7 @@
 #include <vector>
 
 #include "check.hpp"
+#include "qcdos/uniform_quantizer.hpp"  // QCDOS_QUANTIZER_SSE2
 #include "qcdos_host/simulator.hpp"
 
 namespace qcdos::host {
@@ -101,7 +104,14 @@ int main() {
     }
     const Run s = run(SimMode::shared, false, threads);
     QCDOS_CHECK(s.report.status == qcdos::host::SimStatus::ok);
+#if QCDOS_QUANTIZER_SSE2
     QCDOS_CHECK_EQ(s.report.threads, threads);
+    QCDOS_CHECK(s.report.simd != "scalar");
+#else
+    // QCDOS_NO_SIMD (test_threads_no_simd): the Eigen kernel, one thread.
+    QCDOS_CHECK_EQ(s.report.threads, 1);
+    QCDOS_CHECK(s.report.simd == "scalar");
+#endif
     QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit
   }
   // Injected failures: at instant 5, agents in the first, the last or two
