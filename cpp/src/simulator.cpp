@@ -466,8 +466,24 @@ struct FaithfulLoop {
     for (std::int64_t i = first; i < last; ++i) mismatched_theta += agents[i].theta() != theta0 ? 1 : 0;
     theta_mismatches += mismatched_theta;
     const Scalar* const xtilde_row = out.xtilde + row * n;
+    const std::int64_t begin = indptr[first], end = indptr[last];
+#if QCDOS_QUANTIZER_SSE2
+    using State = typename AgentT::State;
+    if constexpr (State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16) {
+      // Two doubles per copy: AND the byte-equality masks of all the range's
+      // links and count per link only if some copy differs (which the paper's
+      // global DoS never causes: only per-link loss or a partial delivery do).
+      __m128i equal = _mm_set1_epi8(-1);
+      for (std::int64_t e = begin; e < end; ++e) {
+        const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(edges[e].copy->data()));
+        const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(xtilde_row + edges[e].sender * n));
+        equal = _mm_and_si128(equal, _mm_cmpeq_epi8(held, own));
+      }
+      if (_mm_movemask_epi8(equal) == 0xFFFF) return;
+    }
+#endif
     std::int64_t differ = 0;
-    for (std::int64_t e = indptr[first], end = indptr[last]; e < end; ++e)
+    for (std::int64_t e = begin; e < end; ++e)
       differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].sender * n) ? 1 : 0;
     copies += differ;
   }
