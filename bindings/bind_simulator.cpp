@@ -39,6 +39,7 @@ py::dict run(qcdos::host::SimProblem& p) {
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
+    qcdos::host::prefault(out, p.steps + 1, p.N, p.n, p.w, p.threads);  // fresh NumPy memory, mapped in parallel
     rep = qcdos::host::run_network(p, out);
     // For Trace.resolution_lost (see state_extrema).
     if (rep.status == qcdos::host::SimStatus::ok)

@@ -224,6 +224,26 @@ def test_cpp_resolution_flags_equal_the_numpy_definition(case):
         assert np.array_equal(t.resolution_lost, resolution_lost(t.x))
 
 
+def test_large_trace_on_threads_equals_one_thread():
+    """A trace over 64 MiB is first touched by all threads (qcdos::host::prefault)
+    before the run; the kernels still write every element, so the traces of 1
+    and 2 threads agree in both modes."""
+    N, steps = 8000, 120  # 8000 * 121 * 73 bytes: 70 MB
+    ring = sp.diags([np.ones(N - 1), np.ones(N - 1)], [-1, 1], format="lil")
+    ring[0, N - 1] = ring[N - 1, 0] = 1.0
+    ring[0, N // 2] = ring[N // 2, 0] = 1.0
+    L = sp.csr_matrix(sp.diags(np.asarray(ring.sum(axis=1)).ravel()) - ring)
+    base = paper_general()
+    sc = dataclasses.replace(base, laplacian=L, x0=np.random.default_rng(2).uniform(-1, 1, (N, 2)))
+    dos = np.zeros(steps + 1, bool)
+    dos[10:14] = True
+    for mode in ("shared", "faithful"):
+        one = simulate(sc, dos, steps, mode=mode, threads=1)
+        two = simulate(sc, dos, steps, mode=mode, threads=2)
+        assert two.meta["threads"] == 2
+        assert one.equals(two), mode
+
+
 def test_faithful_matches_reference_on_paper_example():
     sc = paper_general()
     dos = dos_schedule(10.0, seed=7)

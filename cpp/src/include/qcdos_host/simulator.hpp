@@ -136,6 +136,16 @@ struct SimReport {
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
 
+/// Touches one byte of every 4 KiB page of the per-agent output arrays of `out`
+/// (rows 0..rows−1), each array split into `threads` contiguous parts, one per
+/// thread: fresh memory (NumPy allocates every trace anew) is then mapped by
+/// all threads at once, in disjoint (huge) pages, instead of inside the
+/// kernel's loops, where threads writing neighbouring agents of one row fault
+/// on the same pages in turn. The kernel overwrites every byte afterwards.
+/// Does nothing for one thread or under 64 MiB of output.
+template <class Scalar>
+void prefault(const SimOutputs<Scalar>& out, std::int64_t rows, std::int64_t N, int n, int w, int threads);
+
 /// Per instant k and state component c of a (rows, N, n) C-order array x:
 /// hi[k·n + c] = max_i x[k][i][c] and lo[k·n + c] = min_i x[k][i][c], or NaN
 /// for both if any of them is NaN (the values NumPy's max/min give: both are
