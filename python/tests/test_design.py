@@ -472,7 +472,6 @@ def test_max_consecutive_losses_derivation():
     fit = sched.fit(st.tau_D, 10.0, horizon=10.0, delta_t=dt)
     dc = DosConstants(eta=fit.eta, tau_D=st.tau_D, kappa=fit.kappa, T=10.0)
     assert fit.kappa == 0.0
-    assert 1 + fit.kappa / (dt * (1 - 1 / 10.0)) < 5
     assert max_consecutive_losses(dc, dt) >= 5
     # Random schedules: the bound from the fitted constants always covers the observed run.
     for seed in range(5):
