@@ -1003,26 +1003,33 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   zoom.reset();
   rep.bytes_per_agent = sizeof(typename T::State) + sizeof(typename T::Obs) + sizeof(typename T::Encoder) +
                         sizeof(typename T::Input);
-  // Each edge's neighbour decoder value, resolved once (enc is never resized).
-  std::vector<const typename T::State*> nb_x(static_cast<std::size_t>(nnz));
-  for (std::int64_t e = 0; e < nnz; ++e) nb_x[e] = &enc[indices[e]].value();
+  using Loop = SharedLoop<Scalar, N_, W_, V_>;
+  // The per-link tables each control loop reads (the other stays empty):
+  // fixed sizes read neighbours from the trace row at offsets j·n; run-time
+  // sizes read each edge's neighbour decoder (resolved once: enc is never
+  // resized) and its weight as a vector (w, …, w), so that the coupling term is
+  // a component-wise product, the same multiplications as a_ij·(x̃_j − x̃_i)
+  // without a broadcast per edge.
+  const std::size_t links = static_cast<std::size_t>(nnz);
+  std::vector<std::int64_t> offsets(Loop::kFixed ? links : 0);
+  std::vector<const typename T::State*> nb_x(Loop::kFixed ? 0 : links);
+  std::vector<typename T::State> nb_wv(Loop::kFixed ? 0 : links);
+  for (std::int64_t e = 0; e < nnz; ++e) {
+    if constexpr (Loop::kFixed) {
+      offsets[e] = indices[e] * n;
+    } else {
+      nb_x[e] = &enc[indices[e]].value();
+      nb_wv[e].setConstant(n, nb_w[e]);
+    }
+  }
   typename T::State next, coupling, bu;
   next.setZero(n);
   bu.setZero(n);
   coupling.setZero(n);
   typename T::Output y;
   y.setZero(v);
-
-  // Each edge's weight as a vector (w, …, w): the coupling term is then a
-  // component-wise product, the same multiplications as a_ij·(x̃_j − x̃_i)
-  // without a broadcast per edge.
-  std::vector<typename T::State> nb_wv(static_cast<std::size_t>(nnz));
-  for (std::int64_t e = 0; e < nnz; ++e) nb_wv[e].setConstant(n, nb_w[e]);
   bool unit_weights = true;
   for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
-  std::vector<std::int64_t> offsets(static_cast<std::size_t>(nnz));
-  for (std::int64_t e = 0; e < nnz; ++e) offsets[e] = indices[e] * n;
-  using Loop = SharedLoop<Scalar, N_, W_, V_>;
   std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
   u[N].setZero(w);
   Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
