@@ -34,14 +34,15 @@ struct Keep {
 };
 
 template <class Scalar>
-py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsigned threads, double threshold) {
+py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsigned threads, double threshold,
+             const qcdos::bindings::RecordFields& record) {
   const std::size_t runs = problems.size();
   std::vector<qcdos::host::SimOutputs<Scalar>> outs;
-  py::list traces;
+  py::list traces, scratch;  // scratch: the two-row buffers of the arrays not recorded
   if (!summary) {
     outs.resize(runs);
     for (std::size_t r = 0; r < runs; ++r) {
-      traces.append(qcdos::bindings::allocate_trace(problems[r], outs[r]));
+      traces.append(qcdos::bindings::allocate_trace(problems[r], outs[r], record, scratch));
     }
   }
   std::vector<qcdos::host::SimReport> reports;
@@ -88,7 +89,8 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
 
 py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss, bool wire_bytes,
                         const std::string& dtype, bool force_dynamic, bool summary, unsigned threads,
-                        double threshold) {
+                        double threshold, py::object record_o) {
+  const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
   Keep keep;
   std::vector<qcdos::host::SimProblem> problems;
   problems.reserve(runs.size());
@@ -166,8 +168,8 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
     p.simd_baseline = qcdos::bindings::simd_baseline_requested();
     problems.push_back(p);
   }
-  if (dtype == "float64") return run<double>(problems, summary, threads, threshold);
-  if (dtype == "float32") return run<float>(problems, summary, threads, threshold);
+  if (dtype == "float64") return run<double>(problems, summary, threads, threshold, record);
+  if (dtype == "float32") return run<float>(problems, summary, threads, threshold, record);
   raise_config("dtype", "expected 'float64' or 'float32'");
 }
 
@@ -177,5 +179,6 @@ void bind_batch(py::module_& m) {
   m.def("simulate_batch", &simulate_batch, py::arg("runs"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
         py::arg("wire_bytes") = false, py::arg("dtype") = "float64", py::arg("force_dynamic") = false,
         py::arg("summary") = true, py::arg("threads") = 0, py::arg("threshold") = 1e-2,
+        py::arg("record") = py::make_tuple("xhat", "xtilde", "u", "z"),
         "Run many simulator problems on worker threads with the GIL released. Use qcdos.batch.simulate_many().");
 }

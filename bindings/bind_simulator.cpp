@@ -31,21 +31,23 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
 }
 
 template <class Scalar>
-py::dict run(qcdos::host::SimProblem& p) {
+py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record) {
   qcdos::host::SimOutputs<Scalar> out;
-  py::dict d = qcdos::bindings::allocate_trace(p, out);
+  py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
+  py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
-  py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)});
+  py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)}), x_mean({rows, py::ssize_t(p.n)});
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
     qcdos::host::prefault(out, p.steps + 1, p.N, p.n, p.w, p.threads);  // fresh NumPy memory, mapped in parallel
     rep = qcdos::host::run_network(p, out);
-    // For Trace.resolution_lost (see state_extrema).
+    // For Trace.resolution_lost (see state_moments).
     if (rep.status == qcdos::host::SimStatus::ok)
-      qcdos::host::state_extrema(out.x, p.steps + 1, p.N, p.n, x_max.mutable_data(), x_min.mutable_data(), p.threads);
+      qcdos::host::state_moments(out.x, p.steps + 1, p.N, p.n, x_max.mutable_data(), x_min.mutable_data(),
+                                 x_mean.mutable_data(), p.threads);
   }
-  d["x_extrema"] = py::make_tuple(x_max, x_min);
+  d["x_moments"] = py::make_tuple(x_max, x_min, x_mean);
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
   d["meta"] = qcdos::bindings::meta_of(rep);
   return d;
@@ -56,7 +58,8 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
                           py::object indices_o, py::object weights_o, py::object x0_o, long long steps,
                           py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
                           double link_loss, unsigned long long seed, bool wire_bytes, const std::string& dtype,
-                          bool force_dynamic, int threads) {
+                          bool force_dynamic, int threads, py::object record_o) {
+  const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
   auto A = as_array<double>(A_o, "A", 2);
   const py::ssize_t n = A.shape(0);
   check_shape(A, "A", {n, n});
@@ -123,8 +126,8 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   if (threads < 1) raise_config("threads", "expected an integer >= 1");
   p.threads = threads;
   p.simd_baseline = qcdos::bindings::simd_baseline_requested();
-  if (dtype == "float64") return run<double>(p);
-  if (dtype == "float32") return run<float>(p);
+  if (dtype == "float64") return run<double>(p, record);
+  if (dtype == "float32") return run<float>(p, record);
   raise_config("dtype", "expected 'float64' or 'float32'");
 }
 
@@ -137,6 +140,7 @@ void bind_simulator(py::module_& m) {
         py::arg("intervals"), py::arg("delta_t"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
         py::arg("seed") = 0, py::arg("wire_bytes") = false, py::arg("dtype") = "float64",
         py::arg("force_dynamic") = false, py::arg("threads") = 1,
+        py::arg("record") = py::make_tuple("xhat", "xtilde", "u", "z"),
         "Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. "
         "Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.");
 }

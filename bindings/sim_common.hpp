@@ -6,6 +6,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <string>
 
@@ -28,14 +29,41 @@ CArray<T> as_array(py::handle obj, const std::string& name, py::ssize_t ndim) {
   return arr;
 }
 
+/// Which optional per-agent arrays a run records for every instant
+/// (simulate(record=...)); x and overflow always are.
+struct RecordFields {
+  bool xhat = true, xtilde = true, u = true, z = true;
+};
+
+/// `record`: a sequence of names among "xhat", "xtilde", "u", "z" (the
+/// Python layer validates it first with a friendlier message).
+inline RecordFields record_fields(py::handle record) {
+  RecordFields r{false, false, false, false};
+  for (py::handle item : record) {
+    const std::string name = py::str(item);
+    if (name == "xhat") r.xhat = true;
+    else if (name == "xtilde") r.xtilde = true;
+    else if (name == "u") r.u = true;
+    else if (name == "z") r.z = true;
+    else raise_config("record", "unknown field '" + name + "' (expected 'xhat', 'xtilde', 'u', 'z')");
+  }
+  return r;
+}
+
 /// Allocates the trace arrays of one run (instants 0..steps) and points `out`
-/// at their buffers; returns them as the dict that becomes a qcdos.Trace.
+/// at their buffers; returns them as the dict that becomes a qcdos.Trace. An
+/// array not in `record` is None in the dict and `out` points at a two-row
+/// scratch array (SimOutputs::keep_*), appended to `scratch`, which the
+/// caller keeps alive for the run.
 template <class Scalar>
-py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out) {
+py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out, const RecordFields& record,
+                        py::list& scratch) {
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
-  py::array_t<Scalar> x({S, N, n}), xhat({S, N, n}), xtilde({S, N, n}), u({S, N, w}), theta(S);
-  py::array_t<std::int32_t> z({S, N, n});
+  const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
+  py::array_t<Scalar> x({S, N, n}), xhat({rows(record.xhat), N, n}), xtilde({rows(record.xtilde), N, n}),
+      u({rows(record.u), N, w}), theta(S);
+  py::array_t<std::int32_t> z({rows(record.z), N, n});
   py::array_t<bool> jammed(S), overflow({S, N});
   py::array_t<std::int64_t> partial(S), sync(S), copies(S);
   out.x = x.mutable_data();
@@ -49,13 +77,22 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   out.partial_deliveries = partial.mutable_data();
   out.sync_mismatches = sync.mutable_data();
   out.copy_mismatches = copies.mutable_data();
+  out.keep_xhat = record.xhat;
+  out.keep_xtilde = record.xtilde;
+  out.keep_u = record.u;
+  out.keep_z = record.z;
+  const auto field = [&scratch](bool keep, py::object a) {
+    if (keep) return a;
+    scratch.append(a);
+    return py::object(py::none());
+  };
   py::dict d;
   d["x"] = x;
-  d["xhat"] = xhat;
-  d["xtilde"] = xtilde;
-  d["u"] = u;
+  d["xhat"] = field(record.xhat, xhat);
+  d["xtilde"] = field(record.xtilde, xtilde);
+  d["u"] = field(record.u, u);
   d["theta"] = theta;
-  d["z"] = z;
+  d["z"] = field(record.z, z);
   d["jammed"] = jammed;
   d["overflow"] = overflow;
   d["partial_deliveries"] = partial;

@@ -133,6 +133,9 @@ RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double 
       mx = std::max(mx, out.z_max_abs[k]);
       ov += out.overflow_count[k];
     }
+  } else if (!out.keep_z) {  // z not recorded (simulate_many(summary=False, record=...) reads no summary)
+    mx = -1;
+    for (std::int64_t e = 0; e < S * N; ++e) ov += out.overflow[e] ? 1 : 0;
   } else {
     const std::int64_t nz = S * N * n;
     for (std::int64_t e = 0; e < nz; ++e) mx = std::max<std::int64_t>(mx, std::llabs(static_cast<long long>(out.z[e])));

@@ -605,22 +605,22 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
       return team > 1 ? barrier.arrive_and_wait_any(failed_here) : failed_here;
     };
     for (std::int64_t k = 1; k <= steps; ++k) {
-      const std::int64_t row = out.row_of(k, N);
+      const SimOutputs<Scalar> now = out.at(k, N, n, w);  // the rows that hold instant k
       std::int64_t at = -1;
       // 2. sample, observe, encode, transmit.
-      PhaseError err = loop.sample(first, last, out.overflow + row, out.z + row * n, at);
+      PhaseError err = loop.sample(first, last, now.overflow, now.z, at);
       if (err.what != nullptr) fail(err, at, k);
       if (stop_after_phase(err.what != nullptr)) return;
       // 3. deliveries, 4. close the instant, 5. record (the receiver's own agents only).
-      if (jams[k] == 0) loop.deliver(first, last, out.z + row * n, tally.sync[k], tally.rejected);
+      if (jams[k] == 0) loop.deliver(first, last, now.z, tally.sync[k], tally.rejected);
       err = loop.finish(first, last, u_scratches[t], tally.partial[k], at);
       if (err.what != nullptr) fail(err, at, k);
-      loop.record(first, last, out, row);
-      tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
+      loop.record(first, last, now, 0);
+      tally_latest(now, k, 0, N, n);  // summary recording: one thread only (see above)
       if (stop_after_phase(err.what != nullptr)) return;
       // Every decoder copy must equal the sender's own copy, bit for bit.
       const Scalar theta0 = agents[0].theta();
-      loop.check(first, last, out, row, theta0, tally.copies[k], tally.theta_mismatches);
+      loop.check(first, last, now, 0, theta0, tally.copies[k], tally.theta_mismatches);
       if (t == 0) {
         out.theta[k] = theta0;
         if (rep.zoom_guard_from < 0 && agents[0].zoom().guard_engaged()) rep.zoom_guard_from = k;
@@ -1118,14 +1118,14 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   auto instants = [&](int t) {
     const std::int64_t first = first_of(t), last = t + 1 == team ? N : first_of(t + 1);
     for (std::int64_t k = 1; k <= steps; ++k) {
-      const std::int64_t row = out.row_of(k, N);
-      loop.advance(out, row, jams[k] != 0, thetas[k - 1], first, last);
+      const SimOutputs<Scalar> now = out.at(k, N, n, w);  // the rows that hold instant k
+      loop.advance(now, 0, jams[k] != 0, thetas[k - 1], first, last);
       // Control reads every agent's x̃(k) from row k, so all of advance(k)
       // must be done; nothing else is shared: advance(k+1) writes row k+1 and
       // the thread's own agents (whose u(k) this thread's control wrote).
       if (team > 1) barrier.arrive_and_wait();
-      loop.control(out, row, jams[k] != 0, first, last);
-      tally_latest(out, k, row, N, n);  // summary recording: one thread only (see above)
+      loop.control(now, 0, jams[k] != 0, first, last);
+      tally_latest(now, k, 0, N, n);  // summary recording: one thread only (see above)
     }
   };
   run_on_team(team, instants);
@@ -1225,11 +1225,13 @@ void prefault(const SimOutputs<Scalar>& out, std::int64_t rows, std::int64_t N, 
     unsigned char* data;
     std::size_t bytes;
   };
+  // Arrays not kept are two rows that the kernel touches itself.
+  const auto kept = [cells](bool keep) { return keep ? cells : std::size_t{0}; };
   const Span spans[] = {{reinterpret_cast<unsigned char*>(out.x), cells * n * sizeof(Scalar)},
-                        {reinterpret_cast<unsigned char*>(out.xhat), cells * n * sizeof(Scalar)},
-                        {reinterpret_cast<unsigned char*>(out.xtilde), cells * n * sizeof(Scalar)},
-                        {reinterpret_cast<unsigned char*>(out.u), cells * w * sizeof(Scalar)},
-                        {reinterpret_cast<unsigned char*>(out.z), cells * n * sizeof(std::int32_t)},
+                        {reinterpret_cast<unsigned char*>(out.xhat), kept(out.keep_xhat) * n * sizeof(Scalar)},
+                        {reinterpret_cast<unsigned char*>(out.xtilde), kept(out.keep_xtilde) * n * sizeof(Scalar)},
+                        {reinterpret_cast<unsigned char*>(out.u), kept(out.keep_u) * w * sizeof(Scalar)},
+                        {reinterpret_cast<unsigned char*>(out.z), kept(out.keep_z) * n * sizeof(std::int32_t)},
                         {reinterpret_cast<unsigned char*>(out.overflow), cells * sizeof(bool)}};
   std::size_t total = 0;
   for (const Span& s : spans) total += s.bytes;
@@ -1251,48 +1253,89 @@ template void prefault(const SimOutputs<float>&, std::int64_t, std::int64_t, int
 
 namespace {
 
-template <class Scalar>
-void extrema_rows(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi, Scalar* lo) {
+/// Rows [begin, end) of state_moments. The sums are sequential over the agents
+/// (the order is part of the definition), so each is a chain of dependent
+/// additions: four rows are summed side by side to keep the adder busy, and
+/// for NC > 0 (n == NC, a compile-time count) all components in one pass over
+/// the rows; NC == 0 runs one pass per component for any n.
+template <class Scalar, int NC>
+void moments_rows(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi, Scalar* lo,
+                  Scalar* mean) {
+  constexpr int kBlock = 4;
+  constexpr int kLanes = NC > 0 ? NC : 1;  // components per pass
   const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
-  for (std::int64_t k = begin; k < end; ++k) {
-    for (int c = 0; c < n; ++c) {
-      const Scalar* col = x + k * N * n + c;
-      Scalar top = col[0], bottom = col[0];
-      bool any_nan = false;
-      for (std::int64_t i = 0; i < N; ++i) {
-        const Scalar v = col[i * n];
-        any_nan |= v != v;
-        top = v > top ? v : top;
-        bottom = v < bottom ? v : bottom;
+  const int passes = NC > 0 ? 1 : n;
+  const std::int64_t stride = NC > 0 ? NC : n;
+  for (std::int64_t k0 = begin; k0 < end; k0 += kBlock) {
+    const int rows = static_cast<int>(std::min<std::int64_t>(kBlock, end - k0));
+    for (int pass = 0; pass < passes; ++pass) {
+      const Scalar* row[kBlock];
+      Scalar top[kBlock][kLanes], bottom[kBlock][kLanes], sum[kBlock][kLanes];
+      bool any_nan[kBlock][kLanes];
+      for (int r = 0; r < kBlock; ++r) {
+        row[r] = x + (k0 + std::min(r, rows - 1)) * N * stride + pass;  // a short block repeats its last row
+        for (int c = 0; c < kLanes; ++c) {
+          top[r][c] = bottom[r][c] = row[r][c];
+          sum[r][c] = Scalar(0);
+          any_nan[r][c] = false;
+        }
       }
-      hi[k * n + c] = any_nan ? nan : top;
-      lo[k * n + c] = any_nan ? nan : bottom;
+      for (std::int64_t i = 0; i < N; ++i) {
+        for (int r = 0; r < kBlock; ++r) {
+          for (int c = 0; c < kLanes; ++c) {
+            const Scalar v = row[r][i * stride + c];
+            any_nan[r][c] |= v != v;
+            top[r][c] = v > top[r][c] ? v : top[r][c];
+            bottom[r][c] = v < bottom[r][c] ? v : bottom[r][c];
+            sum[r][c] += v;
+          }
+        }
+      }
+      for (int r = 0; r < rows; ++r) {
+        for (int c = 0; c < kLanes; ++c) {
+          const std::int64_t at = (k0 + r) * n + pass + c;
+          hi[at] = any_nan[r][c] ? nan : top[r][c];
+          lo[at] = any_nan[r][c] ? nan : bottom[r][c];
+          mean[at] = sum[r][c] / static_cast<Scalar>(N);
+        }
+      }
     }
   }
 }
 
 template <class Scalar>
-void extrema_any(const Scalar* x, std::int64_t rows, std::int64_t N, int n, Scalar* hi, Scalar* lo, int threads) {
+void moments_rows_any(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi,
+                      Scalar* lo, Scalar* mean) {
+  if (n == 2) moments_rows<Scalar, 2>(x, begin, end, N, n, hi, lo, mean);
+  else if (n == 1) moments_rows<Scalar, 1>(x, begin, end, N, n, hi, lo, mean);
+  else moments_rows<Scalar, 0>(x, begin, end, N, n, hi, lo, mean);
+}
+
+template <class Scalar>
+void moments_any(const Scalar* x, std::int64_t rows, std::int64_t N, int n, Scalar* hi, Scalar* lo, Scalar* mean,
+                 int threads) {
   const std::int64_t team = std::max<std::int64_t>(1, std::min<std::int64_t>({threads, rows, rows * N / 65536 + 1}));
   std::vector<std::thread> workers;
   auto range = [&](std::int64_t t) { return rows * t / team; };
   try {
     for (std::int64_t t = 1; t < team; ++t)
-      workers.emplace_back([=] { extrema_rows(x, range(t), range(t + 1), N, n, hi, lo); });
+      workers.emplace_back([=] { moments_rows_any(x, range(t), range(t + 1), N, n, hi, lo, mean); });
   } catch (...) {  // no more threads: this one does the rest
-    extrema_rows(x, range(static_cast<std::int64_t>(workers.size()) + 1), rows, N, n, hi, lo);
+    moments_rows_any(x, range(static_cast<std::int64_t>(workers.size()) + 1), rows, N, n, hi, lo, mean);
   }
-  extrema_rows(x, 0, range(1), N, n, hi, lo);
+  moments_rows_any(x, 0, range(1), N, n, hi, lo, mean);
   for (auto& th : workers) th.join();
 }
 
 }  // namespace
 
-void state_extrema(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, int threads) {
-  extrema_any(x, rows, N, n, hi, lo, threads);
+void state_moments(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, double* mean,
+                   int threads) {
+  moments_any(x, rows, N, n, hi, lo, mean, threads);
 }
-void state_extrema(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, int threads) {
-  extrema_any(x, rows, N, n, hi, lo, threads);
+void state_moments(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, float* mean,
+                   int threads) {
+  moments_any(x, rows, N, n, hi, lo, mean, threads);
 }
 
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out) { return run_any(problem, out); }

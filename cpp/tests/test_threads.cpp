@@ -7,6 +7,9 @@
 // every thread and be reported as the one-thread run reports it. Built twice:
 // test_threads_no_simd (QCDOS_NO_SIMD) runs the portable paths that non-x86
 // hosts use (scalar quantizer, Eigen shared kernel) against faithful mode.
+// Runs that keep only x (SimOutputs::keep_* false: xhat, xtilde, u and z in
+// two-row buffers the threads cycle through) must give the same x, θ,
+// overflow flags and counters, without a race report either.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -33,15 +36,18 @@ struct Run {
   std::vector<std::int64_t> partial, sync, copies;
   qcdos::host::SimReport report;
 
-  bool operator==(const Run& o) const {
+  /// The arrays every run keeps.
+  bool same_kept(const Run& o) const {
     const std::size_t S = kSteps + 1;
-    return x == o.x && xhat == o.xhat && xtilde == o.xtilde && u == o.u && theta == o.theta && z == o.z &&
-           std::memcmp(overflow.get(), o.overflow.get(), S * kN) == 0 && partial == o.partial && sync == o.sync &&
-           copies == o.copies;
+    return x == o.x && theta == o.theta && std::memcmp(overflow.get(), o.overflow.get(), S * kN) == 0 &&
+           partial == o.partial && sync == o.sync && copies == o.copies;
+  }
+  bool operator==(const Run& o) const {
+    return same_kept(o) && xhat == o.xhat && xtilde == o.xtilde && u == o.u && z == o.z;
   }
 };
 
-Run run(qcdos::host::SimMode mode, bool wire_bytes, int threads) {
+Run run(qcdos::host::SimMode mode, bool wire_bytes, int threads, bool keep_all = true) {
   static const double A[4] = {1.0, 0.1, -0.1, 1.0}, B[4] = {0.1, 0, 0, 0.1}, C[2] = {1, 0}, F[2] = {0.5, 0.1},
                       K[4] = {0.2, 0, 0, 0.2};
   static std::vector<std::int64_t> indptr(kN + 1), indices;
@@ -76,14 +82,16 @@ Run run(qcdos::host::SimMode mode, bool wire_bytes, int threads) {
   p.mode = mode; p.wire_bytes = wire_bytes; p.threads = threads;
   const std::size_t S = kSteps + 1;
   Run r;
-  r.x.assign(S * kN * 2, 0); r.xhat = r.x; r.xtilde = r.x; r.u = r.x; r.theta.assign(S, 0);
-  r.z.assign(S * kN * 2, 0);
+  const std::size_t rows = keep_all ? S : 2;  // of xhat, xtilde, u, z
+  r.x.assign(S * kN * 2, 0); r.xhat.assign(rows * kN * 2, 0); r.xtilde = r.xhat; r.u = r.xhat; r.theta.assign(S, 0);
+  r.z.assign(rows * kN * 2, 0);
   r.jammed.reset(new bool[S]()); r.overflow.reset(new bool[S * kN]());
   r.partial.assign(S, 0); r.sync = r.partial; r.copies = r.partial;
   qcdos::host::SimOutputs<double> o;
   o.x = r.x.data(); o.xhat = r.xhat.data(); o.xtilde = r.xtilde.data(); o.u = r.u.data(); o.theta = r.theta.data();
   o.z = r.z.data(); o.jammed = r.jammed.get(); o.overflow = r.overflow.get();
   o.partial_deliveries = r.partial.data(); o.sync_mismatches = r.sync.data(); o.copy_mismatches = r.copies.data();
+  o.keep_xhat = o.keep_xtilde = o.keep_u = o.keep_z = keep_all;
   r.report = qcdos::host::run_network(p, o);
   return r;
 }
@@ -113,6 +121,12 @@ int main() {
     QCDOS_CHECK(s.report.simd == "scalar");
 #endif
     QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit
+    for (SimMode mode : {SimMode::faithful, SimMode::shared}) {
+      const Run x_only = run(mode, false, threads, false);
+      QCDOS_CHECK(x_only.report.status == qcdos::host::SimStatus::ok);
+      QCDOS_CHECK_EQ(x_only.report.threads, mode == SimMode::faithful || QCDOS_QUANTIZER_SSE2 ? threads : 1);
+      QCDOS_CHECK(x_only.same_kept(reference));
+    }
   }
   // Injected failures: at instant 5, agents in the first, the last or two
   // threads' ranges; each run must return (no thread left at a barrier) with

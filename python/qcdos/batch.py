@@ -25,7 +25,7 @@ import numpy as np
 from .errors import ConfigError
 from .scenario import Scenario
 from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
-from .trace import Trace, float_dtype
+from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
 
 __all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
 
@@ -53,6 +53,7 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
     (agent-instants with a saturated encoder), ``theta_min``/``theta_max``,
     ``consensus`` = ``ratio < threshold and overflow_count == 0``.
     """
+    trace.require("z")
     d0 = _disagreement_at(trace.x[0])
     df = _disagreement_at(trace.x[-1])
     if d0 == 0.0:
@@ -95,7 +96,7 @@ def _as_list(value, is_single) -> list | None:
 def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
                   link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
                   summary: bool = True, threads: int | None = None,
-                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None):
+                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None, record="all"):
     """Run many simulations in C++, in parallel, and return summaries or traces.
 
     Parameters
@@ -122,6 +123,10 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         on, ``qcdos.simulate.available_cpus()``; never more than the runs).
     threshold : float
         Disagreement-ratio threshold of the ``consensus`` flag (default 1e-2).
+    record : "all" or collection of str
+        With ``summary=False``: the optional per-agent arrays each trace keeps,
+        as in :func:`qcdos.simulate.simulate`. Summaries need none of them,
+        so with ``summary=True`` it must stay ``"all"``.
     progress : bool or None
         Show a tqdm progress bar over completed runs. ``None`` (default): only
         when stderr is a terminal and there are more runs than threads. The
@@ -135,7 +140,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     ConfigError
         Naming the argument: ``scenarios``, ``dos``, ``steps``, ``seeds``,
         ``mode``, ``link_loss``, ``dtype``, ``wire``, ``storage``, ``summary``,
-        ``threads``, ``threshold``.
+        ``threads``, ``threshold``, ``record``.
     """
     steps = _steps(steps)
     mode = _choice("mode", mode, MODES)
@@ -144,6 +149,9 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     if not isinstance(summary, (bool, np.bool_)):
         raise ConfigError("summary", f"expected True or False, got {summary!r}")
     threads = _threads(threads)
+    record = record_fields(record)
+    if summary and record != OPTIONAL_FIELDS:
+        raise ConfigError("record", "summaries keep no per-agent arrays; record applies with summary=False")
     if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
         raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
     if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
@@ -213,7 +221,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     def run(chunk):
         return _core.simulate_batch(chunk, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
                                     dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
-                                    threads=int(threads), threshold=float(threshold))
+                                    threads=int(threads), threshold=float(threshold), record=record)
 
     if progress is None:
         progress = sys.stderr.isatty() and len(tasks) > threads

@@ -64,6 +64,7 @@ def _legend(ax, N, dos_shown):
 def _qhat_panel(ax, trace, sigma, R, comp, colors, title):
     t = trace.time[1:]
     jam = np.asarray(trace.jammed[1:], bool)
+    trace.require("z")
     N = trace.z.shape[1]
     for i in range(N):
         q = 2.0 * sigma * trace.z[1:, i, comp]
@@ -166,6 +167,7 @@ def figure_run(trace, scenario, dos=None, title=None):
     axes[0].semilogy(trace.time, trace.disagreement(), color="k", lw=1.1)
     axes[0].set_ylabel(r"$\max_i \|\delta_i(k)\|_\infty$")
     _theta_panel(axes[1], trace)
+    trace.require("z")
     q = 2.0 * scenario.sigma * np.abs(trace.z[1:]).max(axis=(1, 2))
     axes[2].step(trace.time[1:], q, where="post", color="k", lw=1.0)
     axes[2].axhline(2.0 * scenario.sigma * scenario.R, color="k", ls=":", lw=0.8)

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace, float_dtype
+from .trace import Trace, float_dtype, record_fields
 
 __all__ = ["quantizer_index", "simulate_reference"]
 
@@ -252,7 +252,8 @@ def _jammed_array(jammed, steps, delta_t) -> tuple[np.ndarray, int]:
 # The simulation
 # --------------------------------------------------------------------------
 
-def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dtype=np.float64) -> Trace:
+def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dtype=np.float64,
+                       record="all") -> Trace:
     """Simulate the paper's scheme under a global DoS signal, in plain NumPy.
 
     Parameters
@@ -269,6 +270,9 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     dtype : {numpy.float64, numpy.float32}
         Working precision. Every matrix, gain and state is cast to it and all
         arithmetic happens in it.
+    record : "all" or collection of str
+        Optional per-agent arrays to keep (``"xhat", "xtilde", "u", "z"``), as
+        in :func:`qcdos.simulate.simulate`; the others are None in the trace.
 
     Returns
     -------
@@ -313,6 +317,7 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
         raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
     dt_ = float_dtype(dtype)
     dt = dt_.type
+    record = record_fields(record)
     jam, steps = _jammed_array(jammed, steps, scenario.delta_t)
 
     N, n, w = scenario.N, scenario.n, scenario.w
@@ -339,12 +344,13 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     # instant, shape (n, N), so that every operation is over contiguous
     # length-N vectors; each instant is written into the trace once. Memory is
     # the trace plus O(N * n).
+    # Arrays left out by `record` are None (nothing is allocated for them).
     x = np.zeros((steps + 1, N, n), dt_)
-    xhat = np.zeros((steps + 1, N, n), dt_)
-    xtilde = np.zeros((steps + 1, N, n), dt_)
-    u = np.zeros((steps + 1, N, w), dt_)
+    xhat = np.zeros((steps + 1, N, n), dt_) if "xhat" in record else None
+    xtilde = np.zeros((steps + 1, N, n), dt_) if "xtilde" in record else None
+    u = np.zeros((steps + 1, N, w), dt_) if "u" in record else None
     theta = np.zeros(steps + 1, dt_)
-    z = np.zeros((steps + 1, N, n), np.int32)
+    z = np.zeros((steps + 1, N, n), np.int32) if "z" in record else None
     overflow = np.zeros((steps + 1, N), bool)
 
     xk = np.ascontiguousarray(scenario.x0.T, dtype=dt_)
@@ -352,7 +358,9 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     xtk = np.zeros_like(xk)
     uk = np.zeros((w, N), dt_)
     thk = theta0
-    x[0], xhat[0], theta[0] = xk.T, xhk.T, thk
+    x[0], theta[0] = xk.T, thk
+    if xhat is not None:
+        xhat[0] = xhk.T
     zoom_guard = None
 
     # Overflow to Inf in a diverging run is a legitimate result to report,
@@ -392,7 +400,15 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
             u_new = np.zeros_like(uk) if jk else _matvec(K, coupling(xt_new))
 
             xk, xhk, xtk, uk, thk = x_new, xh_new, xt_new, u_new, th
-            x[k], xhat[k], xtilde[k], u[k], z[k] = xk.T, xhk.T, xtk.T, uk.T, zk.T
+            x[k] = xk.T
+            if xhat is not None:
+                xhat[k] = xhk.T
+            if xtilde is not None:
+                xtilde[k] = xtk.T
+            if u is not None:
+                u[k] = uk.T
+            if z is not None:
+                z[k] = zk.T
             theta[k] = thk
             overflow[k] = ovf.any(axis=0)
 

@@ -87,6 +87,7 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     last_resolved_ratio = (float(d[last_resolved]) / d0 if last_resolved is not None and d0 > 0
                            else float("nan"))
     finite = bool(np.all(np.isfinite(trace.x)))
+    trace.require("z")
     zmax = int(np.abs(trace.z).max())
     ovf = np.asarray(trace.overflow, bool)
     ovf_instants = np.flatnonzero(ovf.any(axis=1))

@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace, float_dtype, resolution_lost
+from .trace import Trace, float_dtype, record_fields, resolution_lost
 
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
@@ -76,7 +76,7 @@ def _choice(field: str, value, allowed) -> str:
 
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
              link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
-             storage: str = "auto", threads: int | None = None) -> Trace:
+             storage: str = "auto", threads: int | None = None, record="all") -> Trace:
     """Simulate a network of agents running the paper's scheme.
 
     Parameters
@@ -120,6 +120,14 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     storage : {"auto", "dynamic"}, keyword-only
         ``"auto"`` picks a fixed-size kernel for (n, w, v) in {(1,1,1),
         (2,2,1), (2,1,1)} (double); ``"dynamic"`` forces run-time sizes.
+    record : "all" or collection of str, keyword-only
+        Which optional per-agent arrays to keep for every instant: names among
+        ``"xhat", "xtilde", "u", "z"`` (default ``"all"``). The others are None
+        in the trace and cost no memory (two rows of scratch); ``x``,
+        ``overflow`` and the per-instant arrays are always recorded, so
+        ``record=("x",)`` keeps the plant states only (a full trace of N = 10^4
+        agents, n = 2 and 10^3 instants is 730 MB, the states alone 160 MB).
+        Both backends; the recorded arrays are the same bits either way.
 
     Returns
     -------
@@ -148,7 +156,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     ConfigError
         Naming the offending argument: ``scenario``, ``dos``, ``steps``,
         ``backend``, ``mode``, ``link_loss``, ``seed``, ``dtype``, ``wire``,
-        ``storage``.
+        ``storage``, ``record``.
 
     Notes
     -----
@@ -171,26 +179,27 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
     threads = _threads(threads)
+    record = record_fields(record)
     mask, intervals = _dos(dos, steps, scenario.delta_t)
 
     if backend == "reference":
         if link_loss > 0:
             raise ConfigError("link_loss", "the reference model has only the paper's global DoS; use backend='cpp'")
-        trace = _reference(scenario, mask, steps, dt_)
+        trace = _reference(scenario, mask, steps, dt_, record)
     else:
         if mode == "shared" and link_loss > 0:
             raise ConfigError("link_loss", "shared mode keeps one decoder copy per sender, valid only under "
                                            "global DoS; per-link loss needs mode='faithful'")
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage, threads)
+        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage, threads, record)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
-def _reference(scenario, mask, steps, dt_) -> Trace:
+def _reference(scenario, mask, steps, dt_, record) -> Trace:
     from .reference import simulate_reference
 
-    return simulate_reference(scenario, mask, steps, dtype=dt_.type)
+    return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
 
 
 def available_cpus() -> int:
@@ -211,7 +220,8 @@ def _threads(threads) -> int:
     return int(threads)
 
 
-def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1) -> Trace:
+def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
+         record=("xhat", "xtilde", "u", "z")) -> Trace:
     from . import _core
 
     indptr, indices, weights = scenario.adjacency_lists()
@@ -222,9 +232,9 @@ def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, sto
         scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
         np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
         scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
-        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads)
+        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads, record=record)
     meta = dict(out.pop("meta"))
-    out["resolution_lost"] = resolution_lost(out["x"], extrema=out.pop("x_extrema"))
+    out["resolution_lost"] = resolution_lost(out["x"], moments=out.pop("x_moments"))
     meta["dtype"] = dt_.name
     meta["wire"] = wire
     return Trace(**out, delta_t=scenario.delta_t, backend="cpp", mode=mode, meta=meta)

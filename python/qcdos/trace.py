@@ -7,7 +7,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trace", "float_dtype"]
+__all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "record_fields"]
+
+#: Per-agent arrays a simulation may leave out (``simulate(record=...)``):
+#: they are then None in the :class:`Trace`. ``x`` and ``overflow`` and the
+#: per-instant arrays are always recorded.
+OPTIONAL_FIELDS = ("xhat", "xtilde", "u", "z")
+_ALWAYS_PER_AGENT = ("x", "overflow")
 
 _ARRAY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
                  "partial_deliveries", "sync_mismatches", "resolution_lost", "copy_mismatches")
@@ -26,6 +32,31 @@ def float_dtype(dtype) -> np.dtype:
     return dt
 
 
+def record_fields(record) -> tuple:
+    """The ``record`` argument of the simulators as the tuple of optional fields kept.
+
+    ``"all"`` (or None) keeps every field; otherwise a collection of names among
+    ``"xhat", "xtilde", "u", "z"`` (``"x"`` and ``"overflow"`` may be listed:
+    they are always recorded); e.g. ``record=("x",)`` records only the plant
+    states. Anything else raises ``ConfigError("record")``.
+    """
+    from .errors import ConfigError
+
+    if record is None or (isinstance(record, str) and record == "all"):
+        return OPTIONAL_FIELDS
+    if isinstance(record, str):
+        record = (record,)
+    try:
+        names = list(record)
+    except TypeError:
+        raise ConfigError("record", f"expected 'all' or a collection of field names, got {record!r}") from None
+    for name in names:
+        if not isinstance(name, str) or name not in OPTIONAL_FIELDS + _ALWAYS_PER_AGENT:
+            raise ConfigError("record", f"unknown field {name!r}; expected names among "
+                                        f"{OPTIONAL_FIELDS + _ALWAYS_PER_AGENT}")
+    return tuple(f for f in OPTIONAL_FIELDS if f in names)
+
+
 @dataclass(eq=False)
 class Trace:
     """Everything a run produced, one row per instant k = 0..steps.
@@ -34,7 +65,9 @@ class Trace:
     ----------
     x, xhat, xtilde : ndarray, shape (steps+1, N, n)
         Plant states, observer states and decoded values x~_i (the value every
-        copy of agent i's decoder holds).
+        copy of agent i's decoder holds). ``xhat`` and ``xtilde`` (and ``u``,
+        ``z``) are None when the simulation was told not to record them
+        (``record=...``, see :attr:`recorded`).
     u : ndarray, shape (steps+1, N, w)
         Inputs; ``u[k]`` acts between instants k and k+1.
     theta : ndarray, shape (steps+1,)
@@ -103,6 +136,20 @@ class Trace:
                              None if not (lost.size and lost[-1]) else (int(kept[-1]) + 1 if kept.size else 0))
 
     @property
+    def recorded(self) -> tuple:
+        """The per-agent arrays this trace holds (the others are None)."""
+        return tuple(f for f in ("x",) + OPTIONAL_FIELDS + ("overflow",) if getattr(self, f) is not None)
+
+    def require(self, *names: str) -> None:
+        """Raise ``ConfigError("record")`` naming the first of ``names`` this trace did not record."""
+        from .errors import ConfigError
+
+        for name in names:
+            if getattr(self, name) is None:
+                raise ConfigError("record", f"this trace was simulated without {name!r}; simulate with "
+                                            f"record='all' or a record that includes {name!r}")
+
+    @property
     def steps(self) -> int:
         """Number of instants simulated after k = 0."""
         return self.x.shape[0] - 1
@@ -157,7 +204,7 @@ class Trace:
         cannot hold raises ``TypeError`` naming its key, rather than being
         dropped or pickled.
         """
-        arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
+        arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS if getattr(self, name) is not None}
         np.savez_compressed(path, **arrays, delta_t=np.float64(self.delta_t),
                             backend=np.str_(self.backend), mode=np.str_(self.mode),
                             meta=np.str_(_meta_json(self.meta)))
@@ -167,6 +214,8 @@ class Trace:
         """Load a trace written by :meth:`to_npz` (files without ``meta`` give ``meta = {}``)."""
         with np.load(path, allow_pickle=False) as data:
             kw = {name: data[name] for name in _ARRAY_FIELDS if name in data}
+            for name in OPTIONAL_FIELDS:  # not recorded: not saved
+                kw.setdefault(name, None)
             meta = json.loads(str(data["meta"])) if "meta" in data else {}
             return cls(**kw, delta_t=float(data["delta_t"]), backend=str(data["backend"]),
                        mode=str(data["mode"]), meta=meta)
@@ -178,9 +227,15 @@ class Trace:
         overflow, partial_deliveries, sync_mismatches, resolution_lost,
         copy_mismatches), not ``delta_t``, ``backend``, ``mode`` or ``meta``:
         two producers (e.g. the C++ simulator and the reference model) agree
-        when their arrays do, whatever they record about themselves.
+        when their arrays do, whatever they record about themselves. A field
+        one trace did not record equals only a field the other did not record.
         """
-        return all(np.array_equal(getattr(self, n), getattr(other, n), equal_nan=True) for n in _ARRAY_FIELDS)
+        def same(a, b):
+            if a is None or b is None:
+                return a is None and b is None
+            return np.array_equal(a, b, equal_nan=True)
+
+        return all(same(getattr(self, n), getattr(other, n)) for n in _ARRAY_FIELDS)
 
 
 def _meta_json(meta: dict) -> str:
@@ -201,19 +256,35 @@ def _meta_json(meta: dict) -> str:
     return json.dumps(meta, default=convert)
 
 
-def resolution_lost(x: np.ndarray, ulps: float = 64.0, extrema: tuple | None = None) -> np.ndarray:
+def sequential_mean(xc: np.ndarray) -> np.ndarray:
+    """Mean over axis 1 of a 2-D array as ``(x[:, 0] + x[:, 1] + ... + x[:, N-1]) / N``,
+    summed left to right in its dtype (the order the C++ simulator uses; NumPy's
+    ``mean`` sums pairwise, which may round differently). Rows are taken in
+    chunks so that the temporary of ``np.cumsum`` stays small."""
+    S, N = xc.shape
+    out = np.empty(S, dtype=xc.dtype)
+    chunk = max(1, (1 << 22) // max(N, 1))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for lo in range(0, S, chunk):
+            out[lo:lo + chunk] = np.cumsum(xc[lo:lo + chunk], axis=1)[:, -1]
+        return out / xc.dtype.type(N)
+
+
+def resolution_lost(x: np.ndarray, ulps: float = 64.0, moments: tuple | None = None) -> np.ndarray:
     """Instants at which delta = x - mean(x) is not resolved by the float type.
 
     delta is a difference of numbers of size max|x|; its absolute rounding error
     is about ``eps * max|x|`` per operation. When max|delta| is below ``ulps``
     such errors the disagreement is dominated by rounding and means nothing.
     (With rho(A) > 1 the common mode grows like rho(A)^k, so this happens after
-    a few hundred instants of the paper's example in double.)
+    a few hundred instants of the paper's example in double.) The mean here is
+    the left-to-right sum over agents divided by N, in the trace's dtype
+    (:func:`sequential_mean`), as in :func:`qcdos.batch.summarize`.
 
-    ``extrema``, optional: ``(x.max(axis=1), x.min(axis=1))``, each of shape
-    (steps+1, n), NaN where a component has a NaN, as a producer that already
-    has them passes them (the C++ simulator computes them on its threads).
-    Maxima and minima are exact, so the result is the same either way.
+    ``moments``, optional: ``(x.max(axis=1), x.min(axis=1), mean)``, each of
+    shape (steps+1, n), max/min NaN where a component has a NaN, as a producer
+    that already has them passes them (the C++ simulator computes them on its
+    threads, ``qcdos::host::state_moments``): the result is the same bits.
     """
     eps = np.finfo(x.dtype).eps if np.issubdtype(x.dtype, np.floating) else np.finfo(np.float64).eps
     # Three reductions over agents and no full-size temporaries: rounding is
@@ -227,11 +298,10 @@ def resolution_lost(x: np.ndarray, ulps: float = 64.0, extrema: tuple | None = N
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite x is flagged below
         for c in range(x.shape[2]):
             xc = x[:, :, c]
-            if extrema is None:
-                hi, lo = xc.max(axis=1), xc.min(axis=1)
+            if moments is None:
+                hi, lo, mean = xc.max(axis=1), xc.min(axis=1), sequential_mean(xc)
             else:
-                hi, lo = extrema[0][:, c], extrema[1][:, c]
-            mean = xc.mean(axis=1)
+                hi, lo, mean = moments[0][:, c], moments[1][:, c], moments[2][:, c]
             # np.maximum propagates NaN, so a non-finite state leaves mag non-finite
             mag = np.maximum(mag, np.maximum(np.abs(hi), np.abs(lo)))
             dev = np.maximum(dev, np.maximum(hi - mean, mean - lo))

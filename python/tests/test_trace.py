@@ -147,11 +147,15 @@ def test_resolution_lost_equals_its_definition():
 
     def definition(x, ulps=64.0):
         # max over agents i and components c of |x_ic - mean_c| (the mean of each
-        # component over the agents, as NumPy computes it), against 64 ulps of max |x|
+        # component over the agents: x_0c + x_1c + ... left to right, in the
+        # dtype, divided by N), against 64 ulps of max |x|
         eps = np.finfo(x.dtype).eps
         mag = np.abs(x).max(axis=(1, 2))
         with np.errstate(over="ignore", invalid="ignore"):
-            means = np.stack([x[:, :, c].mean(axis=1) for c in range(x.shape[2])], axis=1)
+            sums = x[:, 0, :].copy()
+            for i in range(1, x.shape[1]):
+                sums += x[:, i, :]
+            means = sums / x.dtype.type(x.shape[1])
             dev = np.abs(x - means[:, None, :]).max(axis=(1, 2))
         return ((dev <= ulps * eps * mag) & (mag > 0)) | ~np.isfinite(mag)
 

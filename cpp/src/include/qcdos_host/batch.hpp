@@ -16,6 +16,7 @@
 //   ratio       disagreement_final / disagreement0 (0 if both are 0, +inf if
 //               only disagreement0 is 0).
 //   max_index   max |z| over all instants, agents, components.
+//               (−1 when z was not recorded: SimOutputs::keep_z false)
 //   overflow_count  agent-instants whose encoder saturated.
 //   theta_min / theta_max  over k = 0..steps.
 //   consensus   ratio < threshold and overflow_count == 0.

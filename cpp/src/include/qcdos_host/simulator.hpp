@@ -113,8 +113,33 @@ struct SimOutputs {
   std::int64_t* z_max_abs = nullptr;
   std::int64_t* overflow_count = nullptr;
 
-  /// Row offset (in agents) of instant k in the per-agent arrays.
+  /// Which of the per-agent arrays xhat, xtilde, u and z hold every instant
+  /// (simulate(record=...)). A field not kept points at a two-row buffer that
+  /// the simulator cycles through (row k % 2): the kernels still write and read
+  /// it (control reads x̃(k), deliveries read z(k)), and no phase reads a row
+  /// older than the previous instant's, so two rows are enough, also across
+  /// threads (a row is rewritten two instants later, behind a barrier every
+  /// thread has passed). x and overflow are always kept.
+  bool keep_xhat = true, keep_xtilde = true, keep_u = true, keep_z = true;
+
+  /// Row offset (in agents) of instant k in the kept per-agent arrays.
   std::int64_t row_of(std::int64_t k, std::int64_t N) const noexcept { return (latest_only && k > 1 ? 1 : k) * N; }
+
+  /// The same buffers with every per-agent pointer moved to the row that holds
+  /// instant k (kept arrays: row_of; the others: row k % 2); the per-instant
+  /// arrays (theta, jammed, counters, z_max_abs, overflow_count) stay as they
+  /// are. The simulator's phases take this view and write its row 0.
+  SimOutputs at(std::int64_t k, std::int64_t N, std::int64_t n, std::int64_t w) const noexcept {
+    SimOutputs r = *this;
+    const std::int64_t kept = row_of(k, N), cycled = (k % 2) * N;
+    r.x += kept * n;
+    r.overflow += kept;
+    r.xhat += (keep_xhat ? kept : cycled) * n;
+    r.xtilde += (keep_xtilde ? kept : cycled) * n;
+    r.u += (keep_u ? kept : cycled) * w;
+    r.z += (keep_z ? kept : cycled) * n;
+    return r;
+  }
 };
 
 struct SimReport {
@@ -142,18 +167,23 @@ SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
 /// all threads at once, in disjoint (huge) pages, instead of inside the
 /// kernel's loops, where threads writing neighbouring agents of one row fault
 /// on the same pages in turn. The kernel overwrites every byte afterwards.
-/// Does nothing for one thread or under 64 MiB of output.
+/// Arrays not kept (SimOutputs::keep_*) are left alone: two rows the kernel
+/// touches itself. Does nothing for one thread or under 64 MiB of output.
 template <class Scalar>
 void prefault(const SimOutputs<Scalar>& out, std::int64_t rows, std::int64_t N, int n, int w, int threads);
 
 /// Per instant k and state component c of a (rows, N, n) C-order array x:
 /// hi[k·n + c] = max_i x[k][i][c] and lo[k·n + c] = min_i x[k][i][c], or NaN
 /// for both if any of them is NaN (the values NumPy's max/min give: both are
-/// exact, so they do not depend on the order). Trace.resolution_lost needs
-/// them; computing them here, rows split over `threads`, saves the strided
-/// NumPy reductions over the whole trace.
-void state_extrema(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, int threads);
-void state_extrema(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, int threads);
+/// exact, so they do not depend on the order), and mean[k·n + c] = the sum
+/// x[k][0][c] + x[k][1][c] + … + x[k][N−1][c], left to right in Scalar,
+/// divided by N (NumPy: np.cumsum(x[k, :, c])[-1] / N, the same bits).
+/// Trace.resolution_lost needs them; computing them here, rows split over
+/// `threads`, saves strided NumPy reductions over the whole trace.
+void state_moments(const double* x, std::int64_t rows, std::int64_t N, int n, double* hi, double* lo, double* mean,
+                   int threads);
+void state_moments(const float* x, std::int64_t rows, std::int64_t N, int n, float* hi, float* lo, float* mean,
+                   int threads);
 
 /// 16-bit wire ids such that no agent shares its id with a neighbour and no two
 /// neighbours of an agent share one (a greedy distance-2 colouring). Identity
