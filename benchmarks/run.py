@@ -58,17 +58,19 @@ def oscillator(N, seed=1):
                           sigma=0.5, R=20, delta_t=0.1, name=f"oscillator{N}")
 
 
-def wall_times(sc, dos, steps, repeats, with_ref=True):
+def wall_times(sc, dos, steps, repeats, with_ref=True, record="all"):
+    """Best-of-`repeats` wall times of simulate() per backend/mode; `record` as
+    in simulate (the same for every backend, so that they return the same arrays)."""
     from qcdos.simulate import simulate
 
-    out = {}
+    out = {"record": record}
     for mode in ("faithful", "shared"):
-        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode), repeats)  # threads: every CPU
-    out["shared_1thread"] = best_of(lambda: simulate(sc, dos, steps, mode="shared", threads=1), repeats)
+        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode, record=record), repeats)  # threads: every CPU
+    out["shared_1thread"] = best_of(lambda: simulate(sc, dos, steps, mode="shared", threads=1, record=record), repeats)
     for mode in ("faithful", "shared"):
         out[f"{mode}_threads"] = simulate(sc, None, 1, mode=mode).meta["threads"]
     if with_ref:
-        out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference"), repeats)
+        out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference", record=record), repeats)
     return out
 
 
@@ -83,14 +85,16 @@ def compile_tools():
                     os.path.join(BUILD, "first_touch"), "-pthread"], check=True)
 
 
-def first_touch(N, steps, threads):
-    """Kernel wall time into fresh vs pre-touched output buffers (best of 3)."""
+def first_touch(N, steps, threads, record="all"):
+    """Kernel wall time into fresh vs pre-touched output buffers (best of 3), and
+    of state_moments (the per-instant max/min/mean Trace.resolution_lost needs)."""
     res = {}
     for pretouch, key in ((0, "fresh"), (1, "pretouched")):
-        r = subprocess.run([os.path.join(BUILD, "first_touch"), str(N), str(steps), str(threads), str(pretouch)],
+        r = subprocess.run([os.path.join(BUILD, "first_touch"), str(N), str(steps), str(threads), str(pretouch), record],
                            capture_output=True, text=True, check=True)
-        res[key] = float(re.search(r"seconds=([0-9.]+)", r.stdout).group(1))
+        res[key] = float(re.search(r" seconds=([0-9.]+)", r.stdout).group(1))
         res["threads"] = int(re.search(r"threads=(\d+)", r.stdout).group(1))
+        res["moments"] = min(res.get("moments", 1e300), float(re.search(r"moments_seconds=([0-9.]+)", r.stdout).group(1)))
     return res
 
 
@@ -213,6 +217,7 @@ def main(argv=None):
     sc2 = oscillator(N2)
     res["setup_N2_s"] = time.perf_counter() - t
     res["N2"] = wall_times(sc2, None, s2, 5)  # best of 5: first runs pay fresh-memory page faults
+    res["N2x"] = wall_times(sc2, None, s2, 5, record=("x",))  # the plant states only, every backend
     sc3 = oscillator(N3)
     res["N3"] = wall_times(sc3, None, s3, 3)
     res["sizes"] = {"N2": [N2, s2], "N3": [N3, s3]}
@@ -223,6 +228,7 @@ def main(argv=None):
     res["simd"] = simulate_simd_level()
     res["allocations"] = allocations(Ni, 10, 30)
     res["first_touch"] = {t: first_touch(N2, s2, t) for t in (1, os.cpu_count() or 1)}
+    res["first_touch_x"] = first_touch(N2, s2, os.cpu_count() or 1, "x")
     res["trace_first_touch"] = trace_first_touch(N2, s2)
     # (5) memory.
     Ns = [5_000, 10_000, 20_000] if a.quick else [10_000, 30_000, 100_000]
@@ -236,7 +242,7 @@ def main(argv=None):
     lines.append(f"{'case':34s} {'faithful s':>11s} {'shared s':>10s} {'shared 1T s':>12s} {'reference s':>12s} "
                  f"{'ref/faith':>10s} {'ref/shared':>10s} {'ref/shared1T':>12s}")
     for case, label in (("N4", f"N=4 paper_general, {steps1} instants"), ("N2", f"N={N2} oscillator, {s2} instants"),
-                        ("N3", f"N={N3} oscillator, {s3} instants")):
+                        ("N2x", f"  same, record=('x',)"), ("N3", f"N={N3} oscillator, {s3} instants")):
         r = res[case]
         rf, rs = ratio(case)
         lines.append(f"{label:34s} {r['faithful']:11.4f} {r['shared']:10.4f} {r['shared_1thread']:12.4f} "
@@ -251,6 +257,10 @@ def main(argv=None):
         lines.append(f"shared kernel, N={N2} x {s2} instants, {ft['threads']} thread(s): {ft['fresh']:.4f} s into fresh "
                      f"buffers, {ft['pretouched']:.4f} s into pre-touched ones (first-touch page faults: "
                      f"{ft['fresh'] / ft['pretouched']:.1f}x)")
+    fx = res["first_touch_x"]
+    lines.append(f"shared kernel recording x only, {fx['threads']} thread(s): {fx['fresh']:.4f} s fresh, "
+                 f"{fx['pretouched']:.4f} s pre-touched; state_moments over x (for Trace.resolution_lost): "
+                 f"{fx['moments']:.4f} s")
     tt = res["trace_first_touch"]
     lines.append(f"allocating that trace's NumPy arrays and touching each 4 KiB page once: {tt:.4f} s, so with only "
                  f"this cost C++ / reference would be {res['N2']['reference'] / tt:.1f}")
@@ -263,9 +273,12 @@ def main(argv=None):
     lines.append("targets:")
     rf4, rs4 = ratio("N4")
     rf2, rs2 = ratio("N2")
+    rf2x, rs2x = ratio("N2x")
     tg = {
         "C++ >= 100x reference, N=4 (faithful)": rf4 >= 100, "C++ >= 100x reference, N=4 (shared)": rs4 >= 100,
         f"C++ >= 10x reference, N={N2} (faithful)": rf2 >= 10, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
+        f"C++ >= 10x reference, N={N2}, record=('x',) (faithful)": rf2x >= 10,
+        f"C++ >= 10x reference, N={N2}, record=('x',) (shared)": rs2x >= 10,
         f"shared <= 120 instr/agent-instant ({res['simd']} copy)": ins["sim_shared"] <= 120,
         "shared <= 120 instr/agent-instant (SSE2 baseline copy)": ins["sim_shared_baseline"] <= 120,
         "faithful <= 200 instr/agent-instant": ins["sim_faithful"] <= 200,
@@ -273,7 +286,7 @@ def main(argv=None):
         "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
     }
     for k, v in tg.items():
-        lines.append(f"  {k:55s} {ok(v)}")
+        lines.append(f"  {k:62s} {ok(v)}")
     res["targets"] = tg
     text = "\n".join(lines)
     print(text)
