@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "record_fields"]
+__all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "record_fields", "resolution_lost", "sequential_mean"]
 
 #: Per-agent arrays a simulation may leave out (``simulate(record=...)``):
 #: they are then None in the :class:`Trace`. ``x`` and ``overflow`` and the
@@ -99,11 +99,11 @@ class Trace:
     """
 
     x: np.ndarray
-    xhat: np.ndarray
-    xtilde: np.ndarray
-    u: np.ndarray
+    xhat: np.ndarray | None
+    xtilde: np.ndarray | None
+    u: np.ndarray | None
     theta: np.ndarray
-    z: np.ndarray
+    z: np.ndarray | None
     jammed: np.ndarray
     overflow: np.ndarray
     partial_deliveries: np.ndarray | None = None
