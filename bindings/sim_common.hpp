@@ -35,11 +35,13 @@ struct RecordFields {
   bool xhat = true, xtilde = true, u = true, z = true;
 };
 
-/// `record`: a sequence of names among "xhat", "xtilde", "u", "z" (the
+/// `record`: one name or a sequence of names among "xhat", "xtilde", "u", "z" (the
 /// Python layer validates it first with a friendlier message).
 inline RecordFields record_fields(py::handle record) {
   RecordFields r{false, false, false, false};
-  for (py::handle item : record) {
+  const py::tuple names = py::isinstance<py::str>(record) ? py::make_tuple(record)  // one name
+                                                              : py::tuple(py::reinterpret_borrow<py::object>(record));
+  for (py::handle item : names) {
     const std::string name = py::str(item);
     if (name == "xhat") r.xhat = true;
     else if (name == "xtilde") r.xtilde = true;

@@ -142,6 +142,20 @@ def test_bad_record_is_refused(bad):
         assert e.value.field == "record"
 
 
+def test_core_takes_one_name_or_a_sequence():
+    sc = examples.paper_general().scenario
+    indptr, indices, weights = sc.adjacency_lists()
+    args = (sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R, indptr, indices, weights,
+            sc.x0, 5, np.zeros(6, bool), np.zeros((0, 2)), sc.delta_t)
+    one = _core.simulate_network(*args, record="xhat")
+    assert one["xhat"] is not None and one["z"] is None
+    two = _core.simulate_network(*args, record=["z", "u"])
+    assert two["xhat"] is None and two["z"] is not None and two["u"] is not None
+    with pytest.raises(ConfigError) as e:
+        _core.simulate_network(*args, record=("x",))  # the binding knows the optional fields only
+    assert e.value.field == "record"
+
+
 def test_record_spellings():
     assert record_fields("all") == OPTIONAL_FIELDS
     assert record_fields(None) == OPTIONAL_FIELDS
