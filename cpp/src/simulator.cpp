@@ -1275,12 +1275,12 @@ void moments_rows(const Scalar* x, std::int64_t begin, std::int64_t end, std::in
       for (int r = 0; r < kBlock; ++r) {
         row[r] = x + (k0 + std::min(r, rows - 1)) * N * stride + pass;  // a short block repeats its last row
         for (int c = 0; c < kLanes; ++c) {
-          top[r][c] = bottom[r][c] = row[r][c];
-          sum[r][c] = Scalar(0);
-          any_nan[r][c] = false;
+          // The sum starts at the first element, as np.cumsum does (0 + x would turn −0 into +0).
+          top[r][c] = bottom[r][c] = sum[r][c] = row[r][c];
+          any_nan[r][c] = row[r][c] != row[r][c];
         }
       }
-      for (std::int64_t i = 0; i < N; ++i) {
+      for (std::int64_t i = 1; i < N; ++i) {
         for (int r = 0; r < kBlock; ++r) {
           for (int c = 0; c < kLanes; ++c) {
             const Scalar v = row[r][i * stride + c];

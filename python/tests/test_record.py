@@ -200,12 +200,26 @@ def test_cpp_moments_equal_their_numpy_definition():
             assert np.array_equal(hi, x.max(axis=1)) and np.array_equal(lo, x.min(axis=1))
             for c in range(2):
                 assert mean.dtype == x.dtype
-                assert np.array_equal(mean[:, c], sequential_mean(x[:, :, c]))
+                expected = sequential_mean(x[:, :, c])
+                assert np.array_equal(mean[:, c], expected)
+                assert np.array_equal(np.signbit(mean[:, c]), np.signbit(expected))  # -0 too
             # The order matters: NumPy's mean of one strided component sums
             # pairwise and rounds differently somewhere (else this test could not
             # tell the orders apart).
             if steps == 22 and dtype == "float32":
                 assert not np.array_equal(mean[:, 0], x[:, :, 0].mean(axis=1))
+
+
+def test_cpp_moments_keep_negative_zero():
+    """All-(-0) states: the left-to-right sum starts at the first element (as
+    np.cumsum does), so the mean is -0, not 0 + (-0) = +0."""
+    sc = examples.paper_general().scenario
+    indptr, indices, weights = sc.adjacency_lists()
+    out = _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R,
+                                 indptr, indices, weights, np.full_like(sc.x0, -0.0), 3, np.zeros(4, bool),
+                                 np.zeros((0, 2)), sc.delta_t)
+    mean = out["x_moments"][2]
+    assert np.signbit(mean[0]).all() and np.signbit(sequential_mean(out["x"][:, :, 0])[0])
 
 
 def test_cpp_moments_propagate_nan():
