@@ -25,7 +25,7 @@ import numpy as np
 from .errors import ConfigError
 from .scenario import Scenario
 from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
-from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
+from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
 
 __all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
 
@@ -38,8 +38,7 @@ SUMMARY_FIELDS = ("disagreement0", "disagreement_final", "ratio", "max_index", "
 
 def _disagreement_at(x: np.ndarray) -> float:
     """max |x_i - mean_j x_j| at one instant; the mean is the left-to-right sum / N (as in C++)."""
-    total = np.cumsum(x, axis=0)[-1]  # sequential order, working dtype
-    mean = total / x.dtype.type(x.shape[0])
+    mean = sequential_mean(x.T)  # per component, summed over agents left to right in the working dtype
     return float(np.abs(x - mean).max())
 
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .trace import Trace, float_dtype, record_fields, resolution_lost
+from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolution_lost
 
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
@@ -221,7 +221,7 @@ def _threads(threads) -> int:
 
 
 def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
-         record=("xhat", "xtilde", "u", "z")) -> Trace:
+         record=OPTIONAL_FIELDS) -> Trace:
     from . import _core
 
     indptr, indices, weights = scenario.adjacency_lists()
