@@ -351,13 +351,16 @@ struct FaithfulLoop {
   double link_loss;
   LinkRng* rng;
   /// Per directed link e = (j → i) in delivery order (CSR): the receiver, the
-  /// receiver's slot for j, the sender's index j, and i's decoder copy of x̃_j
-  /// compared after every instant (addresses are stable: nothing is resized).
+  /// sender's packet header in the outbox, where x̃_j and z_j start in a trace
+  /// row (j·n), the receiver's slot for j, and i's decoder copy of x̃_j compared
+  /// after every instant (addresses are stable: nothing is resized). Everything
+  /// a delivery needs is one 32-byte record: no index arithmetic per link.
   struct Edge {
     AgentT* receiver;
-    std::int64_t sender;
-    std::size_t slot;
+    const PacketHeader* header;
+    std::int64_t offset;
     const typename AgentT::State* copy;
+    std::size_t slot;
   };
   const Edge* edges;
   std::int64_t nnz;
@@ -407,7 +410,7 @@ struct FaithfulLoop {
       // The common case: every link delivers (header, indices); one flat loop over the links.
       for (std::int64_t e = indptr[first], end = indptr[last]; e < end; ++e) {
         const Edge& l = edges[e];
-        const Status s = l.receiver->receive_from_slot(l.slot, outbox[l.sender], z_row + l.sender * n);
+        const Status s = l.receiver->receive_from_slot(l.slot, *l.header, z_row + l.offset);
         if (s != Status::ok) {
           if (s == Status::packet_sync_mismatch) ++sync;
           else ++rejected;
@@ -476,7 +479,7 @@ struct FaithfulLoop {
       __m128i equal = _mm_set1_epi8(-1);
       for (std::int64_t e = begin; e < end; ++e) {
         const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(edges[e].copy->data()));
-        const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(xtilde_row + edges[e].sender * n));
+        const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(xtilde_row + edges[e].offset));
         equal = _mm_and_si128(equal, _mm_cmpeq_epi8(held, own));
       }
       if (_mm_movemask_epi8(equal) == 0xFFFF) return;
@@ -484,7 +487,7 @@ struct FaithfulLoop {
 #endif
     std::int64_t differ = 0;
     for (std::int64_t e = begin; e < end; ++e)
-      differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].sender * n) ? 1 : 0;
+      differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].offset) ? 1 : 0;
     copies += differ;
   }
 };
@@ -552,14 +555,15 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   record_zero_counters(out, 0);
   tally_latest(out, 0, 0, N, n);
 
+  std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   using Loop = FaithfulLoop<Scalar, AgentT, typename T::Plant>;
   std::vector<typename Loop::Edge> edges(static_cast<std::size_t>(nnz));
   for (std::int64_t i = 0; i < N; ++i)
     for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
       const std::size_t slot = static_cast<std::size_t>(e - indptr[i]);
-      edges[e] = typename Loop::Edge{&agents[i], indices[e], slot, &agents[i].neighbour(slot).decoder.value()};
+      edges[e] = typename Loop::Edge{&agents[i], &outbox[static_cast<std::size_t>(indices[e])], indices[e] * n,
+                                     &agents[i].neighbour(slot).decoder.value(), slot};
     }
-  std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
                   lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz, outbox.data()};
 

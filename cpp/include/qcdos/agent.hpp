@@ -242,12 +242,24 @@ class Agent {
   // order. Same verdicts as the ordered checks: in the prepared phase step_ ≥ 1,
   // so header.step == step_ makes "repeated" exactly slot.last_step == step_.
   Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
-    if (header.step == step_ && slot.last_step != step_ && header.sync == sync_byte_for_current() &&
-        indices_in_range(indices)) {
-      slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
-      slot.last_step = header.step;
-      ++arrived_count_;
-      return Status::ok;
+    const std::uint32_t step = step_;
+    if (header.step == step && slot.last_step != step && header.sync == sync_byte_for_current()) {
+      if constexpr (StateSize != Eigen::Dynamic) {
+        // Read the indices once into registers: the stores below (int32 and
+        // uint32) could alias them and the header, and would force reloads.
+        const Indices z = Eigen::Map<const Indices>(indices);
+        if (indices_in_range(z.data())) {
+          slot.z = z;
+          slot.last_step = step;
+          ++arrived_count_;
+          return Status::ok;
+        }
+      } else if (indices_in_range(indices)) {  // run-time size: no temporary (no heap)
+        slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
+        slot.last_step = step;
+        ++arrived_count_;
+        return Status::ok;
+      }
     }
     return refuse(slot, header);
   }
