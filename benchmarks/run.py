@@ -60,17 +60,29 @@ def oscillator(N, seed=1):
 
 def wall_times(sc, dos, steps, repeats, with_ref=True, record="all"):
     """Best-of-`repeats` wall times of simulate() per backend/mode; `record` as
-    in simulate (the same for every backend, so that they return the same arrays)."""
+    in simulate (the same for every backend, so that they return the same arrays).
+
+    The backends take turns within every repeat (faithful, shared, shared on one
+    thread, reference, then again), so that a slow phase of this shared machine
+    falls on all of them instead of on whichever was being timed at that moment.
+    """
     from qcdos.simulate import simulate
 
-    out = {"record": record}
-    for mode in ("faithful", "shared"):
-        out[mode] = best_of(lambda: simulate(sc, dos, steps, mode=mode, record=record), repeats)  # threads: every CPU
-    out["shared_1thread"] = best_of(lambda: simulate(sc, dos, steps, mode="shared", threads=1, record=record), repeats)
+    runs = {
+        "faithful": lambda: simulate(sc, dos, steps, mode="faithful", record=record),  # threads: every CPU
+        "shared": lambda: simulate(sc, dos, steps, mode="shared", record=record),
+        "shared_1thread": lambda: simulate(sc, dos, steps, mode="shared", threads=1, record=record),
+    }
+    if with_ref:
+        runs["reference"] = lambda: simulate(sc, dos, steps, backend="reference", record=record)
+    times = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, fn in runs.items():
+            times[name].append(best_of(fn, 1))
+    out = {"record": record, **{name: min(t) for name, t in times.items()}}
+    out["all_times"] = times
     for mode in ("faithful", "shared"):
         out[f"{mode}_threads"] = simulate(sc, None, 1, mode=mode).meta["threads"]
-    if with_ref:
-        out["reference"] = best_of(lambda: simulate(sc, dos, steps, backend="reference", record=record), repeats)
     return out
 
 

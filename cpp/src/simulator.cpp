@@ -1175,8 +1175,11 @@ SimReport validate(const SimProblem& p) {
   if (p.steps < 0 || p.steps >= static_cast<std::int64_t>(std::numeric_limits<std::uint32_t>::max()))
     return bad("steps must be in [0, 2^32 - 1) (the packet's instant counter is 32-bit)");
   if (p.indptr[0] != 0) return bad("indptr[0] must be 0");
-  for (std::int64_t i = 0; i < p.N; ++i) {
+  // All of indptr first: only a non-decreasing indptr bounds every row by
+  // indptr[N], the length of indices and weights (the caller's contract).
+  for (std::int64_t i = 0; i < p.N; ++i)
     if (p.indptr[i + 1] < p.indptr[i]) return bad("indptr must be non-decreasing");
+  for (std::int64_t i = 0; i < p.N; ++i) {
     for (std::int64_t e = p.indptr[i]; e < p.indptr[i + 1]; ++e) {
       const std::int64_t j = p.indices[e];
       if (j < 0 || j >= p.N || j == i) return bad("neighbour index out of range or a self loop");

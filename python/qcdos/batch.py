@@ -17,6 +17,7 @@ independent of the number of runs and of the number of steps.
 
 from __future__ import annotations
 
+import collections.abc
 import numbers
 import sys
 
@@ -75,19 +76,21 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
 
 def _is_mask(obj) -> bool:
     if isinstance(obj, np.ndarray):
-        return obj.ndim == 1
+        return obj.ndim == 1 and obj.dtype != object  # an object array holds one schedule per run
     if isinstance(obj, (list, tuple)):
         return len(obj) > 0 and all(isinstance(b, (bool, np.bool_)) for b in obj)
     return False
 
 
 def _as_list(value, is_single) -> list | None:
-    """None if ``value`` is a single item, else the list of items."""
+    """None if ``value`` is a single item, else the list of items: a list, tuple,
+    range or other sequence, a 1-D array (seeds, an object array of schedules) or
+    the rows of a 2-D array (one mask per row)."""
     if is_single(value):
         return None
-    if isinstance(value, np.ndarray) and value.ndim == 2:
-        return list(value)
-    if isinstance(value, (list, tuple)):
+    if isinstance(value, np.ndarray):
+        return list(value) if value.ndim in (1, 2) else None
+    if isinstance(value, collections.abc.Sequence) and not isinstance(value, (str, bytes)):
         return list(value)
     return None
 
@@ -103,12 +106,14 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     scenarios : Scenario or sequence of Scenario
         One scenario (shared by every run) or one per run.
     dos : DosSchedule, boolean mask, None, or a sequence of these
-        One attacker for every run, or one per run (a list of schedules/masks
-        /None, or a 2-D boolean array with one mask per row).
+        One attacker for every run, or one per run (a list, tuple or 1-D object
+        array of schedules/masks/None, or a 2-D boolean array with one mask per
+        row; a 1-D boolean array is one mask).
     steps : int
         Instants after k = 0 (the same for every run).
     seeds : int or sequence of int
-        Per-link loss seed(s), as in :func:`qcdos.simulate.simulate`.
+        Per-link loss seed(s), as in :func:`qcdos.simulate.simulate`: one for
+        every run, or one per run (a list, tuple, range or 1-D integer array).
     mode, link_loss, dtype, wire, storage
         As in :func:`qcdos.simulate.simulate`, common to every run.
     summary : bool
@@ -179,6 +184,8 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     for r, s in enumerate(scen_list):
         if not isinstance(s, Scenario):
             raise ConfigError("scenarios", f"run {r}: expected a Scenario, got {type(s).__name__}")
+    for s in {id(s): s for s in scen_list}.values():  # once per distinct scenario
+        s.check_precision(dt_)
     for r, s in enumerate(seed_list):
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not 0 <= s < 2**64:
             raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")

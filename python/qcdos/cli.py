@@ -132,10 +132,12 @@ def _cmd_reproduce(args) -> int:
 
 
 def _title(ex, rep):
+    # The report is JSON-ready: non-finite floats arrive as the strings "nan"/"inf".
+    g = lambda v, spec: format(v, spec) if isinstance(v, (int, float)) else str(v)  # noqa: E731
     o, d = rep["outcome"], rep["dos"]
-    return (f"{ex.name}: n={d['n']}, |Ξ|={d['jammed_time']:.3g} s, level {d['level']:.3g}, "
+    return (f"{ex.name}: n={d['n']}, |Ξ|={g(d['jammed_time'], '.3g')} s, level {g(d['level'], '.3g')}, "
             f"{d['jammed_instants']}/{d['steps']} instants jammed; final/initial max|δ| = "
-            f"{o['disagreement_ratio']:.2g}")
+            f"{g(o['disagreement_ratio'], '.2g')}")
 
 
 def _cmd_run(args) -> int:

@@ -7,7 +7,10 @@ imported only when a function is called, and a missing install raises
 :class:`PlotUnavailableError` with that hint.
 
 Panels share the time axis (time [s], instant k at kΔ). DoS intervals of the
-schedule are shaded gray in every panel; θ(k) is on a log scale. Q̂_i(k) is the
+schedule are shaded gray in every panel (``dos``: a schedule, the boolean mask
+over instants that ``simulate`` also accepts, or None); θ(k) is on a log scale.
+Values that are non-finite or beyond 1e200 (a diverged run) are left out of the
+drawing, and the first panel says so. Q̂_i(k) is the
 value agent i's encoder produced at instant k, 2σ·z_i(k) (with σ = 0.5 it equals
 the index z); at jammed instants it is not delivered and drawn as a hollow marker.
 """
@@ -31,6 +34,28 @@ def _figure_class():
     except ImportError as exc:
         raise PlotUnavailableError(_HINT) from exc
     return Figure
+
+
+def _schedule(dos, delta_t):
+    """``dos`` as simulate() accepts it: None, a schedule, or a boolean mask over instants."""
+    if dos is None or hasattr(dos, "intervals"):
+        return dos
+    from .dos import DosSchedule
+
+    return DosSchedule.from_steps(dos, delta_t)
+
+
+# Log axes cannot place ticks near the float range's end (decades past it
+# overflow), and non-finite values have no place on any axis: such values are
+# left out of the drawing and the figure says so (see _finish).
+_PLOT_LIMIT = 1e200
+
+
+def _drawable(values):
+    v = np.array(values, dtype=np.float64)
+    bad = ~np.isfinite(v) | (np.abs(v) > _PLOT_LIMIT)
+    v[bad] = np.nan
+    return v, bool(bad.any())
 
 
 def _shade(ax, dos, horizon, label=True):
@@ -95,9 +120,17 @@ def _base(nrows, height=1.9, width=7.0):
     return fig, np.atleast_1d(axes)
 
 
-def _finish(fig, axes, trace, dos, title):
+def _finish(fig, axes, trace, dos, title, clipped=False):
     horizon = trace.time[-1]
+    dos = _schedule(dos, trace.delta_t)
+    if clipped:
+        axes[0].text(0.01, 0.02, f"values that are non-finite or beyond {_PLOT_LIMIT:.0e} are not drawn",
+                     transform=axes[0].transAxes, fontsize=7, color="firebrick")
     for ax in axes:
+        if ax.get_yscale() == "log":  # the log locator's ticks reach decades beyond the top limit
+            lo, hi = ax.get_ylim()
+            if hi > _PLOT_LIMIT:
+                ax.set_ylim(lo, _PLOT_LIMIT)
         _shade(ax, dos, horizon, label=ax is axes[0])
         ax.grid(True, lw=0.3, alpha=0.5)
         ax.set_xlim(0, horizon)
@@ -118,7 +151,7 @@ def figure_general(trace, scenario, dos=None, title=None):
     N = trace.x.shape[1]
     colors = _agent_colors(N)
     fig, axes = _base(n + 1 + n)
-    delta = trace.delta
+    delta, clipped = _drawable(trace.delta)
     for c in range(n):
         ax = axes[c]
         for i in range(N):
@@ -129,7 +162,7 @@ def figure_general(trace, scenario, dos=None, title=None):
     for c in range(n):
         _qhat_panel(axes[n + 1 + c], trace, scenario.sigma, scenario.R, c, colors,
                     rf"$\hat Q_i^{{{c + 1}}}(k)$" if n > 1 else r"$\hat Q_i(k)$")
-    _finish(fig, axes, trace, dos, title)
+    _finish(fig, axes, trace, dos, title, clipped)
     _legend(axes[0], N, dos is not None)
     return fig
 
@@ -140,14 +173,14 @@ def figure_scalar(trace, scenario, dos=None, title=None):
     N = trace.x.shape[1]
     colors = _agent_colors(N)
     fig, axes = _base(3)
-    d = np.abs(trace.delta[:, :, 0])
+    d, clipped = _drawable(np.abs(trace.delta[:, :, 0]))
     for i in range(N):
         axes[0].semilogy(trace.time, np.where(d[:, i] > 0, d[:, i], np.nan), color=colors[i], lw=1.1,
                          label=f"agent {i + 1}" if N <= 10 else None)
     axes[0].set_ylabel(r"$|\delta_i(k)|$")
     _theta_panel(axes[1], trace)
     _qhat_panel(axes[2], trace, scenario.sigma, scenario.R, 0, colors, r"$\hat Q_i(k)$")
-    _finish(fig, axes, trace, dos, title)
+    _finish(fig, axes, trace, dos, title, clipped)
     _legend(axes[0], N, dos is not None)
     return fig
 
@@ -164,7 +197,8 @@ def figure_run(trace, scenario, dos=None, title=None):
     if n <= 3:
         return figure_general(trace, scenario, dos, title)
     fig, axes = _base(3)
-    axes[0].semilogy(trace.time, trace.disagreement(), color="k", lw=1.1)
+    d, clipped = _drawable(trace.disagreement())
+    axes[0].semilogy(trace.time, d, color="k", lw=1.1)
     axes[0].set_ylabel(r"$\max_i \|\delta_i(k)\|_\infty$")
     _theta_panel(axes[1], trace)
     trace.require("z")
@@ -172,4 +206,4 @@ def figure_run(trace, scenario, dos=None, title=None):
     axes[2].step(trace.time[1:], q, where="post", color="k", lw=1.0)
     axes[2].axhline(2.0 * scenario.sigma * scenario.R, color="k", ls=":", lw=0.8)
     axes[2].set_ylabel(r"$\max_i |\hat Q_i(k)|$")
-    return _finish(fig, axes, trace, dos, title)
+    return _finish(fig, axes, trace, dos, title, clipped)

@@ -325,17 +325,11 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     C = scenario.C.astype(dt_)
     F = None if scenario.F is None else scenario.F.astype(dt_)
     g1, g2 = dt(scenario.gamma1), dt(scenario.gamma2)
+    scenario.check_precision(dt_)  # the firmware's rules in the working type, as the C++ backend applies them
     tiny = dt(np.finfo(dt_).tiny)
     huge = dt(1) / tiny  # the firmware's clamp; finite in both dtypes
-    with np.errstate(over="ignore", under="ignore"):
-        sigma = dt(scenario.sigma)
-        theta0 = dt(scenario.theta0)
-        range_ = dt(2 * scenario.R + 1) * sigma
-    if not (tiny <= theta0 <= huge):
-        raise ConfigError("theta0", f"{scenario.theta0!r} is outside [{tiny}, {huge}] in {dt_}")
-    if not (sigma > 0 and np.isfinite(range_)):
-        raise ConfigError("sigma", f"{scenario.sigma!r} with R={scenario.R}: (2R+1)*sigma is not a "
-                                   f"positive finite {dt_}")
+    sigma = dt(scenario.sigma)
+    theta0 = dt(scenario.theta0)
     two_sigma = dt(2) * sigma
     coupling = _Coupling(scenario, dt_)
 

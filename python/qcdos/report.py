@@ -86,15 +86,22 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     last_resolved = int(resolved_idx[-1]) if resolved_idx.size else None
     last_resolved_ratio = (float(d[last_resolved]) / d0 if last_resolved is not None and d0 > 0
                            else float("nan"))
-    finite = bool(np.all(np.isfinite(trace.x)))
+    finite_at = np.isfinite(trace.x).all(axis=(1, 2))
+    finite = bool(finite_at.all())
+    nonfinite_from = None if finite else int(np.flatnonzero(~finite_at)[0])
+    # Every agent holds bitwise the same state at every instant (the network
+    # starts at consensus and the identical updates keep it there): delta is
+    # exactly 0, the ratio 0/0 is undefined, and the resolution flags (which
+    # compare a 0 spread with the rounding of the mean) say nothing.
+    identical = bool(finite and np.array_equal(trace.x, np.broadcast_to(trace.x[:, :1, :], trace.x.shape)))
     trace.require("z")
     zmax = int(np.abs(trace.z).max())
     ovf = np.asarray(trace.overflow, bool)
     ovf_instants = np.flatnonzero(ovf.any(axis=1))
     bits = int(math.ceil(math.log2(2 * sc.R + 1)))
-    consensus = bool(finite and not lost and ratio <= CONSENSUS_RATIO)
+    consensus = bool(identical or (finite and not lost and ratio <= CONSENSUS_RATIO))
     # A final ratio made of rounding noise is no evidence of divergence either.
-    diverged = bool((not finite) or (not final_lost and ratio > 1.0))
+    diverged = bool((not finite) or (not identical and not final_lost and ratio > 1.0))
 
     rho_A = float(np.max(np.abs(np.linalg.eigvals(sc.A))))
     lam = np.linalg.eigvalsh(sc.laplacian.toarray() if hasattr(sc.laplacian, "toarray") else sc.laplacian)
@@ -130,7 +137,8 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
         },
         "outcome": {
             "initial_disagreement": d0, "final_disagreement": dT, "disagreement_ratio": ratio,
-            "consensus": consensus, "diverged": diverged, "resolution_lost": lost,
+            "consensus": consensus, "diverged": diverged, "identical_states": identical,
+            "nonfinite_from": nonfinite_from, "resolution_lost": lost,
             "final_resolution_lost": final_lost,
             "resolution_lost_instants": int(lost_idx.size),
             "resolution_lost_from": int(lost_idx[0]) if lost_idx.size else None,
@@ -167,7 +175,13 @@ def _verdict(rep) -> list[str]:
     o, u, dos, des = rep["outcome"], rep["unquantized"], rep["dos"], rep.get("design", {})
     out = []
     final_lost = o.get("final_resolution_lost", False)
-    if o["consensus"]:
+    if o.get("identical_states"):
+        out.append("Consensus holds throughout: every agent has bitwise the same state at every instant "
+                   "(max|delta| = 0; the final/initial ratio 0/0 is undefined).")
+    elif o.get("nonfinite_from") is not None:
+        out.append(f"Consensus FAILED: the state became non-finite (inf or NaN) at instant k = "
+                   f"{o['nonfinite_from']}.")
+    elif o["consensus"]:
         out.append(f"Consensus reached: max|delta| fell to {o['disagreement_ratio']:.3g} of its initial value "
                    f"(threshold {CONSENSUS_RATIO:g}).")
     elif final_lost and not o["diverged"]:
@@ -182,7 +196,7 @@ def _verdict(rep) -> list[str]:
     else:
         out.append(f"Consensus not reached within the horizon: max|delta| is {o['disagreement_ratio']:.3g} "
                    f"of its initial value (threshold {CONSENSUS_RATIO:g}).")
-    if o["resolution_lost"] and not final_lost:
+    if o["resolution_lost"] and not final_lost and not o.get("identical_states"):
         out.append(f"Float resolution of delta = x - mean(x) was lost at {o.get('resolution_lost_instants', '?')} "
                    f"instant(s) (first k = {o.get('resolution_lost_from')}); disagreement values there are "
                    "rounding noise (the final instant is resolved).")
@@ -196,8 +210,7 @@ def _verdict(rep) -> list[str]:
                    f"-ln rho(J)/(ln rho(A) - ln rho(J)) = {cf:.4f}; predicted factor rho(J)^S rho(A)^U = "
                    f"{u['rho_J']:.4g}^{u['successful']} * {u['rho_A']:.4g}^{u['jammed']} = "
                    f"{u['predicted_factor']:.3g}" + ("" if u["exact_per_mode"] else " (spectral-radius estimate)")
-                   + f"; measured {o['disagreement_ratio']:.3g}"
-                   + (" (rounding noise: final instant not resolved)." if final_lost else "."))
+                   + _measured(o))
     out.append(f"Quantizer: largest |index| {o['max_abs_index']} of R = {o['R']}, {o['overflow_count']} "
                f"overflow(s), {o['bits_per_transmission']} bits per transmission.")
     if "R_below_theorem1_factor" in des:
@@ -209,6 +222,16 @@ def _verdict(rep) -> list[str]:
         out.append(f"DoS level {dos['level']:.4g} is {rel} the theoretical sufficient bound {bound:.4g} "
                    + ("((67), Prop. 2)." if des.get("route") == "proposition2" else "((DoS bound), Thm 1)."))
     return out
+
+
+def _measured(o) -> str:
+    """The measured final/initial ratio, for the instant-count sentence of the verdict."""
+    if o.get("identical_states"):
+        return "; measured: no disagreement at all (identical states)."
+    if o.get("nonfinite_from") is not None:
+        return "; measured: none (the state became non-finite)."
+    note = " (rounding noise: final instant not resolved)." if o.get("final_resolution_lost") else "."
+    return f"; measured {o['disagreement_ratio']:.3g}" + note
 
 
 def _g3(v):

@@ -196,6 +196,45 @@ class Scenario:
             raise ConfigError("R", f"expected an integer in [1, 2^23 - 1], got {self.R!r}")
         set_("R", int(R))
 
+    def check_precision(self, dtype) -> None:
+        """Raise :class:`ConfigError` naming the first parameter the working float type cannot hold.
+
+        The scenario is validated in float64; a simulation in ``dtype`` (float32,
+        say) rounds its parameters first, and the firmware (``AgentModel::configure``)
+        then needs, in that type: finite matrices, ``tiny <= theta0 <= 1/tiny``,
+        ``sigma`` normal with ``(2R+1)·sigma`` finite, ``0 < gamma1 < 1`` and
+        ``gamma2 > 0`` (``tiny``: the smallest normal number). Both backends
+        apply these rules before they start, so they accept and refuse the same
+        scenarios with the same message.
+
+        Parameters
+        ----------
+        dtype : numpy.dtype or type
+            float64 or float32.
+        """
+        dt_ = np.dtype(dtype)
+        t = dt_.type
+        tiny = t(np.finfo(dt_).tiny)
+        huge = t(1) / tiny
+        with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+            for name in ("A", "B", "C", "F", "K"):
+                m = getattr(self, name)
+                if m is not None and not np.all(np.isfinite(np.asarray(m, dtype=np.float64).astype(dt_))):
+                    raise ConfigError(name, f"has entries beyond the range of {dt_.name}")
+            theta0, sigma, g1, g2 = t(self.theta0), t(self.sigma), t(self.gamma1), t(self.gamma2)
+            levels_range = t(2 * self.R + 1) * sigma
+        g = lambda v: f"{float(v):.8g}"  # noqa: E731 - the working-type value, printed plainly
+        if not (tiny <= theta0 <= huge):
+            raise ConfigError("theta0", f"{self.theta0!r} is {g(theta0)} in {dt_.name}, outside "
+                                        f"[{g(tiny)}, {g(huge)}] (the zoom's clamps)")
+        if not (sigma >= tiny and np.isfinite(levels_range)):
+            raise ConfigError("sigma", f"{self.sigma!r} with R={self.R}: sigma must be a normal {dt_.name} "
+                                       f"(>= {g(tiny)}) and (2R+1)*sigma finite in {dt_.name}")
+        if not (t(0) < g1 < t(1)):
+            raise ConfigError("gamma1", f"{self.gamma1!r} is {g(g1)} in {dt_.name}; 0 < gamma1 < 1 is needed")
+        if not g2 > t(0):
+            raise ConfigError("gamma2", f"{self.gamma2!r} is {g(g2)} in {dt_.name}; gamma2 > 0 is needed")
+
     # Sizes -------------------------------------------------------------------
     @property
     def n(self) -> int:

@@ -178,6 +178,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
+    scenario.check_precision(dt_)
     threads = _threads(threads)
     record = record_fields(record)
     mask, intervals = _dos(dos, steps, scenario.delta_t)

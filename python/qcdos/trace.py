@@ -145,6 +145,9 @@ class Trace:
         from .errors import ConfigError
 
         for name in names:
+            if name not in ("x", "overflow") + OPTIONAL_FIELDS:
+                raise ConfigError("record", f"unknown per-agent array {name!r}; the arrays are "
+                                            f"{('x',) + OPTIONAL_FIELDS + ('overflow',)}")
             if getattr(self, name) is None:
                 raise ConfigError("record", f"this trace was simulated without {name!r}; simulate with "
                                             f"record='all' or a record that includes {name!r}")
@@ -249,6 +252,9 @@ def _meta_json(meta: dict) -> str:
         raise TypeError(f"not JSON-serialisable: {type(v).__name__}")
 
     for key, value in meta.items():
+        if not (key is None or isinstance(key, (str, int, float, bool))):
+            raise TypeError(f"Trace.meta key {key!r} cannot be saved to npz: JSON keys are str, int, float, "
+                            f"bool or None, not {type(key).__name__}")
         try:
             json.dumps(value, default=convert)
         except TypeError as exc:
