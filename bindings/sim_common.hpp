@@ -39,6 +39,9 @@ struct RecordFields {
 /// Python layer validates it first with a friendlier message).
 inline RecordFields record_fields(py::handle record) {
   RecordFields r{false, false, false, false};
+  if (!py::isinstance<py::str>(record) && !py::isinstance<py::iterable>(record))
+    raise_config("record", "expected a field name or a sequence of names, got " +
+                               std::string(py::str(py::type::of(record).attr("__name__"))));
   const py::tuple names = py::isinstance<py::str>(record) ? py::make_tuple(record)  // one name
                                                               : py::tuple(py::reinterpret_borrow<py::object>(record));
   for (py::handle item : names) {
@@ -47,7 +50,8 @@ inline RecordFields record_fields(py::handle record) {
     else if (name == "xtilde") r.xtilde = true;
     else if (name == "u") r.u = true;
     else if (name == "z") r.z = true;
-    else raise_config("record", "unknown field '" + name + "' (expected 'xhat', 'xtilde', 'u', 'z')");
+    else if (name != "x" && name != "overflow")  // always recorded, as qcdos.trace.record_fields accepts them
+      raise_config("record", "unknown field '" + name + "' (expected 'x', 'xhat', 'xtilde', 'u', 'z', 'overflow')");
   }
   return r;
 }

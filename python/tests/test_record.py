@@ -151,9 +151,12 @@ def test_core_takes_one_name_or_a_sequence():
     assert one["xhat"] is not None and one["z"] is None
     two = _core.simulate_network(*args, record=["z", "u"])
     assert two["xhat"] is None and two["z"] is not None and two["u"] is not None
-    with pytest.raises(ConfigError) as e:
-        _core.simulate_network(*args, record=("x",))  # the binding knows the optional fields only
-    assert e.value.field == "record"
+    only_x = _core.simulate_network(*args, record=("x", "overflow"))  # always recorded: accepted, no-ops
+    assert all(only_x[f] is None for f in ("xhat", "xtilde", "u", "z")) and only_x["x"] is not None
+    for bad in (("x", "y"), None, 5):
+        with pytest.raises(ConfigError) as e:
+            _core.simulate_network(*args, record=bad)
+        assert e.value.field == "record"
 
 
 def test_record_spellings():
