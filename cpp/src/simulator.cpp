@@ -370,18 +370,63 @@ struct FaithfulLoop {
   /// miss per link, the former stays in cache.
   PacketHeader* outbox;
 
-  // Every phase takes a range of agents [first, last): the receivers for
-  // deliver() and for the copy check (links are in receiver order, CSR).
-  QCDOS_HOST_NOINLINE PhaseError sample(std::int64_t first, std::int64_t last, bool* overflow_row,
-                                        std::int32_t* z_row, std::int64_t& failed_at) const {
+  // Two passes over the agents per instant, each over a range [first, last)
+  // (links are in receiver order, CSR, so a receiver's links are its own):
+  //   open(k):  the copy check of instant k−1, then sample, observe, encode,
+  //             transmit for instant k;
+  //   close(k): deliveries to the agent, finish, record.
+  // The work per agent is the same as in separate phases; fusing them reads
+  // each Agent object twice per instant instead of five times, which is what
+  // bounds this mode once the agents no longer fit in the cache (N = 10^4:
+  // 4.5 MB of Agent objects).
+
+  /// Instant k's deliveries to agent i: every link j → i in slot order.
+  QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, std::int64_t& sync,
+                                      std::int64_t& rejected) const {
+    const std::int64_t begin = indptr[i], end = indptr[i + 1];
+    if (!wire_bytes && !lossy) {
+      // The common case: every link delivers (header, indices).
+      for (std::int64_t e = begin; e < end; ++e) {
+        const Edge& l = edges[e];
+        const Status s = l.receiver->receive_from_slot(l.slot, *l.header, z_row + l.offset);
+        if (s != Status::ok) {
+          if (s == Status::packet_sync_mismatch) ++sync;
+          else ++rejected;
+        }
+      }
+      return;
+    }
+    AgentT& a = agents[i];
+    for (std::int64_t e = begin; e < end; ++e) {
+      if (lossy && rng->next() < link_loss) continue;  // one thread only (the draws are in link order)
+      const std::int64_t j = indices[e];
+      const Status s = wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
+                                  : a.receive_from_slot(static_cast<std::size_t>(e - begin), outbox[j], z_row + j * n);
+      if (s == Status::packet_sync_mismatch) ++sync;
+      else if (s != Status::ok) ++rejected;
+    }
+  }
+
+  /// Instant k−1's check for receivers in [first, last) (when `check_previous`:
+  /// k ≥ 2; see check()), then instant k's sample, observe, encode, transmit.
+  QCDOS_HOST_NOINLINE PhaseError open(std::int64_t first, std::int64_t last, bool check_previous,
+                                      const Scalar* xtilde_previous, Scalar theta0, std::int64_t& copies,
+                                      std::int64_t& theta_mismatches, bool* overflow_row, std::int32_t* z_row,
+                                      std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
     Plant* const plants = this->plants;
     PacketHeader* const outbox = this->outbox;
     const Eigen::Index n = this->n;
     const bool wire_bytes = this->wire_bytes;
+    CopyCheck check(xtilde_previous);
+    std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
       AgentT& a = agents[i];
+      if (check_previous) {
+        mismatched_theta += a.theta() != theta0 ? 1 : 0;
+        check.links(edges + indptr[i], edges + indptr[i + 1]);
+      }
 #ifdef QCDOS_TEST_FAULT_INJECTION
       if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant)
         return PhaseError{"prepare", Status::invalid_argument};
@@ -399,97 +444,97 @@ struct FaithfulLoop {
         if (s != Status::ok) return PhaseError{"write_packet", s};
       }
     }
+    if (check_previous) {
+      theta_mismatches += mismatched_theta;
+      copies += check.mismatches(edges + indptr[first], edges + indptr[last]);
+    }
     return PhaseError{};
   }
 
-  QCDOS_HOST_NOINLINE void deliver(std::int64_t first, std::int64_t last, const std::int32_t* z_row, std::int64_t& sync,
-                                   std::int64_t& rejected) const {
-    const bool by_bytes = wire_bytes, drops = lossy;
-    const double loss = link_loss;
-    if (!by_bytes && !drops) {
-      // The common case: every link delivers (header, indices); one flat loop over the links.
-      for (std::int64_t e = indptr[first], end = indptr[last]; e < end; ++e) {
-        const Edge& l = edges[e];
-        const Status s = l.receiver->receive_from_slot(l.slot, *l.header, z_row + l.offset);
-        if (s != Status::ok) {
-          if (s == Status::packet_sync_mismatch) ++sync;
-          else ++rejected;
-        }
-      }
-      return;
-    }
-    for (std::int64_t i = first; i < last; ++i) {
-      AgentT& a = agents[i];
-      for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
-        if (drops && rng->next() < loss) continue;  // one thread only (the draws are in link order)
-        const std::int64_t j = indices[e];
-        const Status s = by_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
-                                  : a.receive_from_slot(static_cast<std::size_t>(e - indptr[i]), outbox[j], z_row + j * n);
-        if (s == Status::packet_sync_mismatch) ++sync;
-        else if (s != Status::ok) ++rejected;
-      }
-    }
-  }
-
+  /// Instant k for agents in [first, last): deliveries (unless jammed), finish,
+  /// and the trace rows of instant k (`now`, row 0; z was recorded in open()).
   template <class Input>
-  QCDOS_HOST_NOINLINE PhaseError finish(std::int64_t first, std::int64_t last, Input& u_scratch, std::int64_t& partial,
-                                        std::int64_t& failed_at) const {
+  QCDOS_HOST_NOINLINE PhaseError close(std::int64_t first, std::int64_t last, bool deliveries,
+                                       const SimOutputs<Scalar>& now, Input& u_scratch, std::int64_t& sync,
+                                       std::int64_t& rejected, std::int64_t& partial, std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
+    Plant* const plants = this->plants;
+    const Eigen::Index n = this->n, w = this->w;
+    // Locals: stores to the output arrays could otherwise alias these pointers.
+    const std::int32_t* const z_row = now.z;
+    Scalar* const out_x = now.x;
+    Scalar* const out_xhat = now.xhat;
+    Scalar* const out_xtilde = now.xtilde;
+    Scalar* const out_u = now.u;
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
-      const Status s = agents[i].finish(u_scratch);
+      if (deliveries) deliver_to(i, z_row, sync, rejected);
+      AgentT& a = agents[i];
+      const Status s = a.finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
       else if (is_error(s)) return PhaseError{"finish", s};
+      put(out_x + i * n, plants[i].state());
+      put(out_xhat + i * n, a.estimate());
+      put(out_xtilde + i * n, a.own_decoded());
+      put(out_u + i * w, a.input());
     }
     return PhaseError{};
   }
 
-  QCDOS_HOST_NOINLINE void record(std::int64_t first, std::int64_t last, const SimOutputs<Scalar>& out,
-                                  std::int64_t row) const {
-    // Locals: stores to the output arrays could otherwise alias these pointers.
-    Scalar* const out_x = out.x;
-    Scalar* const out_xhat = out.xhat;
-    Scalar* const out_xtilde = out.xtilde;
-    Scalar* const out_u = out.u;
-    for (std::int64_t i = first; i < last; ++i) {
-      const AgentT& a = agents[i];
-      put(out_x + (row + i) * n, plants[i].state());
-      put(out_xhat + (row + i) * n, a.estimate());
-      put(out_xtilde + (row + i) * n, a.own_decoded());
-      put(out_u + (row + i) * w, a.input());  // (z was recorded when the packet was prepared)
-    }
-  }
-
-  /// After every agent's record(): every decoder copy held by a receiver in
-  /// [first, last) against its sender's own copy (the compact x̃ row), and the
-  /// receivers' θ against agent 0's.
-  QCDOS_HOST_NOINLINE void check(std::int64_t first, std::int64_t last, const SimOutputs<Scalar>& out, std::int64_t row,
-                                 Scalar theta0, std::int64_t& copies, std::int64_t& theta_mismatches) const {
+  /// The check of the last instant (no open() follows it).
+  QCDOS_HOST_NOINLINE void check(std::int64_t first, std::int64_t last, const Scalar* xtilde_row, Scalar theta0,
+                                 std::int64_t& copies, std::int64_t& theta_mismatches) const {
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) mismatched_theta += agents[i].theta() != theta0 ? 1 : 0;
     theta_mismatches += mismatched_theta;
-    const Scalar* const xtilde_row = out.xtilde + row * n;
-    const std::int64_t begin = indptr[first], end = indptr[last];
-#if QCDOS_QUANTIZER_SSE2
-    using State = typename AgentT::State;
-    if constexpr (State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16) {
-      // Two doubles per copy: AND the byte-equality masks of all the range's
-      // links and count per link only if some copy differs (which the paper's
-      // global DoS never causes: only per-link loss or a partial delivery do).
-      __m128i equal = _mm_set1_epi8(-1);
-      for (std::int64_t e = begin; e < end; ++e) {
-        const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(edges[e].copy->data()));
-        const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(xtilde_row + edges[e].offset));
-        equal = _mm_and_si128(equal, _mm_cmpeq_epi8(held, own));
-      }
-      if (_mm_movemask_epi8(equal) == 0xFFFF) return;
-    }
-#endif
-    std::int64_t differ = 0;
-    for (std::int64_t e = begin; e < end; ++e)
-      differ += bitwise_differ(*edges[e].copy, xtilde_row + edges[e].offset) ? 1 : 0;
-    copies += differ;
+    CopyCheck check(xtilde_row);
+    check.links(edges + indptr[first], edges + indptr[last]);
+    copies += check.mismatches(edges + indptr[first], edges + indptr[last]);
   }
+
+  /// Every decoder copy a receiver holds of x̃_j against the sender's own copy
+  /// (the recorded x̃ row of the same instant), bit for bit, and the receivers'
+  /// θ against agent 0's: after all agents closed the instant.
+  class CopyCheck {
+   public:
+    explicit CopyCheck(const Scalar* xtilde_row) noexcept : row_(xtilde_row) {}
+    /// Looks at links [begin, end).
+    QCDOS_ALWAYS_INLINE void links(const Edge* begin, const Edge* end) noexcept {
+#if QCDOS_QUANTIZER_SSE2
+      if constexpr (kTwoDoubles) {
+        // AND the byte-equality masks of all links; mismatches() counts per
+        // link only if some copy differs (which the paper's global DoS never
+        // causes: only per-link loss or a partial delivery do).
+        for (const Edge* e = begin; e != end; ++e) {
+          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(e->copy->data()));
+          const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + e->offset));
+          equal_ = _mm_and_si128(equal_, _mm_cmpeq_epi8(held, own));
+        }
+        return;
+      }
+#endif
+      (void)begin;
+      (void)end;
+    }
+    /// The number of links in [begin, end) whose copies differ (links() saw them all).
+    std::int64_t mismatches(const Edge* begin, const Edge* end) const noexcept {
+#if QCDOS_QUANTIZER_SSE2
+      if constexpr (kTwoDoubles)
+        if (_mm_movemask_epi8(equal_) == 0xFFFF) return 0;
+#endif
+      std::int64_t differ = 0;
+      for (const Edge* e = begin; e != end; ++e) differ += bitwise_differ(*e->copy, row_ + e->offset) ? 1 : 0;
+      return differ;
+    }
+
+   private:
+    using State = typename AgentT::State;
+    static constexpr bool kTwoDoubles = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
+    const Scalar* row_;
+#if QCDOS_QUANTIZER_SSE2
+    __m128i equal_ = _mm_set1_epi8(-1);
+#endif
+  };
 };
 
 template <class Scalar, int N_, int W_, int V_, int MaxNb>
@@ -576,8 +621,8 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
   rep.dos_events = tl.processed();
 
   // Threads: contiguous agent ranges, at least 512 agents each, two barriers
-  // per instant (after sampling, which the deliveries read; after recording,
-  // which the copy check reads). Not with per-link loss (its random draws are
+  // per instant (after open(), whose packets the deliveries read; after
+  // close(), whose recorded x̃ row and θ the next open()'s check reads). Not with per-link loss (its random draws are
   // taken in link order) nor with summary recording (one reused row).
   int team = 1;
   if (!lossy && !out.latest_only)
@@ -608,28 +653,32 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
     auto stop_after_phase = [&](bool failed_here) {
       return team > 1 ? barrier.arrive_and_wait_any(failed_here) : failed_here;
     };
+    Scalar theta0 = agents[0].theta();  // θ(k−1) as agent 0 holds it, for the check of instant k−1
     for (std::int64_t k = 1; k <= steps; ++k) {
       const SimOutputs<Scalar> now = out.at(k, N, n, w);  // the rows that hold instant k
+      // (x̃ of instant k−1 is still in its row: rows that cycle are reused two instants later)
+      const Scalar* const xtilde_previous = out.at(k - 1, N, n, w).xtilde;
       std::int64_t at = -1;
-      // 2. sample, observe, encode, transmit.
-      PhaseError err = loop.sample(first, last, now.overflow, now.z, at);
+      // 5. the check of k−1 (every decoder copy must equal the sender's own copy, bit for bit);
+      // 2. sample, observe, encode, transmit for k.
+      PhaseError err = loop.open(first, last, k >= 2, xtilde_previous, theta0, tally.copies[k - 1],
+                                 tally.theta_mismatches, now.overflow, now.z, at);
       if (err.what != nullptr) fail(err, at, k);
       if (stop_after_phase(err.what != nullptr)) return;
       // 3. deliveries, 4. close the instant, 5. record (the receiver's own agents only).
-      if (jams[k] == 0) loop.deliver(first, last, now.z, tally.sync[k], tally.rejected);
-      err = loop.finish(first, last, u_scratches[t], tally.partial[k], at);
+      err = loop.close(first, last, jams[k] == 0, now, u_scratches[t], tally.sync[k], tally.rejected,
+                       tally.partial[k], at);
       if (err.what != nullptr) fail(err, at, k);
-      loop.record(first, last, now, 0);
       tally_latest(now, k, 0, N, n);  // summary recording: one thread only (see above)
       if (stop_after_phase(err.what != nullptr)) return;
-      // Every decoder copy must equal the sender's own copy, bit for bit.
-      const Scalar theta0 = agents[0].theta();
-      loop.check(first, last, now, 0, theta0, tally.copies[k], tally.theta_mismatches);
+      theta0 = agents[0].theta();
       if (t == 0) {
         out.theta[k] = theta0;
         if (rep.zoom_guard_from < 0 && agents[0].zoom().guard_engaged()) rep.zoom_guard_from = k;
       }
     }
+    if (steps >= 1)
+      loop.check(first, last, out.at(steps, N, n, w).xtilde, theta0, tally.copies[steps], tally.theta_mismatches);
   };
   run_on_team(team, instants);
   rep.threads = team;
