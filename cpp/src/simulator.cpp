@@ -350,20 +350,10 @@ struct FaithfulLoop {
   bool lossy;
   double link_loss;
   LinkRng* rng;
-  /// Per directed link e = (j → i) in delivery order (CSR): the receiver, the
-  /// sender's packet header in the outbox, where x̃_j and z_j start in a trace
-  /// row (j·n), the receiver's slot for j, and i's decoder copy of x̃_j compared
-  /// after every instant (addresses are stable: nothing is resized). Everything
-  /// a delivery needs is one 32-byte record: no index arithmetic per link.
-  struct Edge {
-    AgentT* receiver;
-    const PacketHeader* header;
-    std::int64_t offset;
-    const typename AgentT::State* copy;
-    std::size_t slot;
-  };
-  const Edge* edges;
-  std::int64_t nnz;
+  /// n as a compile-time constant where it is one (no load and multiplication
+  /// per link for the sender's row offset j·n).
+  static constexpr Eigen::Index kStateSize = AgentT::State::SizeAtCompileTime;
+  Eigen::Index state_size() const noexcept { return kStateSize != Eigen::Dynamic ? kStateSize : n; }
   /// The packets of the current instant, one header per sender; their indices
   /// are the trace's z row. Receivers read these compact arrays instead of
   /// the senders' Agent objects: with a random graph the latter means a cache
@@ -384,11 +374,15 @@ struct FaithfulLoop {
   QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, std::int64_t& sync,
                                       std::int64_t& rejected) const {
     const std::int64_t begin = indptr[i], end = indptr[i + 1];
+    AgentT& a = agents[i];
     if (!wire_bytes && !lossy) {
-      // The common case: every link delivers (header, indices).
-      for (std::int64_t e = begin; e < end; ++e) {
-        const Edge& l = edges[e];
-        const Status s = l.receiver->receive_from_slot(l.slot, *l.header, z_row + l.offset);
+      // The common case: every link delivers (header, indices). Slot s of
+      // agent i is its link begin + s (Agent::configure took them in CSR order).
+      const Eigen::Index sn = state_size();
+      std::size_t slot = 0;
+      for (std::int64_t e = begin; e < end; ++e, ++slot) {
+        const std::int64_t j = indices[e];
+        const Status s = a.receive_from_slot(slot, outbox[j], z_row + j * sn);
         if (s != Status::ok) {
           if (s == Status::packet_sync_mismatch) ++sync;
           else ++rejected;
@@ -396,7 +390,6 @@ struct FaithfulLoop {
       }
       return;
     }
-    AgentT& a = agents[i];
     for (std::int64_t e = begin; e < end; ++e) {
       if (lossy && rng->next() < link_loss) continue;  // one thread only (the draws are in link order)
       const std::int64_t j = indices[e];
@@ -418,14 +411,14 @@ struct FaithfulLoop {
     PacketHeader* const outbox = this->outbox;
     const Eigen::Index n = this->n;
     const bool wire_bytes = this->wire_bytes;
-    CopyCheck check(xtilde_previous);
+    CopyCheck check(*this, xtilde_previous);
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
       AgentT& a = agents[i];
       if (check_previous) {
         mismatched_theta += a.theta() != theta0 ? 1 : 0;
-        check.links(edges + indptr[i], edges + indptr[i + 1]);
+        check.links(i);
       }
 #ifdef QCDOS_TEST_FAULT_INJECTION
       if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant)
@@ -446,7 +439,7 @@ struct FaithfulLoop {
     }
     if (check_previous) {
       theta_mismatches += mismatched_theta;
-      copies += check.mismatches(edges + indptr[first], edges + indptr[last]);
+      copies += check.mismatches(first, last);
     }
     return PhaseError{};
   }
@@ -487,9 +480,9 @@ struct FaithfulLoop {
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) mismatched_theta += agents[i].theta() != theta0 ? 1 : 0;
     theta_mismatches += mismatched_theta;
-    CopyCheck check(xtilde_row);
-    check.links(edges + indptr[first], edges + indptr[last]);
-    copies += check.mismatches(edges + indptr[first], edges + indptr[last]);
+    CopyCheck check(*this, xtilde_row);
+    for (std::int64_t i = first; i < last; ++i) check.links(i);
+    copies += check.mismatches(first, last);
   }
 
   /// Every decoder copy a receiver holds of x̃_j against the sender's own copy
@@ -497,39 +490,48 @@ struct FaithfulLoop {
   /// θ against agent 0's: after all agents closed the instant.
   class CopyCheck {
    public:
-    explicit CopyCheck(const Scalar* xtilde_row) noexcept : row_(xtilde_row) {}
-    /// Looks at links [begin, end).
-    QCDOS_ALWAYS_INLINE void links(const Edge* begin, const Edge* end) noexcept {
+    CopyCheck(const FaithfulLoop& loop, const Scalar* xtilde_row) noexcept : loop_(loop), row_(xtilde_row) {}
+    /// Looks at receiver i's copies.
+    QCDOS_ALWAYS_INLINE void links(std::int64_t i) noexcept {
 #if QCDOS_QUANTIZER_SSE2
       if constexpr (kTwoDoubles) {
         // AND the byte-equality masks of all links; mismatches() counts per
         // link only if some copy differs (which the paper's global DoS never
         // causes: only per-link loss or a partial delivery do).
-        for (const Edge* e = begin; e != end; ++e) {
-          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(e->copy->data()));
-          const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + e->offset));
+        const AgentT& a = loop_.agents[i];
+        const std::int64_t* const end = loop_.indices + loop_.indptr[i + 1];
+        std::size_t slot = 0;
+        for (const std::int64_t* j = loop_.indices + loop_.indptr[i]; j != end; ++j, ++slot) {
+          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a.neighbour(slot).decoder.value().data()));
+          const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + *j * kStateSize));
           equal_ = _mm_and_si128(equal_, _mm_cmpeq_epi8(held, own));
         }
         return;
       }
 #endif
-      (void)begin;
-      (void)end;
+      (void)i;
     }
-    /// The number of links in [begin, end) whose copies differ (links() saw them all).
-    std::int64_t mismatches(const Edge* begin, const Edge* end) const noexcept {
+    /// The number of links into [first, last) whose copies differ (links() saw them all).
+    std::int64_t mismatches(std::int64_t first, std::int64_t last) const noexcept {
 #if QCDOS_QUANTIZER_SSE2
       if constexpr (kTwoDoubles)
         if (_mm_movemask_epi8(equal_) == 0xFFFF) return 0;
 #endif
+      const Eigen::Index sn = loop_.state_size();
       std::int64_t differ = 0;
-      for (const Edge* e = begin; e != end; ++e) differ += bitwise_differ(*e->copy, row_ + e->offset) ? 1 : 0;
+      for (std::int64_t i = first; i < last; ++i) {
+        const AgentT& a = loop_.agents[i];
+        for (std::int64_t e = loop_.indptr[i]; e < loop_.indptr[i + 1]; ++e)
+          differ += bitwise_differ(a.neighbour(static_cast<std::size_t>(e - loop_.indptr[i])).decoder.value(),
+                                   row_ + loop_.indices[e] * sn) ? 1 : 0;
+      }
       return differ;
     }
 
    private:
     using State = typename AgentT::State;
     static constexpr bool kTwoDoubles = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
+    const FaithfulLoop& loop_;
     const Scalar* row_;
 #if QCDOS_QUANTIZER_SSE2
     __m128i equal_ = _mm_set1_epi8(-1);
@@ -602,15 +604,8 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
 
   std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   using Loop = FaithfulLoop<Scalar, AgentT, typename T::Plant>;
-  std::vector<typename Loop::Edge> edges(static_cast<std::size_t>(nnz));
-  for (std::int64_t i = 0; i < N; ++i)
-    for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
-      const std::size_t slot = static_cast<std::size_t>(e - indptr[i]);
-      edges[e] = typename Loop::Edge{&agents[i], &outbox[static_cast<std::size_t>(indices[e])], indices[e] * n,
-                                     &agents[i].neighbour(slot).decoder.value(), slot};
-    }
   const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
-                  lengths.data(), lossy, p.link_loss, &rng, edges.data(), nnz, outbox.data()};
+                  lengths.data(), lossy, p.link_loss, &rng, outbox.data()};
 
   // Channel state per instant (one serial pass: the timeline is a sweep).
   std::vector<char> jams(static_cast<std::size_t>(steps) + 1, 0);
