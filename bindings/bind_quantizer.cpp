@@ -132,7 +132,7 @@ template <class Scalar>
 void bind_zoom_type(py::module_& m, const char* name) {
   using Z = ZoomParameter<Scalar>;
   py::class_<Z>(m, name, "Zoom scale theta(k): gamma1 after success, gamma2 after a jammed instant, with guards.")
-      .def(py::init([](double theta0, double gamma1, double gamma2) {
+      .def(py::init([](double theta0, double gamma1, double gamma2, py::object upper_o) {
              Z z;
              if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
              if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
@@ -141,11 +141,24 @@ void bind_zoom_type(py::module_& m, const char* name) {
              const Scalar g1 = to_config_scalar<Scalar>(gamma1, "gamma1");
              const Scalar g2 = to_config_scalar<Scalar>(gamma2, "gamma2");
              if (Scalar(g1) >= Scalar(1)) raise_config("gamma1", "rounds to 1 in float32; must satisfy 0 < gamma1 < 1");
-             if (z.configure(t0, g1, g2) != Status::ok)
-               raise_config("theta0", "must be finite and within the guard range [min normal, 1/min normal]");
+             Scalar upper = Z::max_theta();
+             if (!upper_o.is_none()) {
+               upper = to_config_scalar<Scalar>(upper_o.cast<double>(), "upper");
+               if (!(upper >= Z::min_theta() && upper <= Z::max_theta()))
+                 raise_config("upper", "must be within [min normal, 1/min normal]");
+             }
+             if (z.configure(t0, g1, g2, upper) != Status::ok)
+               raise_config("theta0", "must be finite and within the guard range [min normal, upper]");
              return z;
            }),
-           py::arg("theta0"), py::arg("gamma1"), py::arg("gamma2"))
+           py::arg("theta0"), py::arg("gamma1"), py::arg("gamma2"), py::arg("upper") = py::none())
+      .def_static("upper_clamp_for", [](long long R, double sigma) {
+             if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("R", "must be in [1, 2^23 - 1]");
+             const Scalar s = to_config_scalar<Scalar>(sigma, "sigma");
+             return Z::upper_clamp_for(static_cast<std::int32_t>(R), s);
+           }, py::arg("R"), py::arg("sigma"),
+           "The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).")
+      .def_property_readonly("upper_clamp", &Z::upper_clamp)
       .def("update", [](Z& z, bool success) { return z.update(success) == Status::zoom_guard; }, py::arg("success"),
            "Advance after an instant; returns True if a guard clamped theta.")
       .def("reset", &Z::reset)
@@ -164,6 +177,9 @@ void bind_quantizer(py::module_& m) {
   bind_quantizer_type<float>(m, "QuantizerF32");
   bind_zoom_type<double>(m, "ZoomParameter");
   bind_zoom_type<float>(m, "ZoomParameterF32");
-  m.def("index_bits", &index_bits, py::arg("R"), "ceil(log2(2R + 1))");
+  m.def("index_bits", [](long long R) {
+    if (R < 1 || R > kMaxQuantizerR) raise_config("R", "must be an integer in [1, 2^23 - 1], got " + std::to_string(R));
+    return index_bits(static_cast<std::int32_t>(R));
+  }, py::arg("R"), "ceil(log2(2R + 1)) for R in [1, 2^23 - 1].");
   m.attr("MAX_R") = kMaxQuantizerR;
 }

@@ -102,6 +102,14 @@ void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs
       const std::size_t r = next.fetch_add(1, std::memory_order_relaxed);
       if (r >= runs) return;
       const SimProblem& p = problems[r];
+      if (own) {
+        // bind() sizes the scratch rows from steps and N: check them first.
+        SimReport checked = check_problem(p);
+        if (checked.status != SimStatus::ok) {
+          reports[r] = std::move(checked);
+          continue;
+        }
+      }
       SimOutputs<Scalar> out = own ? scratch.bind(p) : outputs[r];
       reports[r] = run_network(p, out);
       if (reports[r].status == SimStatus::ok) summaries[r] = summarize(p, out, threshold);

@@ -1389,6 +1389,7 @@ void state_moments(const float* x, std::int64_t rows, std::int64_t N, int n, flo
   moments_any(x, rows, N, n, hi, lo, mean, threads);
 }
 
+SimReport check_problem(const SimProblem& problem) { return validate(problem); }
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out) { return run_any(problem, out); }
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out) { return run_any(problem, out); }
 

@@ -16,6 +16,11 @@ endfunction()
 qcdos_add_test(test_quantizer test_quantizer.cpp)
 qcdos_add_test(test_packet test_packet.cpp)
 qcdos_add_test(test_agent test_agent.cpp)
+if(TARGET qcdos_host)
+  # Limits found in review: θ's upper clamp, index_bits/packet_size ranges, run_batch argument checks.
+  qcdos_add_test(test_limits test_limits.cpp)
+  target_link_libraries(test_limits PRIVATE qcdos_host)
+endif()
 
 # The no-heap proof: a counting global operator new (which takes precedence
 # over the sanitizer's own) plus Eigen's run-time malloc check.

@@ -97,7 +97,12 @@ class ZoomParameter:
     """
     max_theta: typing.ClassVar[float] = 4.49423283715579e+307
     min_theta: typing.ClassVar[float] = 2.2250738585072014e-308
-    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    @staticmethod
+    def upper_clamp_for(R: typing.SupportsInt | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).
+        """
+    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.Any = None) -> None:
         ...
     def reset(self) -> None:
         ...
@@ -116,6 +121,9 @@ class ZoomParameter:
         ...
     @property
     def theta(self) -> float:
+        ...
+    @property
+    def upper_clamp(self) -> float:
         ...
 class ZoomParameterF32:
     """
@@ -123,7 +131,12 @@ class ZoomParameterF32:
     """
     max_theta: typing.ClassVar[float] = 8.507059173023462e+37
     min_theta: typing.ClassVar[float] = 1.1754943508222875e-38
-    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex) -> None:
+    @staticmethod
+    def upper_clamp_for(R: typing.SupportsInt | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).
+        """
+    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.Any = None) -> None:
         ...
     def reset(self) -> None:
         ...
@@ -142,6 +155,9 @@ class ZoomParameterF32:
         ...
     @property
     def theta(self) -> float:
+        ...
+    @property
+    def upper_clamp(self) -> float:
         ...
 class Packet:
     """
@@ -575,7 +591,7 @@ def encode_packet(sender: typing.SupportsInt | typing.SupportsIndex, step: typin
     """
 def index_bits(R: typing.SupportsInt | typing.SupportsIndex) -> int:
     """
-    ceil(log2(2R + 1))
+    ceil(log2(2R + 1)) for R in [1, 2^23 - 1].
     """
 def packet_size(n: typing.SupportsInt | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex) -> int:
     """

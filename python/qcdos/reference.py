@@ -29,7 +29,7 @@ import numbers
 import numpy as np
 
 from .errors import ConfigError
-from .scenario import Scenario
+from .scenario import Scenario, theta_upper_clamp
 from .trace import Trace, float_dtype, record_fields
 
 __all__ = ["quantizer_index", "simulate_reference"]
@@ -279,7 +279,7 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     Trace
         ``backend="reference"``, ``mode="reference"``; float arrays in
         ``dtype``, ``z`` int32. ``meta["zoom_guard"]`` is the first instant
-        at which theta had to be clamped to [tiny, 1/tiny] (None if never),
+        at which theta had to be clamped to [tiny, theta_upper_clamp(R, sigma)] (None if never),
         ``meta["dtype"]`` the working dtype name.
 
     Raises
@@ -309,7 +309,9 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
        ``x~[k] = A x~[k-1]``;
     5. scale: ``theta[k] = gamma1 * theta[k-1]`` (not jammed) or
        ``gamma2 * theta[k-1]`` (jammed), then clamped to
-       ``[finfo.tiny, 1/finfo.tiny]``;
+       ``[finfo.tiny, min(1/finfo.tiny, finfo.max / (2R+1) / (2 sigma))]``
+       (:func:`qcdos.scenario.theta_upper_clamp`: keeps ``theta * 2 sigma * z``
+       finite for ``|z| <= R``);
     6. control: not jammed: ``c_i = 0; c_i += a_ij * (x~_j[k] - x~_i[k])``
        for neighbours j ascending, ``u[k] = K c_i``; jammed: ``u[k] = 0``.
     """
@@ -327,8 +329,8 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     g1, g2 = dt(scenario.gamma1), dt(scenario.gamma2)
     scenario.check_precision(dt_)  # the firmware's rules in the working type, as the C++ backend applies them
     tiny = dt(np.finfo(dt_).tiny)
-    huge = dt(1) / tiny  # the firmware's clamp; finite in both dtypes
     sigma = dt(scenario.sigma)
+    huge = theta_upper_clamp(scenario.R, sigma, dt_)  # the firmware's clamps: [tiny, huge]
     theta0 = dt(scenario.theta0)
     two_sigma = dt(2) * sigma
     coupling = _Coupling(scenario, dt_)

@@ -18,7 +18,7 @@ import scipy.sparse.csgraph as csgraph
 
 from .errors import ConfigError
 
-__all__ = ["Scenario"]
+__all__ = ["Scenario", "theta_upper_clamp"]
 
 
 def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
@@ -52,6 +52,23 @@ def _positive_real(name: str, value) -> float:
         raise ConfigError(name, f"must be > 0, got {value!r}")
     return v
 
+
+
+def theta_upper_clamp(R: int, sigma, dtype) -> np.floating:
+    """The firmware's upper clamp of θ in ``dtype`` (``ZoomParameter::upper_clamp_for``).
+
+    ``min(1/tiny, max / (2R+1) / (2σ))``: the largest θ for which the decoder
+    step θ·2σ times any index |z| ≤ R stays finite, with a factor 2 to spare
+    (after a long DoS an infinite step times a zero index would be NaN).
+    Evaluated with the same IEEE operations as the C++ code, so the same bits.
+    """
+    dt_ = np.dtype(dtype)
+    t = dt_.type
+    fi = np.finfo(dt_)
+    with np.errstate(over="ignore"):
+        bound = t(fi.max) / t(2 * R + 1) / (t(2) * t(sigma))
+    cap = t(1) / t(fi.tiny)
+    return bound if bound < cap else cap
 
 @dataclass(frozen=True, eq=False)
 class Scenario:
@@ -201,8 +218,9 @@ class Scenario:
 
         The scenario is validated in float64; a simulation in ``dtype`` (float32,
         say) rounds its parameters first, and the firmware (``AgentModel::configure``)
-        then needs, in that type: finite matrices, ``tiny <= theta0 <= 1/tiny``,
-        ``sigma`` normal with ``(2R+1)·sigma`` finite, ``0 < gamma1 < 1`` and
+        then needs, in that type: finite matrices, ``sigma`` normal with
+        ``(2R+1)·sigma`` finite, θ0 within the zoom's clamps
+        ``[tiny, theta_upper_clamp(R, sigma)]``, ``0 < gamma1 < 1`` and
         ``gamma2 > 0`` (``tiny``: the smallest normal number). Both backends
         apply these rules before they start, so they accept and refuse the same
         scenarios with the same message.
@@ -215,7 +233,6 @@ class Scenario:
         dt_ = np.dtype(dtype)
         t = dt_.type
         tiny = t(np.finfo(dt_).tiny)
-        huge = t(1) / tiny
         with np.errstate(over="ignore", under="ignore", invalid="ignore"):
             for name in ("A", "B", "C", "F", "K"):
                 m = getattr(self, name)
@@ -223,13 +240,15 @@ class Scenario:
                     raise ConfigError(name, f"has entries beyond the range of {dt_.name}")
             theta0, sigma, g1, g2 = t(self.theta0), t(self.sigma), t(self.gamma1), t(self.gamma2)
             levels_range = t(2 * self.R + 1) * sigma
+            huge = theta_upper_clamp(self.R, sigma, dt_) if sigma >= tiny and np.isfinite(levels_range) else t(0)
         g = lambda v: f"{float(v):.8g}"  # noqa: E731 - the working-type value, printed plainly
-        if not (tiny <= theta0 <= huge):
-            raise ConfigError("theta0", f"{self.theta0!r} is {g(theta0)} in {dt_.name}, outside "
-                                        f"[{g(tiny)}, {g(huge)}] (the zoom's clamps)")
         if not (sigma >= tiny and np.isfinite(levels_range)):
             raise ConfigError("sigma", f"{self.sigma!r} with R={self.R}: sigma must be a normal {dt_.name} "
                                        f"(>= {g(tiny)}) and (2R+1)*sigma finite in {dt_.name}")
+        if not (tiny <= theta0 <= huge):
+            raise ConfigError("theta0", f"{self.theta0!r} is {g(theta0)} in {dt_.name}, outside "
+                                        f"[{g(tiny)}, {g(huge)}] (the zoom's clamps for sigma={self.sigma!r}, "
+                                        f"R={self.R})")
         if not (t(0) < g1 < t(1)):
             raise ConfigError("gamma1", f"{self.gamma1!r} is {g(g1)} in {dt_.name}; 0 < gamma1 < 1 is needed")
         if not g2 > t(0):

@@ -179,3 +179,103 @@ def test_trace_require_names_unknown_fields_and_npz_names_bad_meta_keys(tmp_path
     tr.meta[("a", 1)] = 2
     with pytest.raises(TypeError, match=r"key \('a', 1\)"):
         tr.to_npz(tmp_path / "t.npz")
+
+
+# ----------------------------------------------------------------- θ's upper clamp
+
+def _scalar_pair(**kw):
+    from qcdos import Scenario
+
+    base = dict(A=1.1, B=1.0, C=1.0, K=0.44, laplacian=[[1, -1], [-1, 1]], x0=[1e-3, -1e-3], gamma1=0.67,
+                gamma2=1.4, theta0=1.0, sigma=4.0, R=19)
+    base.update(kw)
+    return Scenario(**base)
+
+
+@pytest.mark.parametrize("dtype, jammed", [(np.float64, 2200), (np.float32, 300)])
+def test_long_dos_clamps_theta_so_that_decoders_stay_finite(dtype, jammed):
+    from qcdos.scenario import theta_upper_clamp
+
+    sc = _scalar_pair()
+    mask = np.zeros(jammed + 21, bool)
+    mask[1:jammed + 1] = True  # theta * 1.4^jammed would overflow; then 20 successful instants
+    upper = theta_upper_clamp(sc.R, dtype(sc.sigma), dtype)
+    assert upper < np.float64(1) / np.finfo(dtype).tiny  # sigma = 4: below the type's own bound
+    runs = [simulate(sc, mask, jammed + 20, dtype=dtype, mode=m) for m in ("faithful", "shared")]
+    runs.append(simulate(sc, mask, jammed + 20, dtype=dtype, backend="reference"))
+    for t in runs:
+        assert t.theta.max() == upper and t.meta["zoom_guard"] is not None
+        assert np.isfinite(t.xtilde).all() and np.isfinite(t.u).all()  # was NaN: Inf * 0 in the decoders
+        assert not t.copy_mismatches.any()
+    assert runs[0].equals(runs[1])
+    assert np.array_equal(runs[0].x, runs[2].x, equal_nan=True) and np.array_equal(runs[0].z, runs[2].z)
+    assert np.array_equal(runs[0].theta, runs[2].theta)
+
+
+def test_theta0_above_the_clamp_is_refused_by_every_path():
+    from qcdos.scenario import theta_upper_clamp
+
+    upper = float(theta_upper_clamp(19, 4.0, np.float64))
+    sc = _scalar_pair(theta0=upper * 1.5)  # the reviewer's 4e307 with sigma = 4
+    for run in (lambda: simulate(sc, None, 3), lambda: simulate(sc, None, 3, mode="shared"),
+                lambda: simulate(sc, None, 3, backend="reference"), lambda: simulate_many(sc, None, 3)):
+        with pytest.raises(ConfigError) as err:
+            run()
+        assert err.value.field == "theta0" and "sigma=4.0" in str(err.value)
+    simulate(_scalar_pair(theta0=upper), None, 3)  # at the clamp itself: accepted
+
+
+def test_zoom_parameter_binding_takes_the_upper_clamp():
+    import qcdos
+
+    upper = qcdos.ZoomParameter.upper_clamp_for(19, 4.0)
+    from qcdos.scenario import theta_upper_clamp
+
+    assert upper == theta_upper_clamp(19, 4.0, np.float64)
+    assert qcdos.ZoomParameterF32.upper_clamp_for(19, 4.0) == theta_upper_clamp(19, 4.0, np.float32)
+    z = qcdos.ZoomParameter(1.0, 0.5, 2.0, upper=upper)
+    assert z.upper_clamp == upper
+    for _ in range(1100):
+        z.update(False)
+    assert z.theta == upper
+    assert qcdos.ZoomParameter(1.0, 0.5, 2.0).upper_clamp == qcdos.ZoomParameter.max_theta
+    with pytest.raises(ConfigError) as err:
+        qcdos.ZoomParameter(1.0, 0.5, 2.0, upper=1e-320)
+    assert err.value.field == "upper"
+    with pytest.raises(ConfigError) as err:
+        qcdos.ZoomParameter(2.0 * upper, 0.5, 2.0, upper=upper)
+    assert err.value.field == "theta0"
+
+
+@pytest.mark.parametrize("R", [0, -1, 1 << 23, 1 << 30])
+def test_index_bits_outside_the_quantizer_range(R):
+    import qcdos
+
+    with pytest.raises(ConfigError) as err:
+        _core.index_bits(R)
+    assert err.value.field == "R"
+    with pytest.raises(ConfigError):
+        qcdos.packet_size(2, R)
+    assert _core.index_bits(_core.MAX_R) == 24 and _core.index_bits(5) == 4
+
+
+@pytest.mark.parametrize("n, w, v", [(3, 1, 1), (3, 2, 2), (4, 2, 1)])
+def test_run_time_size_kernels_match_the_reference_bit_for_bit(n, w, v):
+    # n >= 3 runs the Eigen::Dynamic instantiation (sums left to right, as the
+    # reference does); fixed-size firmware of these sizes would round differently
+    # (docs/embedded.md), the simulator does not.
+    from qcdos import Scenario
+
+    rng = np.random.default_rng(n * 10 + w)
+    sc = Scenario(A=np.eye(n) + 0.05 * rng.standard_normal((n, n)), B=0.1 * rng.standard_normal((n, w)),
+                  C=rng.standard_normal((v, n)), K=0.1 * rng.standard_normal((w, n)),
+                  F=0.1 * rng.standard_normal((n, v)), laplacian=[[2, -1, -1], [-1, 2, -1], [-1, -1, 2]],
+                  x0=rng.uniform(-1, 1, (3, n)), gamma1=0.9, gamma2=1.2, theta0=2.0, sigma=0.5, R=20)
+    jam = np.zeros(201, bool)
+    jam[5::7] = True
+    f = simulate(sc, jam, 200)
+    r = simulate(sc, jam, 200, backend="reference")
+    assert f.meta["kernel"].startswith("faithful<double,X,X,X")
+    assert np.array_equal(f.x, r.x) and np.array_equal(f.z, r.z) and np.array_equal(f.xtilde, r.xtilde)
+    assert np.abs(f.z).max() > 0  # the quantizer did work
+    assert simulate(sc, jam, 200, mode="shared").equals(f)

@@ -95,7 +95,9 @@ def naive_simulate(sc: Scenario, jammed, dt=np.float64):
     nbrs = [[(j, dt(-L[i, j])) for j in range(N) if j != i and L[i, j] != 0] for i in range(N)]
     g1, g2, sigma = dt(sc.gamma1), dt(sc.gamma2), dt(sc.sigma)
     tiny = dt(np.finfo(dt).tiny)
-    huge = dt(1) / tiny
+    # the firmware's upper clamp, written out here (not qcdos.scenario.theta_upper_clamp)
+    cap = min(dt(np.finfo(dt).max) / dt(2 * sc.R + 1) / (dt(2) * sigma), dt(1) / tiny)
+    huge = dt(cap)
     steps = len(jammed) - 1
 
     x = [[dt(v) for v in row] for row in sc.x0]
@@ -477,11 +479,13 @@ def test_zoom_guard_underflow_and_overflow():
     tiny = np.finfo(np.float32).tiny
     assert t.meta["zoom_guard"] == 13
     assert t.theta[12] > tiny and t.theta[13] == tiny and t.theta[15] == tiny
-    # float64 under permanent DoS with gamma2 = 1e10: 1e310 > 1/tiny at k = 31
+    # float64 under permanent DoS with gamma2 = 1e10: 1e310 exceeds the upper
+    # clamp max / (2R+1) / (2 sigma) = 1.797e308 / 7 = 2.57e307 (< 1/tiny) at k = 31
     jam = np.ones(36, bool)
     jam[0] = False
     t = simulate_reference(Scenario(gamma1=0.5, gamma2=1e10, **base), jam)
-    huge = 1.0 / np.finfo(np.float64).tiny
+    huge = np.finfo(np.float64).max / 7.0 / 1.0
+    assert huge < 1.0 / np.finfo(np.float64).tiny
     assert t.meta["zoom_guard"] == 31
     assert t.theta[30] == pytest.approx(1e300) and t.theta[31] == huge and t.theta[35] == huge
     assert np.all(np.isfinite(t.theta))

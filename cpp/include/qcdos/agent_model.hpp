@@ -56,7 +56,9 @@ struct AgentModel {
     Status s = q.configure(R, sigma);
     if (s != Status::ok) return s;
     ZoomParameter<Scalar> z;
-    s = z.configure(theta0, gamma1, gamma2);
+    // θ's upper clamp keeps θ·2σ·z finite for |z| ≤ R (after a long DoS the
+    // decoders would otherwise compute Inf·0 = NaN for a zero index).
+    s = z.configure(theta0, gamma1, gamma2, ZoomParameter<Scalar>::upper_clamp_for(R, sigma));
     if (s != Status::ok) return s;
     A = A_;
     B = B_;

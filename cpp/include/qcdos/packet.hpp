@@ -33,8 +33,10 @@ struct PacketHeader {
   std::uint8_t sync = 0;
 };
 
-/// Total packet length in bytes for n indices of quantizer range R.
+/// Total packet length in bytes for n indices of quantizer range R; 0 for an
+/// R outside [1, kMaxQuantizerR] (no packet exists for it).
 constexpr std::size_t packet_size(std::size_t n, std::int32_t R) noexcept {
+  if (R < 1 || R > kMaxQuantizerR) return 0;
   const std::size_t bits = n * static_cast<std::size_t>(index_bits(R));
   return kPacketHeaderBytes + (bits + 7) / 8 + kPacketCrcBytes;
 }

@@ -37,8 +37,10 @@ namespace qcdos {
 /// exactly representable multiples in float (24-bit significand).
 inline constexpr std::int32_t kMaxQuantizerR = (1 << 23) - 1;
 
-/// Bits needed for one index: ceil(log2(2R+1)).
+/// Bits needed for one index: ceil(log2(2R+1)), for R in [1, kMaxQuantizerR];
+/// 0 for any other R (no quantizer accepts it; callers check R first).
 constexpr int index_bits(std::int32_t R) noexcept {
+  if (R < 1 || R > kMaxQuantizerR) return 0;  // also keeps the shift below 32 and the loop finite
   const std::uint32_t levels = 2u * static_cast<std::uint32_t>(R) + 1u;
   int bits = 0;
   while ((std::uint32_t{1} << bits) < levels) ++bits;

@@ -2,9 +2,12 @@
 // instant (zoom in), γ2 θ(k−1) after a jammed one (zoom out).
 //
 // Guards: θ divides the quantizer input, so it must never reach 0, a subnormal
-// or Inf in the chosen Scalar. It is clamped to [min_normal, 1/min_normal]; the
-// clamp is deterministic, so every agent's copy of θ stays identical, and a
-// sticky flag records that a guard engaged (the theory no longer applies then).
+// or Inf in the chosen Scalar. It is clamped to [min_normal, upper], where
+// upper is 1/min_normal unless the caller gives a smaller one (AgentModel
+// does: the decoders multiply θ·2σ by indices up to R, which must stay finite,
+// or a zero index makes Inf·0 = NaN); the clamp is deterministic, so every
+// agent's copy of θ stays identical, and a sticky flag records that a guard
+// engaged (the theory no longer applies then).
 #pragma once
 
 #include <cmath>
@@ -21,16 +24,27 @@ class ZoomParameter {
   static constexpr Scalar min_theta() noexcept { return std::numeric_limits<Scalar>::min(); }
   static constexpr Scalar max_theta() noexcept { return Scalar(1) / std::numeric_limits<Scalar>::min(); }
 
-  /// Requires θ0 in the guard range, 0 < γ1 < 1 and γ2 > 0 (finite). On error
-  /// nothing changes.
-  Status configure(Scalar theta0, Scalar gamma1, Scalar gamma2) noexcept {
-    if (!std::isfinite(theta0) || !std::isfinite(gamma1) || !std::isfinite(gamma2)) return Status::non_finite;
-    if (!(theta0 >= min_theta() && theta0 <= max_theta())) return Status::invalid_argument;
+  /// The upper clamp for a quantizer with range R and step σ: the largest θ
+  /// for which θ·2σ·z stays finite for every |z| ≤ R (with a factor 2 to spare),
+  /// at most max_theta(). Computed as max / (2R+1) / (2σ), which cannot overflow.
+  static Scalar upper_clamp_for(std::int32_t R, Scalar sigma) noexcept {
+    const Scalar bound = std::numeric_limits<Scalar>::max() / Scalar(2 * R + 1) / (Scalar(2) * sigma);
+    return bound < max_theta() ? bound : max_theta();
+  }
+
+  /// Requires θ0 in [min_theta(), upper], upper in [min_theta(), max_theta()],
+  /// 0 < γ1 < 1 and γ2 > 0 (all finite). On error nothing changes.
+  Status configure(Scalar theta0, Scalar gamma1, Scalar gamma2, Scalar upper = max_theta()) noexcept {
+    if (!std::isfinite(theta0) || !std::isfinite(gamma1) || !std::isfinite(gamma2) || !std::isfinite(upper))
+      return Status::non_finite;
+    if (!(upper >= min_theta() && upper <= max_theta())) return Status::invalid_argument;
+    if (!(theta0 >= min_theta() && theta0 <= upper)) return Status::invalid_argument;
     if (!(gamma1 > Scalar(0) && gamma1 < Scalar(1))) return Status::invalid_argument;
     if (!(gamma2 > Scalar(0))) return Status::invalid_argument;
     theta0_ = theta0;
     gamma1_ = gamma1;
     gamma2_ = gamma2;
+    upper_ = upper;
     reset();
     return Status::ok;
   }
@@ -49,8 +63,8 @@ class ZoomParameter {
     if (!(next >= min_theta())) {  // also catches NaN (cannot happen with valid γ)
       next = min_theta();
       clamped = true;
-    } else if (next > max_theta()) {
-      next = max_theta();
+    } else if (next > upper_) {
+      next = upper_;
       clamped = true;
     }
     theta_ = next;
@@ -62,6 +76,8 @@ class ZoomParameter {
   Scalar theta0() const noexcept { return theta0_; }
   Scalar gamma1() const noexcept { return gamma1_; }
   Scalar gamma2() const noexcept { return gamma2_; }
+  /// The upper clamp of θ (configure's `upper`).
+  Scalar upper_clamp() const noexcept { return upper_; }
   bool guard_engaged() const noexcept { return guard_engaged_; }
   /// Number of successful instants so far; its low byte is the packet's sync byte.
   std::uint32_t successes() const noexcept { return successes_; }
@@ -72,6 +88,7 @@ class ZoomParameter {
   Scalar gamma1_ = Scalar(0.5);
   Scalar gamma2_ = Scalar(2);
   Scalar theta_ = Scalar(1);
+  Scalar upper_ = max_theta();
   bool guard_engaged_ = false;
   std::uint32_t successes_ = 0;
 };

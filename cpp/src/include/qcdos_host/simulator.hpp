@@ -161,6 +161,12 @@ struct SimReport {
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
 
+/// The argument checks run_network makes before it touches `out` (sizes, CSR
+/// lists, steps, link loss, mode): status ok, or invalid_argument /
+/// link_loss_shared with the message run_network would return. For a caller
+/// that sizes the outputs from the problem first (run_batch's scratch rows).
+SimReport check_problem(const SimProblem& problem);
+
 /// Touches one byte of every 4 KiB page of the per-agent output arrays of `out`
 /// (rows 0..rows−1), each array split into `threads` contiguous parts, one per
 /// thread: fresh memory (NumPy allocates every trace anew) is then mapped by

@@ -1,0 +1,139 @@
+// Limits found in review, each a regression test:
+//  * θ's upper clamp keeps the decoder step θ·2σ·z finite: with the clamp at
+//    1/min_normal alone, σ = 4 and a long DoS gave θ·2σ = Inf and, with the
+//    first zero index, NaN decoders (Inf·0);
+//  * index_bits / packet_size for R outside [1, kMaxQuantizerR]: no shift by
+//    32 (undefined behaviour) and no endless loop, 0 instead;
+//  * run_batch with an invalid problem reports invalid_argument instead of
+//    sizing its scratch rows from a negative step count (std::terminate).
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "check.hpp"
+#include "qcdos/qcdos.hpp"
+#include "qcdos_host/batch.hpp"
+
+using qcdos::Status;
+
+template <class S>
+void zoom_upper_clamp() {
+  using Z = qcdos::ZoomParameter<S>;
+  const S sigma = S(4);
+  const std::int32_t R = 19;
+  const S upper = Z::upper_clamp_for(R, sigma);
+  QCDOS_CHECK(upper < Z::max_theta());
+  QCDOS_CHECK(upper == std::numeric_limits<S>::max() / S(2 * R + 1) / (S(2) * sigma));
+  QCDOS_CHECK(std::isfinite(upper * (S(2) * sigma) * S(R)));  // the largest decoder step times the largest index
+  QCDOS_CHECK(Z::upper_clamp_for(1, S(0.5)) == Z::max_theta());  // a small range keeps the type's bound
+  Z z;
+  QCDOS_CHECK(z.configure(S(1), S(0.5), S(2), upper) == Status::ok);
+  QCDOS_CHECK(z.upper_clamp() == upper);
+  for (int k = 0; k < 2200; ++k) z.update(false);
+  QCDOS_CHECK(z.theta() == upper);
+  QCDOS_CHECK(z.guard_engaged());
+  // θ0 above the clamp, and clamps outside [min normal, 1/min normal], are refused; nothing changes.
+  QCDOS_CHECK(z.configure(upper * S(2), S(0.5), S(2), upper) == Status::invalid_argument);
+  QCDOS_CHECK(z.configure(S(1), S(0.5), S(2), Z::min_theta() / S(2)) == Status::invalid_argument);
+  QCDOS_CHECK(z.configure(S(1), S(0.5), S(2), std::numeric_limits<S>::infinity()) == Status::non_finite);
+  QCDOS_CHECK(z.theta() == upper && z.upper_clamp() == upper);
+}
+
+// Two scalar agents (measured state), σ = 4, R = 19: jammed long enough for θ
+// to reach the clamp, then successful instants. Every decoder and input stays
+// finite, and both agents' copies agree.
+template <class S>
+void long_dos_stays_finite(int jammed_instants) {
+  using Model = qcdos::AgentModel<S, 1, 1, 1>;
+  using AgentT = qcdos::Agent<S, 1, 1, 1, 4>;
+  using Plant = qcdos::LinearPlant<S, 1, 1, 1>;
+  Model m;
+  typename Model::StateMatrix A;
+  A << S(1.1);
+  typename Model::InputMatrix B;
+  B << S(1);
+  typename Model::OutputMatrix C;
+  C << S(1);
+  typename Model::ObserverGain F;
+  F << S(0);
+  typename Model::FeedbackGain K;
+  K << S(0.44);
+  QCDOS_CHECK(m.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4), S(1), S(4), 19) ==
+              Status::ok);
+  QCDOS_CHECK(m.zoom.upper_clamp() == qcdos::ZoomParameter<S>::upper_clamp_for(19, S(4)));
+  // θ0 above the clamp is refused by the model (the reviewer's θ0 = 4e307 for double).
+  Model refused;
+  QCDOS_CHECK(refused.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4),
+                                m.zoom.upper_clamp() * S(1.5), S(4), 19) == Status::invalid_argument);
+  AgentT agents[2];
+  Plant plants[2];
+  const std::uint16_t nb0[1] = {1}, nb1[1] = {0};
+  const S w[1] = {S(1)};
+  QCDOS_CHECK(agents[0].configure(&m, 0, nb0, w, 1) == Status::ok);
+  QCDOS_CHECK(agents[1].configure(&m, 1, nb1, w, 1) == Status::ok);
+  for (int i = 0; i < 2; ++i) {
+    typename Plant::State x0;
+    x0 << S(i == 0 ? 1e-3 : -1e-3);
+    QCDOS_CHECK(plants[i].configure(A, B, C, x0) == Status::ok);
+    QCDOS_CHECK(agents[i].start(plants[i].output()) == Status::ok);
+  }
+  bool finite = true, clamped = false;
+  for (int k = 1; k <= jammed_instants + 20; ++k) {
+    const bool jammed = k <= jammed_instants;
+    typename AgentT::Input u[2];
+    for (int i = 0; i < 2; ++i) {
+      plants[i].step(agents[i].input());
+      QCDOS_CHECK(agents[i].measure(plants[i].output()) == Status::ok);
+      agents[i].prepare();  // ok or quantizer_overflow (a saturated index) — both fine here
+    }
+    if (!jammed)
+      for (int i = 0; i < 2; ++i)
+        agents[i].receive(agents[1 - i].outgoing_header(), agents[1 - i].outgoing_indices().data());
+    for (int i = 0; i < 2; ++i) agents[i].finish(u[i]);
+    clamped = clamped || agents[0].zoom().guard_engaged();
+    for (int i = 0; i < 2; ++i)
+      finite = finite && std::isfinite(agents[i].own_decoded()(0)) && std::isfinite(agents[i].input()(0)) &&
+               std::isfinite(agents[i].neighbour(0).decoder.value()(0));
+    QCDOS_CHECK(agents[0].neighbour(0).decoder.value()(0) == agents[1].own_decoded()(0));
+  }
+  QCDOS_CHECK(clamped);
+  QCDOS_CHECK(agents[0].theta() < m.zoom.upper_clamp());  // zoomed back in after the DoS
+  QCDOS_CHECK(finite);
+}
+
+void index_bits_out_of_range() {
+  QCDOS_CHECK_EQ(qcdos::index_bits(1), 2);
+  QCDOS_CHECK_EQ(qcdos::index_bits(qcdos::kMaxQuantizerR), 24);
+  volatile std::int32_t huge = std::int32_t{1} << 30;  // volatile: evaluated at run time (UBSan sees it)
+  volatile std::int32_t negative = -5;
+  QCDOS_CHECK_EQ(qcdos::index_bits(huge), 0);
+  QCDOS_CHECK_EQ(qcdos::index_bits(negative), 0);
+  QCDOS_CHECK_EQ(qcdos::index_bits(0), 0);
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, huge), 0u);
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, negative), 0u);
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, 5), 11u);
+}
+
+void batch_refuses_invalid_problems() {
+  std::vector<qcdos::host::SimProblem> problems(2);
+  problems[0].steps = -3;  // and everything else missing
+  problems[1].steps = 4;
+  problems[1].N = -1;
+  std::vector<qcdos::host::SimReport> reports;
+  std::vector<qcdos::host::RunSummary> summaries;
+  qcdos::host::run_batch(problems, std::vector<qcdos::host::SimOutputs<double>>{}, reports, summaries, 2, 0.1);
+  QCDOS_CHECK_EQ(reports.size(), 2u);
+  for (const auto& r : reports) QCDOS_CHECK(r.status == qcdos::host::SimStatus::invalid_argument);
+  QCDOS_CHECK(qcdos::host::check_problem(problems[0]).status == qcdos::host::SimStatus::invalid_argument);
+}
+
+int main() {
+  zoom_upper_clamp<float>();
+  zoom_upper_clamp<double>();
+  long_dos_stays_finite<double>(2200);  // 1.4^2200 > 1e321: the clamp engages
+  long_dos_stays_finite<float>(300);    // 1.4^300 > 1e43
+  index_bits_out_of_range();
+  batch_refuses_invalid_problems();
+  QCDOS_TEST_MAIN_END();
+}
