@@ -1,6 +1,9 @@
 // Quantizer and ZoomParameter bindings.
 #include <cmath>
+#include <optional>
 #include <string>
+
+#include <pybind11/stl.h>  // std::optional argument (upper)
 
 #include "common.hpp"
 #include "qcdos/uniform_quantizer.hpp"
@@ -132,7 +135,7 @@ template <class Scalar>
 void bind_zoom_type(py::module_& m, const char* name) {
   using Z = ZoomParameter<Scalar>;
   py::class_<Z>(m, name, "Zoom scale theta(k): gamma1 after success, gamma2 after a jammed instant, with guards.")
-      .def(py::init([](double theta0, double gamma1, double gamma2, py::object upper_o) {
+      .def(py::init([](double theta0, double gamma1, double gamma2, std::optional<double> upper_o) {
              Z z;
              if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
              if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
@@ -142,8 +145,8 @@ void bind_zoom_type(py::module_& m, const char* name) {
              const Scalar g2 = to_config_scalar<Scalar>(gamma2, "gamma2");
              if (Scalar(g1) >= Scalar(1)) raise_config("gamma1", "rounds to 1 in float32; must satisfy 0 < gamma1 < 1");
              Scalar upper = Z::max_theta();
-             if (!upper_o.is_none()) {
-               upper = to_config_scalar<Scalar>(upper_o.cast<double>(), "upper");
+             if (upper_o) {
+               upper = to_config_scalar<Scalar>(*upper_o, "upper");
                if (!(upper >= Z::min_theta() && upper <= Z::max_theta()))
                  raise_config("upper", "must be within [min normal, 1/min normal]");
              }

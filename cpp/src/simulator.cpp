@@ -368,7 +368,7 @@ struct FaithfulLoop {
   // The work per agent is the same as in separate phases; fusing them reads
   // each Agent object twice per instant instead of five times, which is what
   // bounds this mode once the agents no longer fit in the cache (N = 10^4:
-  // 4.5 MB of Agent objects).
+  // 4.6 MB of Agent objects).
 
   /// Instant k's deliveries to agent i: every link j → i in slot order.
   QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, std::int64_t& sync,
@@ -378,6 +378,7 @@ struct FaithfulLoop {
     if (!wire_bytes && !lossy) {
       // The common case: every link delivers (header, indices). Slot s of
       // agent i is its link begin + s (Agent::configure took them in CSR order).
+      // A loop of its own, without the per-link tests of the options below.
       const Eigen::Index sn = state_size();
       std::size_t slot = 0;
       for (std::int64_t e = begin; e < end; ++e, ++slot) {
@@ -617,8 +618,9 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
 
   // Threads: contiguous agent ranges, at least 512 agents each, two barriers
   // per instant (after open(), whose packets the deliveries read; after
-  // close(), whose recorded x̃ row and θ the next open()'s check reads). Not with per-link loss (its random draws are
-  // taken in link order) nor with summary recording (one reused row).
+  // close(), whose recorded x̃ row and θ the next open()'s check reads). Not
+  // with per-link loss (its random draws are taken in link order) nor with
+  // summary recording (one reused row).
   int team = 1;
   if (!lossy && !out.latest_only)
     team = static_cast<int>(std::max<std::int64_t>(1, std::min<std::int64_t>(p.threads, N / 512)));

@@ -102,7 +102,7 @@ class ZoomParameter:
         """
         The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).
         """
-    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.Any = None) -> None:
+    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.SupportsFloat | typing.SupportsIndex | None = None) -> None:
         ...
     def reset(self) -> None:
         ...
@@ -136,7 +136,7 @@ class ZoomParameterF32:
         """
         The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).
         """
-    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.Any = None) -> None:
+    def __init__(self, theta0: typing.SupportsFloat | typing.SupportsIndex, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, upper: typing.SupportsFloat | typing.SupportsIndex | None = None) -> None:
         ...
     def reset(self) -> None:
         ...
