@@ -37,13 +37,16 @@ py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& re
   py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
   py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)}), x_mean({rows, py::ssize_t(p.n)});
+  // For Trace.resolution_lost (see state_moments): shared mode fills them during the run.
+  out.moments_hi = x_max.mutable_data();
+  out.moments_lo = x_min.mutable_data();
+  out.moments_mean = x_mean.mutable_data();
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
     qcdos::host::prefault(out, p.steps + 1, p.N, p.n, p.w, p.threads);  // fresh NumPy memory, mapped in parallel
     rep = qcdos::host::run_network(p, out);
-    // For Trace.resolution_lost (see state_moments).
-    if (rep.status == qcdos::host::SimStatus::ok)
+    if (rep.status == qcdos::host::SimStatus::ok && !rep.moments_filled)
       qcdos::host::state_moments(out.x, p.steps + 1, p.N, p.n, x_max.mutable_data(), x_min.mutable_data(),
                                  x_mean.mutable_data(), p.threads);
   }

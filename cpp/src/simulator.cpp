@@ -1028,6 +1028,11 @@ struct SharedLoop {
   }
 };
 
+// Rows [begin, end) of state_moments (defined with it, below).
+template <class Scalar>
+void moments_rows_any(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi,
+                      Scalar* lo, Scalar* mean);
+
 template <class Scalar, int N_, int W_, int V_>
 SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTimeline& tl, SimReport rep) {
   using T = Types<Scalar, N_, W_, V_>;
@@ -1165,6 +1170,11 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
     if (!out.latest_only) team = static_cast<int>(std::max<std::int64_t>(1, std::min<std::int64_t>(p.threads, N / 512)));
   auto first_of = [&](int t) { return std::min<std::int64_t>(N, 2 * (n_pairs * t / team)); };
   SpinBarrier barrier(team);
+  // The moments of x (state_moments) while the rows are still in the cache:
+  // rows [4g, 4g + 4) once instant 4g + 3 is advanced by every thread (the
+  // barrier of that instant), by thread g % team; x rows are never rewritten.
+  // The same function on the same rows as state_moments, so the same bits.
+  const bool moments = out.moments_hi != nullptr && !out.latest_only;
   auto instants = [&](int t) {
     const std::int64_t first = first_of(t), last = t + 1 == team ? N : first_of(t + 1);
     for (std::int64_t k = 1; k <= steps; ++k) {
@@ -1176,9 +1186,17 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
       if (team > 1) barrier.arrive_and_wait();
       loop.control(now, 0, jams[k] != 0, first, last);
       tally_latest(now, k, 0, N, n);  // summary recording: one thread only (see above)
+      if (moments && k % 4 == 3 && (k / 4) % team == t)
+        moments_rows_any(out.x, k - 3, k + 1, N, static_cast<int>(n), out.moments_hi, out.moments_lo,
+                         out.moments_mean);
     }
   };
   run_on_team(team, instants);
+  if (moments) {  // the last, incomplete group of four rows
+    moments_rows_any(out.x, (steps + 1) / 4 * 4, steps + 1, N, static_cast<int>(n), out.moments_hi, out.moments_lo,
+                     out.moments_mean);
+    rep.moments_filled = true;
+  }
   rep.threads = team;
   return rep;
 }

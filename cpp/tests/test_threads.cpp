@@ -9,7 +9,9 @@
 // hosts use (scalar quantizer, Eigen shared kernel) against faithful mode.
 // Runs that keep only x (SimOutputs::keep_* false: xhat, xtilde, u and z in
 // two-row buffers the threads cycle through) must give the same x, θ,
-// overflow flags and counters, without a race report either.
+// overflow flags and counters, without a race report either. The moments of
+// x (state_moments), which shared mode computes on its threads during the run
+// while faithful mode leaves them to a pass afterwards, must agree too.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -34,13 +36,15 @@ struct Run {
   std::vector<std::int32_t> z;
   std::unique_ptr<bool[]> jammed, overflow;
   std::vector<std::int64_t> partial, sync, copies;
+  std::vector<double> hi, lo, mean;  // moments of x: filled during the run (shared mode) or by state_moments
   qcdos::host::SimReport report;
 
   /// The arrays every run keeps.
   bool same_kept(const Run& o) const {
     const std::size_t S = kSteps + 1;
     return x == o.x && theta == o.theta && std::memcmp(overflow.get(), o.overflow.get(), S * kN) == 0 &&
-           partial == o.partial && sync == o.sync && copies == o.copies;
+           partial == o.partial && sync == o.sync && copies == o.copies && hi == o.hi && lo == o.lo &&
+           mean == o.mean;
   }
   bool operator==(const Run& o) const {
     return same_kept(o) && xhat == o.xhat && xtilde == o.xtilde && u == o.u && z == o.z;
@@ -92,7 +96,12 @@ Run run(qcdos::host::SimMode mode, bool wire_bytes, int threads, bool keep_all =
   o.z = r.z.data(); o.jammed = r.jammed.get(); o.overflow = r.overflow.get();
   o.partial_deliveries = r.partial.data(); o.sync_mismatches = r.sync.data(); o.copy_mismatches = r.copies.data();
   o.keep_xhat = o.keep_xtilde = o.keep_u = o.keep_z = keep_all;
+  r.hi.assign(S * 2, 0); r.lo = r.hi; r.mean = r.hi;
+  o.moments_hi = r.hi.data(); o.moments_lo = r.lo.data(); o.moments_mean = r.mean.data();
   r.report = qcdos::host::run_network(p, o);
+  if (!r.report.moments_filled)
+    qcdos::host::state_moments(r.x.data(), static_cast<std::int64_t>(S), kN, 2, r.hi.data(), r.lo.data(),
+                               r.mean.data(), 1);
   return r;
 }
 
@@ -120,7 +129,8 @@ int main() {
     QCDOS_CHECK_EQ(s.report.threads, 1);
     QCDOS_CHECK(s.report.simd == "scalar");
 #endif
-    QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit
+    QCDOS_CHECK(s == reference);  // shared == faithful, bit for bit (moments of x too)
+    QCDOS_CHECK(s.report.moments_filled && !reference.report.moments_filled);  // during the run vs after it
     for (SimMode mode : {SimMode::faithful, SimMode::shared}) {
       const Run x_only = run(mode, false, threads, false);
       QCDOS_CHECK(x_only.report.status == qcdos::host::SimStatus::ok);

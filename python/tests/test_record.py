@@ -9,6 +9,8 @@ Trace.resolution_lost must equal their NumPy definition.
 
 from __future__ import annotations
 
+import itertools
+
 import tracemalloc
 
 import numpy as np
@@ -190,27 +192,30 @@ def test_cpp_moments_equal_their_numpy_definition():
     against max/min and the left-to-right mean computed in NumPy, bit for bit;
     N large enough for two threads and rows not a multiple of four."""
     sc = ring(1100)
-    for dtype in ("float64", "float32"):
-        for steps in (0, 5, 22):
-            indptr, indices, weights = sc.adjacency_lists()
-            out = _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma,
-                                         sc.R, indptr, indices, weights, sc.x0, steps, np.zeros(steps + 1, bool),
-                                         np.zeros((0, 2)), sc.delta_t, mode="shared", dtype=dtype, threads=2,
-                                         record=())
-            hi, lo, mean = out["x_moments"]
-            x = out["x"]
-            assert out["xhat"] is None and out["z"] is None
-            assert np.array_equal(hi, x.max(axis=1)) and np.array_equal(lo, x.min(axis=1))
-            for c in range(2):
-                assert mean.dtype == x.dtype
-                expected = sequential_mean(x[:, :, c])
-                assert np.array_equal(mean[:, c], expected)
-                assert np.array_equal(np.signbit(mean[:, c]), np.signbit(expected))  # -0 too
-            # The order matters: NumPy's mean of one strided component sums
-            # pairwise and rounds differently somewhere (else this test could not
-            # tell the orders apart).
-            if steps == 22 and dtype == "float32":
-                assert not np.array_equal(mean[:, 0], x[:, :, 0].mean(axis=1))
+    # shared mode computes them on its threads during the run (rows in groups
+    # of four), faithful mode after it: both must be the definition's bits
+    for mode, dtype, steps in itertools.product(("shared", "faithful"), ("float64", "float32"), (0, 2, 3, 5, 22)):
+        indptr, indices, weights = sc.adjacency_lists()
+        out = _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma,
+                                     sc.R, indptr, indices, weights, sc.x0, steps, np.zeros(steps + 1, bool),
+                                     np.zeros((0, 2)), sc.delta_t, mode=mode, dtype=dtype, threads=2,
+                                     record=())
+        hi, lo, mean = out["x_moments"]
+        x = out["x"]
+        assert out["xhat"] is None and out["z"] is None
+        assert np.array_equal(hi, x.max(axis=1)) and np.array_equal(lo, x.min(axis=1))
+        for c in range(2):
+            assert mean.dtype == x.dtype
+            expected = sequential_mean(x[:, :, c])
+            assert np.array_equal(mean[:, c], expected)
+            assert np.array_equal(np.signbit(mean[:, c]), np.signbit(expected))  # -0 too
+        # The order matters: NumPy's mean of one strided component sums
+        # pairwise and rounds differently somewhere (else this test could not
+        # tell the orders apart).
+        if steps == 22 and dtype == "float32":
+            assert not np.array_equal(mean[:, 0], x[:, :, 0].mean(axis=1))
+        # (shared float32 runs the Eigen kernel, one thread: the pair kernel is double only)
+        assert out["meta"]["threads"] == (1 if (mode, dtype) == ("shared", "float32") else 2)
 
 
 def test_cpp_moments_keep_negative_zero():

@@ -113,6 +113,15 @@ struct SimOutputs {
   std::int64_t* z_max_abs = nullptr;
   std::int64_t* overflow_count = nullptr;
 
+  /// Optional, (steps + 1) × n each: the per-instant max, min and mean of x
+  /// over the agents, as state_moments defines them. A kernel that can compute
+  /// them while the rows are still in the cache (shared mode) does so and sets
+  /// SimReport::moments_filled; otherwise the caller runs state_moments.
+  /// nullptr: not wanted. Not used with latest_only (x rows are reused).
+  Scalar* moments_hi = nullptr;
+  Scalar* moments_lo = nullptr;
+  Scalar* moments_mean = nullptr;
+
   /// Which of the per-agent arrays xhat, xtilde, u and z hold every instant
   /// (simulate(record=...)). A field not kept points at a two-row buffer that
   /// the simulator cycles through (row k % 2): the kernels still write and read
@@ -155,6 +164,7 @@ struct SimReport {
   std::int64_t theta_mismatches = 0;  ///< agent-instants whose θ differed from agent 0's
   std::int64_t wire_id_colours = 0;   ///< faithful: distinct 16-bit wire ids in use
   bool short_addresses = false;       ///< faithful, N > 65536: ids from a distance-2 colouring
+  bool moments_filled = false;        ///< SimOutputs::moments_* hold every instant's moments of x
   std::size_t bytes_per_agent = 0;    ///< state held per agent by the kernel (sizeof of its objects)
 };
 
