@@ -58,6 +58,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 
 from .dos import DosSchedule, periodic, random_schedule
 from .errors import ConfigError
@@ -160,7 +161,7 @@ class _Ctx:
         return np.array(rows, dtype=np.float64)
 
 
-def _laplacian(ctx: _Ctx, g: dict) -> np.ndarray:
+def _laplacian(ctx: _Ctx, g: dict) -> np.ndarray | sp.csr_matrix:
     has_l, has_e = "laplacian" in g, "edges" in g
     if has_l == has_e:
         raise ctx.err("graph", "expected exactly one of graph.laplacian or graph.edges")
@@ -185,24 +186,35 @@ def _laplacian(ctx: _Ctx, g: dict) -> np.ndarray:
     N = ctx.integer("graph.agents", g["agents"], minimum=2) if "agents" in g else n_max
     if N < n_max:
         raise ctx.err("graph.agents", f"expected an integer >= {n_max} (largest edge index + 1), got {N}")
-    L = np.zeros((N, N))
+    # Agents are numbered 0..N-1 and every one needs a link (the graph must be
+    # connected): more agents than 2 * edges means a typo in an index, and the
+    # Laplacian is built sparse, so a large index costs no dense N x N matrix.
+    if N > 2 * len(parsed):
+        raise ctx.err("graph.agents" if "agents" in g else "graph.edges",
+                      f"{N} agents (largest edge index + 1 = {n_max}) but only {len(parsed)} edge(s): "
+                      f"some agents would have no link (a typo in an agent index?)")
     seen = set()
-    for i, j, w in parsed:
+    for i, j, _ in parsed:
         if (min(i, j), max(i, j)) in seen:
             raise ctx.err("graph.edges", f"edge [{i}, {j}] given twice")
         seen.add((min(i, j), max(i, j)))
-        L[i, j] -= w
-        L[j, i] -= w
-        L[i, i] += w
-        L[j, j] += w
-    return L
+    rows = [i for i, j, _ in parsed] + [j for i, j, _ in parsed]
+    cols = [j for i, j, _ in parsed] + [i for i, j, _ in parsed]
+    vals = [-w for _, _, w in parsed] * 2
+    off = sp.csr_matrix((vals, (rows, cols)), shape=(N, N))
+    degree = np.zeros(N)
+    for i, j, w in parsed:  # in edge order, as the dense matrix summed them (same bits)
+        degree[i] += w
+        degree[j] += w
+    L = (off + sp.diags(degree)).tocsr()
+    return L.toarray() if N <= 2000 else L  # small graphs stay dense arrays, as before
 
 
 def _dos(ctx: _Ctx, d: dict, horizon: float, steps: int, dt: float) -> tuple[DosSchedule, dict]:
     kind = d.get("kind", "none" if not d else None)
     if kind is None:
         raise ctx.err("dos.kind", f"missing (one of {', '.join(_DOS_KEYS)})")
-    if kind not in _DOS_KEYS:
+    if not isinstance(kind, str) or kind not in _DOS_KEYS:
         raise ctx.err("dos.kind", f"expected one of {', '.join(repr(k) for k in _DOS_KEYS)}, got {kind!r}")
     extra = sorted(set(d) - {"kind"} - _DOS_KEYS[kind])
     if extra:
@@ -272,7 +284,11 @@ def _dos(ctx: _Ctx, d: dict, horizon: float, steps: int, dt: float) -> tuple[Dos
     except ConfigError as exc:
         if exc.source:
             raise
-        key = exc.field if exc.field.startswith("dos") else f"dos.{exc.field}"
+        # The generators name their own arguments; horizon and delta_t come from
+        # other tables of the file.
+        key = {"horizon": "simulation.horizon", "delta_t": "system.delta_t"}.get(exc.field)
+        if key is None:
+            key = exc.field if exc.field.startswith("dos") else f"dos.{exc.field}"
         raise ctx.err(key, str(exc).split(": ", 1)[-1]) from exc
 
 
@@ -336,6 +352,11 @@ def parse_config(data: dict, source: str = "<config>") -> Example:
         steps = int(round(horizon / dt))
         if steps < 1:
             raise ctx.err("simulation.horizon", f"expected at least one sampling period ({dt:g} s), got {horizon:g}")
+        # The run simulates instants 1..steps and the design calculator averages
+        # the DoS over [0, horizon]: both must cover the same instants.
+        if abs(steps * dt - horizon) > 1e-9 * max(horizon, dt):
+            raise ctx.err("simulation.horizon", f"expected a multiple of system.delta_t = {dt:g} s, got {horizon:g} "
+                                                f"(nearest: {steps * dt:g}; or give simulation.steps)")
     dos, spec = _dos(ctx, dos_t, horizon, steps, dt)
     return Example(name, sc, dos, steps, horizon, C_x0, desc, spec)
 

@@ -537,6 +537,16 @@ class DosConstants:
             object.__setattr__(self, "max_consecutive", int(mc))
 
 
+def _power(base: float, exponent: float) -> float:
+    """``base ** exponent`` for base > 0, inf where the float range ends (Python's
+    ``**`` raises OverflowError there, which is not the ValueError of bad input:
+    a bound that large is simply infinite)."""
+    try:
+        return base ** exponent
+    except OverflowError:
+        return math.inf
+
+
 def max_consecutive_losses(dos: DosConstants, delta_t: float) -> int | None:
     """Bound M on consecutive jammed instants implied by Assumptions 1 and 2.
 
@@ -562,6 +572,9 @@ def max_consecutive_losses(dos: DosConstants, delta_t: float) -> int | None:
         ``dos.max_consecutive`` when it is given; None when
         ``1/T + Delta/tau_D >= 1`` (no bound: DoS may be on forever).
     """
+    if isinstance(delta_t, bool) or not isinstance(delta_t, numbers.Real) or not 0 < float(delta_t) < math.inf:
+        raise ConfigError("delta_t", f"expected a finite real > 0, got {delta_t!r}")
+    delta_t = float(delta_t)
     if dos.max_consecutive is not None:
         return dos.max_consecutive
     slack = 1.0 - 1.0 / dos.T - delta_t / dos.tau_D
@@ -711,15 +724,19 @@ def consensus_gain(A, B, laplacian, *, Q=None, max_iter: int = 100_000, tol: flo
     P = Qm.copy()
     g = 1.0 - zeta ** 2
     converged = False
+    why = f"did not converge within max_iter = {max_iter} iterations (raise max_iter: near the consensusability " \
+          "limit the iteration is slow)"
     for _ in range(max_iter):
         BPB = B.T @ P @ B
         try:
             G = np.linalg.solve(BPB, B.T @ P @ A)
         except np.linalg.LinAlgError:
+            why = "stopped: B^T P B became singular (B has dependent columns? design with independent inputs)"
             break
         Pn = A.T @ P @ A - g * (A.T @ P @ B) @ G + Qm
         Pn = (Pn + Pn.T) / 2
         if not np.all(np.isfinite(Pn)) or np.abs(Pn).max() > 1e150:
+            why = "diverged, so no gain was found (the MARE has no solution)"
             break
         if np.abs(Pn - P).max() <= tol * max(1.0, np.abs(Pn).max()):
             P = Pn
@@ -727,8 +744,7 @@ def consensus_gain(A, B, laplacian, *, Q=None, max_iter: int = 100_000, tol: flo
             break
         P = Pn
     if not converged:
-        raise DesignError("consensusability", "the modified Riccati iteration diverged, so no gain was found "
-                          "(the MARE has no solution); " + cond_msg)
+        raise DesignError("consensusability", "the modified Riccati iteration " + why + "; " + cond_msg)
     K = (2.0 / (l2 + lN)) * np.linalg.solve(B.T @ P @ B, B.T @ P @ A)
     # Verify on the spectrum, or (large sparse graphs) on a fine grid of
     # [lambda_2, lambda_N] that contains it.
@@ -1207,8 +1223,14 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                              "(optimal) is not recovered; the condition (67) with this gamma2 is used")
         qratio = (a / g2) / (rho_J / g1) if rho_J > 0 else math.inf
         t1 = rep.theorem1_bound
-        t2 = (math.inf if qratio <= 1 or rho_J >= g1 else
-              -math.log(rho_J / g1) / (math.log(a / g2) - math.log(rho_J / g1)))
+        if rho_J == 0:
+            # One-step consensus (e.g. consensus_gain on a complete graph): the
+            # bound of (67), L / (ln(a/gamma2) + L) with L = ln(gamma1/rho_J),
+            # tends to 1 as rho_J -> 0 (Lemma 1's own condition).
+            t2 = 1.0
+        else:
+            t2 = (math.inf if qratio <= 1 or rho_J >= g1 else
+                  -math.log(rho_J / g1) / (math.log(a / g2) - math.log(rho_J / g1)))
         rep.scalar_consensus_bound = min(t1, t2)
 
     # --- DoS
@@ -1249,8 +1271,8 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                 viol.append(("dos_consensus", f"1/T + Delta/tau_D = {level:.6g} must be < "
                              f"{_fmt(rep.theorem1_bound)} (DoS bound)"))
             if math.isfinite(cAJ):
-                rep.gamma3 = cAJ ** dtau * gamma0
-                rep.C_1 = cAJ ** dosc.eta
+                rep.gamma3 = _power(cAJ, dtau) * gamma0
+                rep.C_1 = _power(cAJ, dosc.eta)
 
     # --- norms of the network matrices (2-norm via the Laplacian eigenbasis)
     rep.norm_L = float(lam[-1]) * _norm2(BK)
@@ -1282,8 +1304,8 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                 qratio = (a / g2) / (rho_J / g1)
                 lev = rep.dos_level
                 if qratio >= 1:
-                    C6 = qratio ** ((dosc.kappa + dosc.eta * dt) / dt)
-                    g4 = qratio ** lev * rho_J / g1
+                    C6 = _power(qratio, (dosc.kappa + dosc.eta * dt) / dt)
+                    g4 = _power(qratio, lev) * rho_J / g1
                 else:
                     # Every step contracts by at most rho(J)/gamma1 (both factors are <= it).
                     C6, g4 = 1.0, rho_J / g1
@@ -1291,7 +1313,7 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                 if g4 < 1:
                     C7 = max(2 * C6 * r, C6 * sigma / (g1 ** 2 * (1 - g4)))
                     rep.C_7 = C7
-                    rep.zeta = max(1.0, a / g2) ** rep.M_bound
+                    rep.zeta = _power(max(1.0, a / g2), rep.M_bound)
                     rhs = rep.zeta * rep.norm_LH_inf * C7 * math.sqrt(N)
                 else:
                     notes.append(f"gamma4 = {g4:.6g} >= 1 ((64) fails): C_7 and the quantizer requirement "
@@ -1313,7 +1335,12 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                 rhs = zeta * C5 * math.sqrt(N * n)
             elif rep.gamma3 is not None and rep.gamma3 >= 1:
                 notes.append(f"gamma3 = {rep.gamma3:.6g} >= 1 (bound Lemma 3 fails): C_3 undefined")
-        if rhs is not None:
+        if rhs is not None and not math.isfinite(rhs):
+            rep.quantizer_rhs = rhs
+            cond["quantizer range R sufficient"] = False
+            viol.append(("quantizer_range", f"the requirement on (2R+1) sigma is {rhs} for this DoS (the "
+                         "constants overflow): no finite R is sufficient by the theorem"))
+        elif rhs is not None:
             rep.quantizer_rhs = rhs
             Rreq = max(1, math.ceil((rhs / sigma - 1) / 2 - 1e-12))
             rep.R_required = Rreq

@@ -279,3 +279,101 @@ def test_run_time_size_kernels_match_the_reference_bit_for_bit(n, w, v):
     assert np.array_equal(f.x, r.x) and np.array_equal(f.z, r.z) and np.array_equal(f.xtilde, r.xtilde)
     assert np.abs(f.z).max() > 0  # the quantizer did work
     assert simulate(sc, jam, 200, mode="shared").equals(f)
+
+
+# ----------------------------------------------------------------- design calculator and TOML files
+
+def test_analyze_handles_one_step_consensus():
+    # consensus_gain on a complete graph gives K = A / (N B): rho(J) = 0 exactly
+    from qcdos import Scenario
+    from qcdos.design import analyze, consensus_gain
+
+    L3 = np.array([[2.0, -1, -1], [-1, 2, -1], [-1, -1, 2]])
+    K = consensus_gain(1.1, 1.0, L3)
+    sc = Scenario(A=1.1, B=1.0, C=1.0, K=K, laplacian=L3, x0=[1, 0, -1], gamma1=0.5, gamma2=1.05, theta0=1,
+                  sigma=0.5, R=5)
+    rep = analyze(sc)  # used to fail: math.log(0)
+    assert rep.rho_J == pytest.approx(0.0, abs=1e-15)
+    # (67) tends to 1 as rho(J) -> 0: L / (ln(a/gamma2) + L), L = ln(gamma1/rho_J) -> inf
+    assert rep.scalar_consensus_bound == min(rep.theorem1_bound, 1.0)
+
+
+def test_analyze_reports_overflowing_constants_instead_of_raising():
+    from qcdos.design import DosConstants, analyze
+
+    ex = examples.paper_general()
+    rep = analyze(ex.scenario, DosConstants(eta=5000, tau_D=1e9, kappa=0.0, T=1e9), C_x0=1.0)
+    assert rep.C_1 == np.inf  # C_A^eta overflows: an infinite constant, not an OverflowError
+    assert rep.quantizer_rhs == np.inf and rep.R_required is None
+    assert [name for name, _ in rep.violations] == ["quantizer_range"]
+    assert rep.conditions["quantizer range R sufficient"] is False
+    scalar = examples.paper_scalar().scenario.replace(gamma2=1.05)
+    rep = analyze(scalar, DosConstants(eta=1, tau_D=1e9, kappa=5000.0, T=1e9), C_x0=1.0)
+    assert rep.C_6 == np.inf and rep.C_7 == np.inf and 0 < rep.gamma4 < 1
+    assert [name for name, _ in rep.violations] == ["quantizer_range"]
+    rep.to_json()  # the infinite values serialise
+
+
+@pytest.mark.parametrize("dt", [0, -0.1, "0.1", float("nan"), True])
+def test_max_consecutive_losses_checks_delta_t(dt):
+    from qcdos.design import DosConstants, max_consecutive_losses
+
+    with pytest.raises(ConfigError) as err:
+        max_consecutive_losses(DosConstants(1, 1.0, 0.5, 2.0), dt)
+    assert err.value.field == "delta_t"
+    assert max_consecutive_losses(DosConstants(1, 1.0, 0.5, 2.0), 0.1) >= 1
+
+
+def test_consensus_gain_says_why_it_failed():
+    from qcdos.design import consensus_gain
+    from qcdos.errors import DesignError
+
+    with pytest.raises(DesignError, match="did not converge within max_iter = 50"):
+        consensus_gain(1.6666, 1.0, examples.STAR_LAPLACIAN, max_iter=50)  # slow near the limit 1.66667
+    with pytest.raises(DesignError, match="singular"):
+        consensus_gain([[1.1, 0], [0, 0.5]], [[1, 1], [0, 0]], examples.STAR_LAPLACIAN)  # dependent inputs
+
+
+def _config(change):
+    import copy
+    import tomllib
+
+    from qcdos.config import parse_config
+
+    base = tomllib.loads((__import__("pathlib").Path(__file__).parents[2] / "examples" / "paper_general.toml")
+                         .read_text())
+    d = copy.deepcopy(base)
+    change(d)
+    return parse_config(d, "x.toml")
+
+
+@pytest.mark.parametrize("change, key", [
+    (lambda d: d["dos"].__setitem__("kind", ["random"]), "dos.kind"),          # used to be a TypeError
+    (lambda d: d["simulation"].__setitem__("horizon", 0.1), "simulation.horizon"),  # was labelled dos.horizon
+    (lambda d: d["simulation"].__setitem__("horizon", 1.47), "simulation.horizon"),  # not a multiple of 0.1 s
+    (lambda d: d["graph"].__setitem__("edges", [[0, 1], [0, 2], [0, 3], [3, 2**40]]), "graph.edges"),  # no N x N
+])
+def test_config_errors_name_the_key(change, key):
+    with pytest.raises(ConfigError) as err:
+        _config(change)
+    assert err.value.field == key
+
+
+def test_config_edges_give_a_sparse_laplacian_for_large_graphs():
+    import scipy.sparse as sp
+
+    N = 2500
+    ring = [[i, (i + 1) % N] for i in range(N)]
+
+    def change(d):
+        d["graph"] = {"edges": ring}
+        d["initial"]["x0"] = [[np.sin(i), np.cos(i)] for i in range(N)]
+
+    ex = _config(change)
+    assert sp.issparse(ex.scenario.laplacian) and ex.scenario.N == N
+    L = ex.scenario.laplacian.toarray()
+    assert np.array_equal(np.diag(L), np.full(N, 2.0)) and L.sum() == 0
+    tr = simulate(ex.scenario, ex.dos, 5, mode="shared")
+    assert np.isfinite(tr.x).all()
+    small = _config(lambda d: None)  # the shipped example: a dense array, as before
+    assert isinstance(small.scenario.laplacian, np.ndarray) or not sp.issparse(small.scenario.laplacian)
