@@ -331,7 +331,12 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
             continue
         centre = complex(np.mean(c))
         sv = np.linalg.svd(Mn - centre * np.eye(m), compute_uv=False)
-        geometric = int(np.sum(sv <= rank_tol * max(1.0, sv[0])))
+        # Distinct eigenvalues of a diagonalisable cluster leave singular values
+        # of the size of their distance to the centre; a Jordan block leaves one
+        # of the size of its coupling. So the threshold grows with the cluster's
+        # spread (a diagonal matrix with eigenvalues 1e-6 apart is not defective).
+        spread = max(abs(x - centre) for x in c)
+        geometric = int(np.sum(sv <= max(rank_tol, 10.0 * spread) * max(1.0, sv[0])))
         if geometric < len(c):
             return _infinite(
                 f"defective eigenvalue {centre * rho:.6g} on the spectral circle (algebraic multiplicity "

@@ -377,3 +377,14 @@ def test_config_edges_give_a_sparse_laplacian_for_large_graphs():
     assert np.isfinite(tr.x).all()
     small = _config(lambda d: None)  # the shipped example: a dense array, as before
     assert isinstance(small.scenario.laplacian, np.ndarray) or not sp.issparse(small.scenario.laplacian)
+
+
+def test_close_but_distinct_eigenvalues_are_not_called_defective():
+    from qcdos.design import transient_constant
+
+    near = transient_constant(np.diag([1.2, 1.2 * (1 - 1e-6)]))  # diagonal: the true constant is 1
+    assert near.finite and near.lower <= 1.0 <= near.upper  # an enclosure (slow to close), not "no constant"
+    assert "defective" not in near.reason
+    for jordan in ([[1.2, 1.0], [0, 1.2]], [[1.0, 1e-3], [0, 1.0]], [[1, 1, 0], [0, 1, 1], [0, 0, 1.0]]):
+        t = transient_constant(np.array(jordan))
+        assert not t.finite and "defective" in t.reason
