@@ -784,6 +784,8 @@ def observer_gain(A, C, target: float, poles=None) -> np.ndarray:
     DesignError
         ``"observability"`` if (A, C) is not observable (then some eigenvalue of
         A - FC is fixed for every F), ``"observer_gain"`` if placement fails.
+        Outputs that depend on each other (rows of C) are fine: the placement
+        uses C's row space.
     """
     A = _as_matrix("A", A)
     C = _as_matrix("C", C)
@@ -806,11 +808,17 @@ def observer_gain(A, C, target: float, poles=None) -> np.ndarray:
         raise ConfigError("poles", f"expected {n} poles, got shape {poles.shape}")
     if np.any(np.abs(poles) > target * (1 + 1e-12)):
         raise ConfigError("poles", f"all poles must have modulus <= target = {target:g}")
+    # place_poles needs independent outputs: with dependent rows of C, place on
+    # an orthonormal basis of its row space, C_r = U_r^T C, and map back,
+    # F = F_r U_r^T (then F C = F_r C_r). Independent rows are used as given.
+    U, sv, _ = np.linalg.svd(C, full_matrices=False)
+    rank = int(np.sum(sv > sv[0] * max(C.shape) * np.finfo(float).eps)) if sv.size and sv[0] > 0 else 0
+    Ur = U[:, :rank] if rank < C.shape[0] else np.eye(C.shape[0])
     try:
-        res = scipy.signal.place_poles(A.T, C.T, poles)
+        res = scipy.signal.place_poles(A.T, (Ur.T @ C).T, poles)
     except ValueError as exc:
         raise DesignError("observer_gain", f"pole placement failed: {exc}") from exc
-    F = np.real(res.gain_matrix.T)
+    F = np.real(res.gain_matrix.T) @ Ur.T
     r = spectral_radius(A - F @ C)
     if r > target * (1 + 1e-6):
         raise DesignError("observer_gain", f"placement gave rho(A - FC) = {r:.6g} > target {target:g} "

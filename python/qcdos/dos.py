@@ -256,17 +256,17 @@ class DosSchedule:
                 tol = TOUCH_RTOL * max(1.0, abs(pe))
                 if pl == 0.0 and abs(s - ps) <= tol:
                     raise ConfigError(
-                        "intervals", f"pulse at {ps!r} overlaps the interval starting at {s!r}")
+                        "intervals", f"pulse at {float(ps)!r} overlaps the interval starting at {float(s)!r}")
                 if s < pe - tol:
                     raise ConfigError(
                         "intervals",
-                        f"interval [{s!r}, {s + l!r}) overlaps [{ps!r}, {pe!r}); "
+                        f"interval [{float(s)!r}, {float(s + l)!r}) overlaps [{float(ps)!r}, {float(pe)!r}); "
                         "DoS intervals must be disjoint")
                 if pl > 0.0 and abs(s - pe) <= tol:
                     if l == 0.0:
                         raise ConfigError(
                             "intervals",
-                            f"pulse at {s!r} sits on the open end of [{ps!r}, {pe!r}): the union "
+                            f"pulse at {float(s)!r} sits on the open end of [{float(ps)!r}, {float(pe)!r}): the union "
                             "is a closed interval, not of the form {h} U [h, h + tau)")
                     # Back-to-back: DoS stays on at s, no new off/on transition -> merge.
                     lengths[-1] = (s + l) - ps

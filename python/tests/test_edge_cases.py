@@ -388,3 +388,18 @@ def test_close_but_distinct_eigenvalues_are_not_called_defective():
     for jordan in ([[1.2, 1.0], [0, 1.2]], [[1.0, 1e-3], [0, 1.0]], [[1, 1, 0], [0, 1, 1], [0, 0, 1.0]]):
         t = transient_constant(np.array(jordan))
         assert not t.finite and "defective" in t.reason
+
+
+def test_observer_gain_with_dependent_outputs():
+    from qcdos.design import observer_gain, spectral_radius
+
+    A = np.array([[1.1, 0.1], [0.2, 1.1]])
+    C = np.array([[1.0, 2.0], [2.0, 4.0]])  # the second output repeats the first: (A, C) is observable
+    F = observer_gain(A, C, 0.5)
+    assert F.shape == (2, 2) and spectral_radius(A - F @ C) <= 0.5 * (1 + 1e-6)
+    # independent outputs: the gain is what place_poles gives for C itself, as before
+    import scipy.signal
+
+    C1 = np.array([[1.0, 0.0], [0.0, 1.0]])
+    poles = 0.5 * (1.0 - np.arange(2) / 4.0)
+    assert np.array_equal(observer_gain(A, C1, 0.5), np.real(scipy.signal.place_poles(A.T, C1.T, poles).gain_matrix.T))
