@@ -395,7 +395,8 @@ struct FaithfulLoop {
       if (lossy && rng->next() < link_loss) continue;  // one thread only (the draws are in link order)
       const std::int64_t j = indices[e];
       const Status s = wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
-                                  : a.receive_from_slot(static_cast<std::size_t>(e - begin), outbox[j], z_row + j * n);
+                                  : a.receive_from_slot(static_cast<std::size_t>(e - begin), outbox[j],
+                                                        z_row + j * state_size());
       if (s == Status::packet_sync_mismatch) ++sync;
       else if (s != Status::ok) ++rejected;
     }
@@ -487,15 +488,15 @@ struct FaithfulLoop {
   }
 
   /// Every decoder copy a receiver holds of x̃_j against the sender's own copy
-  /// (the recorded x̃ row of the same instant), bit for bit, and the receivers'
-  /// θ against agent 0's: after all agents closed the instant.
+  /// (the recorded x̃ row of the same instant), bit for bit, after all agents
+  /// closed the instant (open() and check() compare θ with agent 0's beside it).
   class CopyCheck {
    public:
     CopyCheck(const FaithfulLoop& loop, const Scalar* xtilde_row) noexcept : loop_(loop), row_(xtilde_row) {}
     /// Looks at receiver i's copies.
     QCDOS_ALWAYS_INLINE void links(std::int64_t i) noexcept {
 #if QCDOS_QUANTIZER_SSE2
-      if constexpr (kTwoDoubles) {
+      if constexpr (kOneRegister) {
         // AND the byte-equality masks of all links; mismatches() counts per
         // link only if some copy differs (which the paper's global DoS never
         // causes: only per-link loss or a partial delivery do).
@@ -515,7 +516,7 @@ struct FaithfulLoop {
     /// The number of links into [first, last) whose copies differ (links() saw them all).
     std::int64_t mismatches(std::int64_t first, std::int64_t last) const noexcept {
 #if QCDOS_QUANTIZER_SSE2
-      if constexpr (kTwoDoubles)
+      if constexpr (kOneRegister)
         if (_mm_movemask_epi8(equal_) == 0xFFFF) return 0;
 #endif
       const Eigen::Index sn = loop_.state_size();
@@ -531,7 +532,8 @@ struct FaithfulLoop {
 
    private:
     using State = typename AgentT::State;
-    static constexpr bool kTwoDoubles = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
+    // One 16-byte register per copy (two doubles, or four floats): compared bytewise.
+    static constexpr bool kOneRegister = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
     const FaithfulLoop& loop_;
     const Scalar* row_;
 #if QCDOS_QUANTIZER_SSE2
@@ -653,7 +655,9 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, DosTi
     Scalar theta0 = agents[0].theta();  // θ(k−1) as agent 0 holds it, for the check of instant k−1
     for (std::int64_t k = 1; k <= steps; ++k) {
       const SimOutputs<Scalar> now = out.at(k, N, n, w);  // the rows that hold instant k
-      // (x̃ of instant k−1 is still in its row: rows that cycle are reused two instants later)
+      // x̃ of instant k−1 is still in its row when open(k) reads it: open() writes
+      // no x̃, and rows are rewritten by close() only (cycled rows two instants
+      // later; with latest_only, one thread, the same row by close(k) itself).
       const Scalar* const xtilde_previous = out.at(k - 1, N, n, w).xtilde;
       std::int64_t at = -1;
       // 5. the check of k−1 (every decoder copy must equal the sender's own copy, bit for bit);

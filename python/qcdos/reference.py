@@ -326,8 +326,8 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     A, B, K = (m.astype(dt_) for m in (scenario.A, scenario.B, scenario.K))
     C = scenario.C.astype(dt_)
     F = None if scenario.F is None else scenario.F.astype(dt_)
-    g1, g2 = dt(scenario.gamma1), dt(scenario.gamma2)
     scenario.check_precision(dt_)  # the firmware's rules in the working type, as the C++ backend applies them
+    g1, g2 = dt(scenario.gamma1), dt(scenario.gamma2)
     tiny = dt(np.finfo(dt_).tiny)
     sigma = dt(scenario.sigma)
     huge = theta_upper_clamp(scenario.R, sigma, dt_)  # the firmware's clamps: [tiny, huge]

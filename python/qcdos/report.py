@@ -93,7 +93,8 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     # starts at consensus and the identical updates keep it there): delta is
     # exactly 0, the ratio 0/0 is undefined, and the resolution flags (which
     # compare a 0 spread with the rounding of the mean) say nothing.
-    identical = bool(finite and np.array_equal(trace.x, np.broadcast_to(trace.x[:, :1, :], trace.x.shape)))
+    bits = trace.x.view(f"u{trace.x.dtype.itemsize}")  # bitwise: -0 and +0 differ
+    identical = bool(finite and np.array_equal(bits, np.broadcast_to(bits[:, :1, :], bits.shape)))
     trace.require("z")
     zmax = int(np.abs(trace.z).max())
     ovf = np.asarray(trace.overflow, bool)

@@ -218,7 +218,7 @@ class Scenario:
 
         The scenario is validated in float64; a simulation in ``dtype`` (float32,
         say) rounds its parameters first, and the firmware (``AgentModel::configure``)
-        then needs, in that type: finite matrices, ``sigma`` normal with
+        then needs, in that type: finite matrices (and Laplacian), ``sigma`` normal with
         ``(2R+1)·sigma`` finite, θ0 within the zoom's clamps
         ``[tiny, theta_upper_clamp(R, sigma)]``, ``0 < gamma1 < 1`` and
         ``gamma2 > 0`` (``tiny``: the smallest normal number). Both backends
@@ -251,8 +251,13 @@ class Scenario:
                                         f"R={self.R})")
         if not (t(0) < g1 < t(1)):
             raise ConfigError("gamma1", f"{self.gamma1!r} is {g(g1)} in {dt_.name}; 0 < gamma1 < 1 is needed")
-        if not g2 > t(0):
-            raise ConfigError("gamma2", f"{self.gamma2!r} is {g(g2)} in {dt_.name}; gamma2 > 0 is needed")
+        if not (g2 > t(0) and np.isfinite(g2)):
+            raise ConfigError("gamma2", f"{self.gamma2!r} is {g(g2)} in {dt_.name}; a finite gamma2 > 0 is needed")
+        lap = self.laplacian
+        weights = lap.data if sp.issparse(lap) else np.asarray(lap)
+        with np.errstate(over="ignore"):
+            if not np.all(np.isfinite(weights.astype(dt_))):
+                raise ConfigError("laplacian", f"has entries beyond the range of {dt_.name}")
 
     # Sizes -------------------------------------------------------------------
     @property

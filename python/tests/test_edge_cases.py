@@ -136,6 +136,7 @@ def test_simulate_many_takes_an_object_array_of_schedules():
     (dict(sigma=1e38), "sigma"),                 # (2R+1) sigma overflows float32
     (dict(theta0=1e-300), "theta0"),             # 0 in float32
     (dict(gamma1=1 - 1e-11), "gamma1"),          # 1.0 in float32
+    (dict(gamma2=1e39), "gamma2"),               # inf in float32
 ])
 def test_float32_limits_give_the_same_error_on_every_path(change, field):
     sc = examples.paper_scalar().scenario.replace(**change)
@@ -376,7 +377,7 @@ def test_config_edges_give_a_sparse_laplacian_for_large_graphs():
     tr = simulate(ex.scenario, ex.dos, 5, mode="shared")
     assert np.isfinite(tr.x).all()
     small = _config(lambda d: None)  # the shipped example: a dense array, as before
-    assert isinstance(small.scenario.laplacian, np.ndarray) or not sp.issparse(small.scenario.laplacian)
+    assert isinstance(small.scenario.laplacian, np.ndarray)
 
 
 def test_close_but_distinct_eigenvalues_are_not_called_defective():
