@@ -478,19 +478,54 @@ def _quasi_periodic_sup(T11, Z1, Wrows, mu, grid: int = 1 << 16):
     Ep, En, Emu = part(real_pos), part(real_neg), part(upper_half)
     th = np.linspace(0.0, 2 * np.pi, grid, endpoint=False)
     best = 0.0
+    m = Emu.shape[0]
+    chunk = max(1, (1 << 21) // max(1, m * m))  # grid points per batch of SVDs: about 16 MB of matrices
     for sgn in ((1.0,) if not np.any(real_neg) else (1.0, -1.0)):
         base = Ep + sgn * En
-        stack = base[None, :, :] + 2 * np.real(np.exp(1j * th)[:, None, None] * Emu[None, :, :])
-        vals = np.linalg.svd(stack, compute_uv=False)[:, 0]
-        best = max(best, float(vals.max()))
+        for lo in range(0, grid, chunk):
+            phase = np.exp(1j * th[lo:lo + chunk])
+            stack = base[None, :, :] + 2 * np.real(phase[:, None, None] * Emu[None, :, :])
+            vals = np.linalg.svd(stack, compute_uv=False)[:, 0]
+            best = max(best, float(vals.max()))
     slack = 2 * _norm2(Emu) * np.pi / grid
     return best + slack, best, (f"peripheral eigenvalues rotate by an irrational angle: limsup enclosed to "
                                 f"{slack:.2e} by a {grid}-point grid (Lipschitz bound)")
 
 
+#: Above this total size (N·n) C_J is computed block by block.
+_BLOCKWISE_FROM = 64
+
+
 def _block_transient_constant(blocks: list[np.ndarray], **kw) -> TransientConstant:
-    """C of blockdiag(blocks) (2-norm of a block-diagonal matrix = max over blocks)."""
-    return transient_constant(sla.block_diag(*blocks), **kw)
+    """C of blockdiag(blocks), block by block.
+
+    For a block-diagonal M, ||M^k|| = max_b ||B_b^k|| (2-norm), so
+    C(M) = max_b sup_k ||B_b^k|| / rho^k with rho = rho(M) = max_b rho(B_b).
+    Each term is the constant of blockdiag(B_b, [rho]): its spectral radius is
+    rho, and the 1x1 block only adds 1 <= C (the k = 0 term). Identical blocks
+    (a repeated Laplacian eigenvalue) are evaluated once. Used above
+    ``_BLOCKWISE_FROM`` rows: the one large matrix costs O((Nn)^3) per power
+    and, for peripheral eigenvalues that rotate by an irrational angle, a grid
+    of 65536 (Nn)^2 matrices (out of memory at N = 200 agents, n = 2). The
+    result is still a certified upper bound, but a block whose peripheral
+    eigenvalues rotate adds its own grid slack (about 1e-4 relative), which the
+    whole matrix may avoid.
+    """
+    if sum(np.shape(b)[0] for b in blocks) <= _BLOCKWISE_FROM:
+        # Small networks: the whole matrix at once, which can close enclosures
+        # that the blocks alone leave open (grid slack of rotating blocks).
+        return transient_constant(sla.block_diag(*blocks), **kw)
+    rho = max(spectral_radius(b) for b in blocks)
+    unique: dict[bytes, np.ndarray] = {}
+    for b in blocks:
+        b = np.asarray(b)
+        unique.setdefault(b.tobytes(), b)
+    parts = [transient_constant(sla.block_diag(b, np.array([[rho]])), **kw) for b in unique.values()]
+    top = max(parts, key=lambda t: t.upper)
+    reasons = sorted({t.reason for t in parts if t.reason})
+    return TransientConstant(top.upper, max(t.lower for t in parts), top.upper, all(t.exact for t in parts),
+                             all(t.finite for t in parts), "; ".join(reasons), sum(t.iterations for t in parts),
+                             top.k_max, rho)
 
 
 # --------------------------------------------------------------------------- DoS constants
@@ -736,7 +771,9 @@ def consensus_gain(A, B, laplacian, *, Q=None, max_iter: int = 100_000, tol: flo
         try:
             G = np.linalg.solve(BPB, B.T @ P @ A)
         except np.linalg.LinAlgError:
-            why = "stopped: B^T P B became singular (B has dependent columns? design with independent inputs)"
+            why = ("stopped: B^T P B is singular because B has dependent columns (design with independent "
+                   "inputs)" if np.linalg.matrix_rank(B) < B.shape[1] else
+                   "diverged (B^T P B became singular), so no gain was found (the MARE has no solution)")
             break
         Pn = A.T @ P @ A - g * (A.T @ P @ B) @ G + Qm
         Pn = (Pn + Pn.T) / 2

@@ -404,3 +404,33 @@ def test_observer_gain_with_dependent_outputs():
     C1 = np.array([[1.0, 0.0], [0.0, 1.0]])
     poles = 0.5 * (1.0 - np.arange(2) / 4.0)
     assert np.array_equal(observer_gain(A, C1, 0.5), np.real(scipy.signal.place_poles(A.T, C1.T, poles).gain_matrix.T))
+
+
+def _ring_oscillators(N):
+    import networkx as nx
+
+    from qcdos import Scenario
+    from qcdos.design import consensus_gain, observer_gain
+
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    B, C = h * np.eye(2), np.array([[1.0, 0.0]])
+    L = nx.laplacian_matrix(nx.cycle_graph(N)).astype(float).toarray()
+    return Scenario(A=A, B=B, C=C, K=consensus_gain(A, B, L), F=observer_gain(A, C, 0.5), laplacian=L,
+                    x0=np.random.default_rng(0).uniform(-1, 1, (N, 2)), gamma1=0.97, gamma2=1.5, theta0=2.0,
+                    sigma=0.5, R=20)
+
+
+def test_c_j_block_by_block_for_large_networks(monkeypatch):
+    from qcdos import design
+
+    # N = 200 rotating agents: the whole 200 x 200 J used to need a 65536-matrix grid (tens of GB)
+    rep = design.analyze(_ring_oscillators(200), None, C_x0=1.0)
+    assert rep.constants["C_J"].finite and 1.0 <= rep.C_J < 1.001
+    # block by block gives a certified upper bound close to the whole-matrix value
+    small = _ring_oscillators(30)
+    whole = design.analyze(small, None, C_x0=1.0).constants["C_J"]
+    monkeypatch.setattr(design, "_BLOCKWISE_FROM", 0)
+    blocks = design.analyze(small, None, C_x0=1.0).constants["C_J"]
+    assert whole.lower <= blocks.upper and blocks.lower <= whole.upper
+    assert blocks.upper == pytest.approx(whole.upper, rel=2e-4)
