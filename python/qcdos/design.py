@@ -850,12 +850,14 @@ def observer_gain(A, C, target: float, poles=None) -> np.ndarray:
     # F = F_r U_r^T (then F C = F_r C_r). Independent rows are used as given.
     U, sv, _ = np.linalg.svd(C, full_matrices=False)
     rank = int(np.sum(sv > sv[0] * max(C.shape) * np.finfo(float).eps)) if sv.size and sv[0] > 0 else 0
-    Ur = U[:, :rank] if rank < C.shape[0] else np.eye(C.shape[0])
+    Ur = U[:, :rank] if rank < C.shape[0] else None
     try:
-        res = scipy.signal.place_poles(A.T, (Ur.T @ C).T, poles)
+        res = scipy.signal.place_poles(A.T, (C if Ur is None else Ur.T @ C).T, poles)
     except ValueError as exc:
         raise DesignError("observer_gain", f"pole placement failed: {exc}") from exc
-    F = np.real(res.gain_matrix.T) @ Ur.T
+    F = np.real(res.gain_matrix.T)
+    if Ur is not None:
+        F = F @ Ur.T
     r = spectral_radius(A - F @ C)
     if r > target * (1 + 1e-6):
         raise DesignError("observer_gain", f"placement gave rho(A - FC) = {r:.6g} > target {target:g} "
