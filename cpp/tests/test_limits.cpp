@@ -102,6 +102,17 @@ void long_dos_stays_finite(int jammed_instants) {
   QCDOS_CHECK(finite);
 }
 
+// An AgentModel that was never configured holds indeterminate matrices: refused.
+void unconfigured_model_refused() {
+  qcdos::AgentModel<double, 2, 2, 1> model;
+  qcdos::Agent<double, 2, 2, 1, 4> agent;
+  const std::uint16_t nb[1] = {1};
+  const double w[1] = {1.0};
+  QCDOS_CHECK(agent.configure(&model, 0, nb, w, 1) == Status::not_configured);
+  using AgentT = qcdos::Agent<double, 2, 2, 1, 4>;
+  QCDOS_CHECK(agent.phase() == AgentT::Phase::unconfigured);
+}
+
 void index_bits_out_of_range() {
   QCDOS_CHECK_EQ(qcdos::index_bits(1), 2);
   QCDOS_CHECK_EQ(qcdos::index_bits(qcdos::kMaxQuantizerR), 24);
@@ -134,6 +145,7 @@ int main() {
   long_dos_stays_finite<double>(2200);  // 1.4^2200 > 1e321: the clamp engages
   long_dos_stays_finite<float>(300);    // 1.4^300 > 1e43
   index_bits_out_of_range();
+  unconfigured_model_refused();
   batch_refuses_invalid_problems();
   QCDOS_TEST_MAIN_END();
 }

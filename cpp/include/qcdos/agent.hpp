@@ -51,12 +51,13 @@ class Agent {
     std::uint32_t last_step = 0;
   };
 
-  /// Binds the agent to a model (which must outlive it) and its neighbour list
-  /// (ids and weights a_ij > 0, distinct, not `id` itself). On error the agent
-  /// keeps its previous configuration.
+  /// Binds the agent to a configured model (which must outlive it) and its
+  /// neighbour list (ids and weights a_ij > 0, distinct, not `id` itself). On
+  /// error the agent keeps its previous configuration.
   Status configure(const Model* model, std::uint16_t id, const std::uint16_t* neighbour_ids,
                    const Scalar* weights, std::size_t count) {
     if (model == nullptr) return Status::invalid_argument;
+    if (!model->configured) return Status::not_configured;
     if (count > Slots::capacity()) return Status::too_many_neighbours;
     for (std::size_t a = 0; a < count; ++a) {
       if (!(weights[a] > Scalar(0)) || !std::isfinite(weights[a])) return Status::invalid_argument;

@@ -29,6 +29,11 @@ struct AgentModel {
   ObserverGain F;  ///< unused (zero) for ObserverKind::measured_state
   FeedbackGain K;
   ObserverKind observer_kind = ObserverKind::luenberger;
+  /// Set by a successful configure(): until then the fixed-size matrices hold
+  /// indeterminate values, and Agent::configure refuses the model. (Beside the
+  /// one-byte observer_kind, in its padding: sizeof is unchanged, which the C
+  /// API's fixed storage relies on.)
+  bool configured = false;
   UniformQuantizer<Scalar> quantizer;
   ZoomParameter<Scalar> zoom;  ///< the configured θ0, γ1, γ2 (agents copy it)
   Scalar two_sigma = Scalar(2);  ///< 2σ, cached: the decoder step is θ(k−1)·2σ
@@ -69,6 +74,7 @@ struct AgentModel {
     quantizer = q;
     zoom = z;
     two_sigma = Scalar(2) * sigma;
+    configured = true;
     return Status::ok;
   }
 };
