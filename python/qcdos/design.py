@@ -1363,7 +1363,11 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
                     C6, g4 = 1.0, rho_J / g1
                 rep.C_6, rep.gamma4 = C6, g4
                 if g4 < 1:
-                    C7 = max(2 * C6 * r, C6 * sigma / (g1 ** 2 * (1 - g4)))
+                    # The paper prints C_7 = max{2 C_6 C_x0/theta0, C_6 sigma/(gamma1^2 (1 - gamma4))},
+                    # but the bound (50) it substitutes, ||xi_c2|| <= ||L|| sqrt(Nn) sigma/gamma1^2,
+                    # carries ||L|| (as C_3 of Lemma 3 does): the equation is followed here
+                    # (docs/theory.md); without it the required range is ||L|| times too small.
+                    C7 = max(2 * C6 * r, C6 * rep.norm_L * sigma / (g1 ** 2 * (1 - g4)))
                     rep.C_7 = C7
                     rep.zeta = _power(max(1.0, a / g2), rep.M_bound)
                     rhs = rep.zeta * rep.norm_LH_inf * C7 * math.sqrt(N)

@@ -225,8 +225,12 @@ def test_scalar_prop2_quantizer_requirement():
     g4 = q ** 0.6 * 0.66 / 0.67
     assert r.C_6 == pytest.approx(C6, rel=1e-12)
     assert r.gamma4 == pytest.approx(g4, rel=1e-12) and g4 < 1
-    C7 = max(2 * C6, C6 / (0.67 ** 2 * (1 - g4)))
+    # ||L|| = lambda_N |B K| = 4 * 0.44: the factor (50) puts into the second term
+    # (the paper's printed C_7 omits it; docs/theory.md)
+    assert r.norm_L == pytest.approx(4 * 0.44, rel=1e-12)
+    C7 = max(2 * C6, C6 * 1.76 / (0.67 ** 2 * (1 - g4)))
     assert r.C_7 == pytest.approx(C7, rel=1e-12)
+    assert C7 > max(2 * C6, C6 / (0.67 ** 2 * (1 - g4)))  # larger than the printed formula gives
     M = 16  # 1 + (kappa + eta Delta)/(Delta (1 - 1/T - Delta/tau_D)) = 1 + 0.6/0.04
     assert r.M_bound == M
     zeta = max(1.0, 1.1 / g2) ** M
