@@ -132,12 +132,12 @@ def _cmd_reproduce(args) -> int:
 
 
 def _title(ex, rep):
-    # The report is JSON-ready: non-finite floats arrive as the strings "nan"/"inf".
-    g = lambda v, spec: format(v, spec) if isinstance(v, (int, float)) else str(v)  # noqa: E731
+    from .report import _g3  # non-finite values arrive as strings (the report is JSON-ready)
+
     o, d = rep["outcome"], rep["dos"]
-    return (f"{ex.name}: n={d['n']}, |Ξ|={g(d['jammed_time'], '.3g')} s, level {g(d['level'], '.3g')}, "
+    return (f"{ex.name}: n={d['n']}, |Ξ|={_g3(d['jammed_time'])} s, level {_g3(d['level'])}, "
             f"{d['jammed_instants']}/{d['steps']} instants jammed; final/initial max|δ| = "
-            f"{g(o['disagreement_ratio'], '.2g')}")
+            f"{_g3(o['disagreement_ratio'], '.2g')}")
 
 
 def _cmd_run(args) -> int:

@@ -235,8 +235,10 @@ def _measured(o) -> str:
     return f"; measured {o['disagreement_ratio']:.3g}" + note
 
 
-def _g3(v):
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
+def _g3(v, spec: str = ".3g"):
+    """A report number formatted with ``spec``; the JSON-ready report holds
+    non-finite floats as the strings "nan"/"inf", which pass through."""
+    return format(v, spec) if isinstance(v, float) else str(v)
 
 
 def _fmt(v):
