@@ -4,7 +4,8 @@
 
 Measures, in one run: wall time of the C++ simulator (faithful, shared) and the
 NumPy reference on three cases; instructions per agent-instant (callgrind) of
-the firmware Agent step and of the simulator loop; heap allocations inside the
+the firmware Agent step, of the simulator loop and of a hand-written faithful
+loop without the firmware (faithful_floor.cpp); heap allocations inside the
 instant loop; memory per agent. Prints a table with met/missed per target and
 writes JSON.
 """
@@ -95,6 +96,19 @@ def compile_tools():
                     os.path.join(BUILD, "agent_step")], check=True)
     subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/first_touch.cpp"), *src, "-o",
                     os.path.join(BUILD, "first_touch"), "-pthread"], check=True)
+    floor = os.path.join(ROOT, "benchmarks/faithful_floor.cpp")
+    subprocess.run(["g++", *FLAGS, floor, *src, "-o", os.path.join(BUILD, "faithful_floor"), "-pthread"], check=True)
+    if has_avx2():  # the same source with VEX (three-operand) encodings, no other change
+        subprocess.run(["g++", *FLAGS, "-mavx2", floor, *src, "-o", os.path.join(BUILD, "faithful_floor_avx2"),
+                        "-pthread"], check=True)
+
+
+def has_avx2():
+    try:
+        with open("/proc/cpuinfo") as f:
+            return any(line.startswith("flags") and " avx2" in line for line in f)
+    except OSError:
+        return False
 
 
 def first_touch(N, steps, threads, record="all"):
@@ -141,6 +155,13 @@ def instructions(N, s1, s2):
     env = dict(os.environ, QCDOS_SIMD="baseline")
     a, b = callgrind_ir("sim_loop", N, s1, "shared", env=env), callgrind_ir("sim_loop", N, s2, "shared", env=env)
     res["sim_shared_baseline"] = (b - a) / (N * (s2 - s1))
+    # The hand-written faithful loop (benchmarks/faithful_floor.cpp); each run
+    # exits with 1 unless its trace equals run_network's faithful trace bit for bit.
+    for name in ("faithful_floor", "faithful_floor_avx2"):
+        if os.path.exists(os.path.join(BUILD, name)):
+            subprocess.run([os.path.join(BUILD, name), str(N), str(s2)], check=True, capture_output=True)
+            a, b = callgrind_ir(name, N, s1), callgrind_ir(name, N, s2)
+            res[name] = (b - a) / (N * (s2 - s1))
     return res
 
 
@@ -265,6 +286,11 @@ def main(argv=None):
     lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10): "
                  f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, "
                  f"sim shared {ins['sim_shared']:.1f} ({res['simd']} copy; SSE2 baseline copy {ins['sim_shared_baseline']:.1f})")
+    floor = f"hand-written faithful loop without the firmware (benchmarks/faithful_floor.cpp, trace identical): " \
+            f"{ins['faithful_floor']:.1f} (SSE2)"
+    if "faithful_floor_avx2" in ins:
+        floor += f", {ins['faithful_floor_avx2']:.1f} (same source, -mavx2)"
+    lines.append(floor)
     for t, ft in res["first_touch"].items():
         lines.append(f"shared kernel, N={N2} x {s2} instants, {ft['threads']} thread(s): {ft['fresh']:.4f} s into fresh "
                      f"buffers, {ft['pretouched']:.4f} s into pre-touched ones (first-touch page faults: "
