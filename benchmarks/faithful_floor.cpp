@@ -20,6 +20,7 @@
 #include <emmintrin.h>
 #include <valgrind/callgrind.h>
 
+#include <chrono>
 #include <climits>
 #include <cstdint>
 #include <cstdio>
@@ -190,7 +191,10 @@ int main(int argc, char** argv) {
   const long steps = argc > 2 ? std::atol(argv[2]) : 100;
   RingProblem ring(N, steps, false);
   RingTrace reference(N, steps), floor_trace(N, steps);
+  // Both into pre-touched buffers (RingTrace zero-fills them), one thread.
+  const auto t0 = std::chrono::steady_clock::now();
   const qcdos::host::SimReport rep = qcdos::host::run_network(ring.p, reference.o);
+  const auto t1 = std::chrono::steady_clock::now();
   if (rep.status != qcdos::host::SimStatus::ok) return 1;
 
   Floor floor(ring);
@@ -204,6 +208,7 @@ int main(int argc, char** argv) {
     mismatches += floor.check(floor_trace.o.xtilde + k * N * 2);
   }
   CALLGRIND_STOP_INSTRUMENTATION;
+  const auto t2 = std::chrono::steady_clock::now();
 
   const bool same = same_bits(reference.x, floor_trace.x) && same_bits(reference.xh, floor_trace.xh) &&
                     same_bits(reference.xt, floor_trace.xt) && same_bits(reference.u, floor_trace.u) &&
@@ -221,7 +226,10 @@ int main(int argc, char** argv) {
     first("xtilde", reference.xt, floor_trace.xt); first("u", reference.u, floor_trace.u);
     first("z", reference.z, floor_trace.z); first("theta", reference.th, floor_trace.th);
   }
-  std::printf("N=%ld steps=%ld floor trace %s run_network's faithful trace; copy mismatches %ld\n", N, steps,
-              same ? "equals" : "DIFFERS FROM", mismatches);
+  const double firmware_s = std::chrono::duration<double>(t1 - t0).count();
+  const double floor_s = std::chrono::duration<double>(t2 - t1).count();
+  std::printf("N=%ld steps=%ld floor trace %s run_network's faithful trace; copy mismatches %ld; "
+              "one thread, pre-touched buffers: run_network faithful %.4f s, floor %.4f s (with its check)\n",
+              N, steps, same ? "equals" : "DIFFERS FROM", mismatches, firmware_s, floor_s);
   return same && mismatches == 0 ? 0 : 1;
 }

@@ -165,6 +165,14 @@ def instructions(N, s1, s2):
     return res
 
 
+def floor_wall(N, steps):
+    """One run of faithful_floor at N agents: (firmware loop s, hand-written loop s), one thread each."""
+    r = subprocess.run([os.path.join(BUILD, "faithful_floor"), str(N), str(steps)], capture_output=True, text=True,
+                       check=True)
+    m = re.search(r"run_network faithful ([0-9.]+) s, floor ([0-9.]+) s", r.stdout)
+    return float(m.group(1)), float(m.group(2))
+
+
 def allocations(N, s1, s2):
     res = {}
     for mode in ("faithful", "shared"):
@@ -260,6 +268,7 @@ def main(argv=None):
     res["instructions"] = instructions(Ni, 10, 30)
     res["simd"] = simulate_simd_level()
     res["allocations"] = allocations(Ni, 10, 30)
+    res["floor_wall"] = floor_wall(N2, s2)
     res["first_touch"] = {t: first_touch(N2, s2, t) for t in (1, os.cpu_count() or 1)}
     res["first_touch_x"] = first_touch(N2, s2, os.cpu_count() or 1, "x")
     res["trace_first_touch"] = trace_first_touch(N2, s2)
@@ -291,6 +300,9 @@ def main(argv=None):
     if "faithful_floor_avx2" in ins:
         floor += f", {ins['faithful_floor_avx2']:.1f} (same source, -mavx2)"
     lines.append(floor)
+    fw, ff = res["floor_wall"]
+    lines.append(f"  the same two loops at N={N2} x {s2} instants, one thread, pre-touched buffers: firmware "
+                 f"{fw:.4f} s, hand-written {ff:.4f} s ({fw / ff:.1f}x)")
     for t, ft in res["first_touch"].items():
         lines.append(f"shared kernel, N={N2} x {s2} instants, {ft['threads']} thread(s): {ft['fresh']:.4f} s into fresh "
                      f"buffers, {ft['pretouched']:.4f} s into pre-touched ones (first-touch page faults: "
