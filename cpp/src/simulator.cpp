@@ -1248,6 +1248,13 @@ SimReport validate(const SimProblem& p) {
   for (std::int64_t i = 0; i < p.N; ++i)
     if (p.indptr[i + 1] < p.indptr[i]) return bad("indptr must be non-decreasing");
   for (std::int64_t i = 0; i < p.N; ++i) {
+    // An agent learns "k ∈ H" only from its neighbours' packets (all arrived:
+    // success, none: DoS); without any it cannot tell, and faithful mode's
+    // firmware would count every instant a success while shared mode follows
+    // the DoS: the two modes would disagree. The paper's graph is connected.
+    if (p.indptr[i + 1] == p.indptr[i])
+      return bad("every agent needs at least one neighbour (an agent without links cannot observe the channel; the "
+                 "graph must be connected)");
     for (std::int64_t e = p.indptr[i]; e < p.indptr[i + 1]; ++e) {
       const std::int64_t j = p.indices[e];
       if (j < 0 || j >= p.N || j == i) return bad("neighbour index out of range or a self loop");

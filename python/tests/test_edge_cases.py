@@ -170,6 +170,24 @@ def test_non_monotone_indptr_is_refused_before_reading_indices():
                                np.zeros(4, bool), np.zeros((0, 2)), sc.delta_t)
 
 
+@pytest.mark.parametrize("mode", ["faithful", "shared"])
+def test_agent_without_neighbours_is_refused_in_both_modes(mode):
+    # Such an agent cannot tell success from DoS: faithful mode's firmware would
+    # count every instant a success, shared mode would follow the DoS (they
+    # disagreed on θ before this check). Scenario refuses such graphs already.
+    A, B, C, K = (np.array([[v]]) for v in (1.1, 1.0, 1.0, 0.44))
+    jam = np.zeros(11, bool)
+    jam[3:6] = True
+    iv = np.array([[0.25, 0.3]])
+    for indptr, indices in ((np.array([0, 0]), np.array([], np.int64)),             # N = 1
+                            (np.array([0, 1, 2, 2]), np.array([1, 0]))):            # agent 2 isolated
+        N = len(indptr) - 1
+        with pytest.raises(ConfigError, match="at least one neighbour"):
+            _core.simulate_network(A, B, C, None, K, 0.67, 1.0962, 1.0, 0.5, 19, indptr, indices,
+                                   np.ones(len(indices)), np.arange(1.0, N + 1).reshape(N, 1), 10, jam, iv, 0.1,
+                                   mode=mode)
+
+
 def test_trace_require_names_unknown_fields_and_npz_names_bad_meta_keys(tmp_path):
     ex = examples.paper_general()
     tr = simulate(ex.scenario, None, 3)
