@@ -22,6 +22,19 @@ if(TARGET qcdos_host)
   target_link_libraries(test_limits PRIVATE qcdos_host)
 endif()
 
+# benchmarks/faithful_floor.cpp measures a hand-written faithful loop; it exits
+# with 1 unless its trace equals run_network's faithful trace bit for bit. Run
+# here (small sizes) so that the benchmark cannot drift from the simulator
+# unnoticed. Needs SSE2 and valgrind's client-request header.
+include(CheckIncludeFileCXX)
+check_include_file_cxx(valgrind/callgrind.h QCDOS_HAVE_CALLGRIND_H)
+if(TARGET qcdos_host AND QCDOS_HAVE_CALLGRIND_H AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  qcdos_add_test(faithful_floor ${PROJECT_SOURCE_DIR}/benchmarks/faithful_floor.cpp)
+  target_include_directories(faithful_floor PRIVATE ${PROJECT_SOURCE_DIR}/benchmarks)
+  target_link_libraries(faithful_floor PRIVATE qcdos_host)
+  add_test(NAME faithful_floor_odd COMMAND faithful_floor 37 41)
+endif()
+
 # The no-heap proof: a counting global operator new (which takes precedence
 # over the sanitizer's own) plus Eigen's run-time malloc check.
 qcdos_add_test(test_no_heap test_no_heap.cpp)
