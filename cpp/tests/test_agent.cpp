@@ -63,7 +63,8 @@ void rejections() {
   QCDOS_CHECK(centre.receive_packet(net.packets[1].data(), net.packet_length[1]) == Status::ok);
   QCDOS_CHECK(centre.receive_packet(net.packets[1].data(), net.packet_length[1]) == Status::packet_repeated);
   QCDOS_CHECK_EQ(centre.sync_mismatch_count(), 1u);
-  QCDOS_CHECK(centre.rejected_count() >= 6u);
+  // unknown sender, repeated, stale, sync byte, index range, wrong length, repeated again
+  QCDOS_CHECK_EQ(centre.rejected_count(), 7u);
   // Only one of three neighbours: partial delivery, handled as jammed.
   const double theta = centre.theta();
   QCDOS_CHECK(centre.finish(u) == Status::partial_delivery);
@@ -73,7 +74,15 @@ void rejections() {
   // A leaf that got its only neighbour's packet succeeds.
   QCDOS_CHECK(net.agents[1].receive_packet(net.packets[0].data(), net.packet_length[0]) == Status::ok);
   QCDOS_CHECK(net.agents[1].finish(u) == Status::ok);
-  // Configuration refusals leave the agent as it was.
+  // Configuration refusals leave the agent as it was (a leaf, mid-instant).
+  auto& leaf = net.agents[2];
+  const auto phase = leaf.phase();
+  const std::size_t count = leaf.neighbour_count();
+  const std::uint16_t nb_id = leaf.neighbour(0).id;
+  const double nb_weight = leaf.neighbour(0).weight, theta2 = leaf.theta();
+  const auto nb_copy = leaf.neighbour(0).decoder.value();
+  const auto own = leaf.own_decoded();
+  const auto estimate = leaf.estimate();
   const std::uint16_t self[1] = {2};
   const double w[1] = {1.0};
   const double wneg[1] = {-1.0};
@@ -83,7 +92,16 @@ void rejections() {
   const std::uint16_t many[5] = {0, 1, 3, 4, 5};
   const double w5[5] = {1, 1, 1, 1, 1};
   QCDOS_CHECK(net.agents[2].configure(&net.model, 2, many, w5, 5) == Status::too_many_neighbours);
-  QCDOS_CHECK_EQ(net.agents[2].step(), 2u);
+  QCDOS_CHECK_EQ(leaf.step(), 2u);
+  QCDOS_CHECK(leaf.phase() == phase);
+  QCDOS_CHECK_EQ(leaf.id(), 2u);
+  QCDOS_CHECK_EQ(leaf.neighbour_count(), count);
+  QCDOS_CHECK_EQ(leaf.neighbour(0).id, nb_id);
+  QCDOS_CHECK(leaf.neighbour(0).weight == nb_weight && leaf.theta() == theta2);
+  QCDOS_CHECK(leaf.neighbour(0).decoder.value() == nb_copy && leaf.own_decoded() == own && leaf.estimate() == estimate);
+  // …and it still closes the instant normally with its centre's packet.
+  QCDOS_CHECK(leaf.receive_packet(net.packets[0].data(), net.packet_length[0]) == Status::ok);
+  QCDOS_CHECK(leaf.finish(u) == Status::ok);
 }
 
 int main() {

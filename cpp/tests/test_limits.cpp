@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <string>
 #include <vector>
 
 #include "check.hpp"
@@ -126,17 +127,45 @@ void index_bits_out_of_range() {
   QCDOS_CHECK_EQ(qcdos::packet_size(2, 5), 11u);
 }
 
+// A valid two-agent scalar problem (the paper's scalar example, one link each way).
+qcdos::host::SimProblem two_agent_problem() {
+  static const double A[1] = {1.1}, B[1] = {1.0}, C[1] = {1.0}, K[1] = {0.44}, x0[2] = {1.0, -1.0};
+  static const std::int64_t indptr[3] = {0, 1, 2}, indices[2] = {1, 0};
+  static const double weights[2] = {1.0, 1.0};
+  static const bool jammed[5] = {false, false, true, false, false};
+  static const double intervals[2] = {0.15, 0.1};
+  qcdos::host::SimProblem p;
+  p.n = p.w = p.v = 1;
+  p.N = 2;
+  p.A = A; p.B = B; p.C = C; p.K = K;
+  p.gamma1 = 0.67; p.gamma2 = 1.0962; p.theta0 = 1.0; p.sigma = 0.5; p.R = 19;
+  p.indptr = indptr; p.indices = indices; p.weights = weights; p.x0 = x0;
+  p.steps = 4; p.delta_t = 0.1; p.jammed = jammed; p.intervals = intervals; p.n_intervals = 1;
+  return p;
+}
+
+// run_batch checks every problem before it sizes buffers from it: a negative
+// step count or agent count is refused with a reason naming it (and no abort),
+// while the valid problems of the same batch still run.
 void batch_refuses_invalid_problems() {
-  std::vector<qcdos::host::SimProblem> problems(2);
-  problems[0].steps = -3;  // and everything else missing
-  problems[1].steps = 4;
+  std::vector<qcdos::host::SimProblem> problems(3, two_agent_problem());
+  problems[0].steps = -3;
   problems[1].N = -1;
+  QCDOS_CHECK(qcdos::host::check_problem(problems[2]).status == qcdos::host::SimStatus::ok);
   std::vector<qcdos::host::SimReport> reports;
   std::vector<qcdos::host::RunSummary> summaries;
   qcdos::host::run_batch(problems, std::vector<qcdos::host::SimOutputs<double>>{}, reports, summaries, 2, 0.1);
-  QCDOS_CHECK_EQ(reports.size(), 2u);
-  for (const auto& r : reports) QCDOS_CHECK(r.status == qcdos::host::SimStatus::invalid_argument);
-  QCDOS_CHECK(qcdos::host::check_problem(problems[0]).status == qcdos::host::SimStatus::invalid_argument);
+  QCDOS_CHECK_EQ(reports.size(), 3u);
+  QCDOS_CHECK(reports[0].status == qcdos::host::SimStatus::invalid_argument);
+  QCDOS_CHECK(reports[0].message.find("steps must be") != std::string::npos);
+  QCDOS_CHECK(reports[1].status == qcdos::host::SimStatus::invalid_argument);
+  QCDOS_CHECK(reports[1].message.find("N must be") != std::string::npos);
+  QCDOS_CHECK(reports[2].status == qcdos::host::SimStatus::ok);
+  // Instants 1, 3, 4 succeed, 2 is jammed: θ falls to θ(4) = ((θ0 γ1) γ2) γ1 γ1, its minimum.
+  const double theta4 = (((1.0 * 0.67) * 1.0962) * 0.67) * 0.67;
+  QCDOS_CHECK_EQ(summaries[2].theta_min, theta4);
+  QCDOS_CHECK_EQ(summaries[2].theta_max, 1.0);
+  QCDOS_CHECK(qcdos::host::check_problem(problems[0]).message == reports[0].message);
 }
 
 int main() {

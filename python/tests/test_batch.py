@@ -159,23 +159,26 @@ def test_summary_tallies_match_the_traces_when_encoders_saturate():
         assert res["ratio"][r] == qcdos.summarize(tr)["ratio"]
 
 
-def test_summary_memory_does_not_grow_with_steps():
+def test_summary_memory_does_not_grow_with_steps(peak_rss_growth):
     """A 2000-agent run over 20000 instants would need ~3 GB as a full trace; the
-    summary recorder holds two rows per agent plus per-instant scalars."""
-    import resource
-
-    import networkx as nx
-
-    import qcdos
-
-    N, steps = 2000, 20000
-    L = nx.laplacian_matrix(nx.cycle_graph(N)).astype(float).tocsr()
-    h = 0.1
-    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
-    sc = qcdos.Scenario(A, h * np.eye(2), np.eye(2), np.eye(2), L, np.random.default_rng(0).uniform(-1, 1, (N, 2)),
-                        0.999, 1.2, 1.0, 0.5, 20, F=None, delta_t=h)
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB
-    res = qcdos.simulate_many(sc, [None, None], steps, mode="shared", threads=2)
-    grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
-    assert res["theta_min"][0] < res["theta_max"][0]
+    summary recorder holds two rows per agent plus per-instant scalars. Measured
+    in a fresh process (the peak RSS never goes down, so earlier tests would
+    hide the growth)."""
+    setup = """
+        import networkx as nx, numpy as np
+        import qcdos
+        N, steps = 2000, 20000
+        L = nx.laplacian_matrix(nx.cycle_graph(N)).astype(float).tocsr()
+        h = 0.1
+        A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+        sc = qcdos.Scenario(A, h * np.eye(2), np.eye(2), np.eye(2), L,
+                            np.random.default_rng(0).uniform(-1, 1, (N, 2)), 0.999, 1.2, 1.0, 0.5, 20, F=None,
+                            delta_t=h)
+    """
+    run = """
+        res = qcdos.simulate_many(sc, [None, None], steps, mode="shared", threads=2)
+        result = [float(res["theta_min"][0]), float(res["theta_max"][0])]
+    """
+    grown_mib, (theta_min, theta_max) = peak_rss_growth(setup, run)
+    assert theta_min < theta_max
     assert grown_mib < 100, f"summary run grew the peak RSS by {grown_mib:.0f} MiB"

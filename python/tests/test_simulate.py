@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import resource
 
 import numpy as np
 import pytest
@@ -430,35 +429,39 @@ def test_shared_mode_refuses_link_loss_in_cpp_too():
 
 # ----------------------------------------------------------------- large sparse graphs
 
-def ring_laplacian(N: int, hops: int = 2) -> sp.csr_matrix:
-    """Ring where each agent links to the agents up to `hops` away (degree 2*hops)."""
-    i = np.arange(N)
-    rows = np.concatenate([i for _ in range(hops)] * 2)
-    cols = np.concatenate([(i + h) % N for h in range(1, hops + 1)] + [(i - h) % N for h in range(1, hops + 1)])
-    W = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(N, N))
-    return sp.csr_matrix(sp.diags(np.asarray(W.sum(axis=1)).ravel()) - W)
-
-
 @pytest.mark.slow
-def test_hundred_thousand_agents_ring_bounded_memory():
-    N = 100_000
-    rng = np.random.default_rng(0)
-    sc = paper_general(laplacian=ring_laplacian(N), x0=rng.uniform(-1, 1, (N, 2)))
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
-    f = simulate(sc, np.array([False, False, True, False]), 3, mode="faithful")
-    s = simulate(sc, np.array([False, False, True, False]), 3, mode="shared")
-    grown_mib = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before) / 1024
-    assert f.meta["kernel"] == "faithful<double,2,2,1,nb4>"
+def test_hundred_thousand_agents_ring_bounded_memory(peak_rss_growth):
+    setup = """
+        import dataclasses
+        import networkx as nx, numpy as np
+        from qcdos import examples
+        from qcdos.simulate import simulate
+        N = 100_000
+        L = nx.laplacian_matrix(nx.circulant_graph(N, [1, 2])).astype(float).tocsr()  # ring with chords i±1, i±2
+        sc = dataclasses.replace(examples.paper_general().scenario, laplacian=L,
+                                 x0=np.random.default_rng(0).uniform(-1, 1, (N, 2)))
+        mask = np.array([False, False, True, False])
+    """
+    run = """
+        f = simulate(sc, mask, 3, mode="faithful")
+        s = simulate(sc, mask, 3, mode="shared")
+        result = dict(kernel=f.meta["kernel"], short=bool(f.meta["short_addresses"]),
+                      colours=int(f.meta["wire_id_colours"]), bytes_f=int(f.meta["bytes_per_agent"]),
+                      bytes_s=int(s.meta["bytes_per_agent"]), equal=bool(f.equals(s)),
+                      copies=int(f.copy_mismatches.sum()), shape=list(f.x.shape))
+    """
+    grown_mib, r = peak_rss_growth(setup, run)
+    assert r["kernel"] == "faithful<double,2,2,1,nb4>"
     # N > 65536: 16-bit wire ids come from a distance-2 colouring (<= degree^2 + 1 ids)
-    assert f.meta["short_addresses"] and 5 <= f.meta["wire_id_colours"] <= 17
+    assert r["short"] and 5 <= r["colours"] <= 17
     # per-agent state (n = 2, degree 4): firmware Agent + plant in faithful mode;
     # x, observer, encoder (with its cached A x~(k-1)) and u in shared mode
-    assert f.meta["bytes_per_agent"] < 600 and s.meta["bytes_per_agent"] < 160
-    assert f.equals(s)
-    assert not f.copy_mismatches.any()
-    assert f.x.shape == (4, N, 2)
-    # agents, plants, outputs, and the SciPy adjacency: well under 1 GiB
-    assert grown_mib < 600
+    assert r["bytes_f"] < 600 and r["bytes_s"] < 160
+    assert r["equal"] and r["copies"] == 0
+    assert r["shape"] == [4, 100_000, 2]
+    # The faithful run's agents, plants and tables alone are N * bytes_f (57 MB):
+    # the measurement sees them, and everything stays well under 1 GiB.
+    assert 100_000 * r["bytes_f"] / 2**20 < grown_mib < 600
 
 
 def test_faithful_refuses_graph_without_16bit_addressing():
