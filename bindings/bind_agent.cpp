@@ -3,6 +3,8 @@
 // the same template code, so tests can show both give identical results.
 #include <pybind11/stl.h>
 
+#include <limits>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -73,6 +75,18 @@ struct Family {
     if (!(theta0 > 0) || !std::isfinite(theta0)) raise_config("theta0", "must be finite and > 0");
     if (!(sigma > 0) || !std::isfinite(sigma)) raise_config("sigma", "must be finite and > 0");
     if (R < 1 || R > kMaxQuantizerR) raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]");
+    // The domains AgentModel::configure checks, named here (it answers only
+    // invalid_argument): σ a normal double with (2R+1)σ finite, θ0 within θ's clamps.
+    using Zoom = qcdos::ZoomParameter<double>;
+    if (!(sigma >= std::numeric_limits<double>::min()) || !std::isfinite(double(2 * R + 1) * sigma))
+      raise_config("sigma", "must be a normal double with (2R+1)*sigma finite");
+    const double upper = Zoom::upper_clamp_for(static_cast<std::int32_t>(R), sigma);
+    if (!(theta0 >= Zoom::min_theta() && theta0 <= upper)) {
+      std::ostringstream why;
+      why << "must lie in [" << Zoom::min_theta() << ", " << upper << "] (theta's clamps for R = " << R
+          << " and sigma = " << sigma << ")";
+      raise_config("theta0", why.str());
+    }
     PyModel pm;
     check_config_status(pm.model.configure(A, B, C, F, K, kind, gamma1, gamma2, theta0, sigma, static_cast<std::int32_t>(R)));
     return pm;

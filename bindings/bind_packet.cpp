@@ -96,6 +96,7 @@ void bind_packet(py::module_& m) {
       "Parse bytes into a Packet; raises PacketError naming the failed check.");
 
   m.def("packet_size", [](long long n, long long R) {
+    if (n < 0 || n > 4096) raise_config("n", "expected a state size in [0, 4096]");  // as decode_packet
     check_R(R);
     return packet_size(static_cast<std::size_t>(n), static_cast<std::int32_t>(R));
   }, py::arg("n"), py::arg("R"), "Length in bytes of a packet with n indices.");

@@ -31,6 +31,19 @@ from .trace import Trace
 
 __version__ = "0.1.0"
 
+# Submodules not imported above (they pull in tomllib, argparse or, for plot,
+# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli`` and
+# ``qcdos.report`` still work after a plain ``import qcdos``.
+_LAZY_SUBMODULES = ("cli", "config", "plot", "report")
+
+
+def __getattr__(name: str):
+    if name in _LAZY_SUBMODULES:
+        import importlib
+
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module 'qcdos' has no attribute {name!r}")
+
 __all__ = [
     "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Observer", "Packet", "PacketError",
     "QcdosError", "Quantizer", "QuantizerF32", "Scenario", "StateDecoder", "StateEncoder", "Trace", "ZoomParameter", "ZoomParameterF32",

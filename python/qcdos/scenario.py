@@ -220,7 +220,7 @@ class Scenario:
         say) rounds its parameters first, and the firmware (``AgentModel::configure``)
         then needs, in that type: finite matrices (and Laplacian), ``sigma`` normal with
         ``(2R+1)·sigma`` finite, θ0 within the zoom's clamps
-        ``[tiny, theta_upper_clamp(R, sigma)]``, ``0 < gamma1 < 1`` and
+        ``[tiny, theta_upper_clamp(R, sigma, dtype)]``, ``0 < gamma1 < 1`` and
         ``gamma2 > 0`` (``tiny``: the smallest normal number). Both backends
         apply these rules before they start, so they accept and refuse the same
         scenarios with the same message.

@@ -7,10 +7,13 @@ lists at the binding boundary, and misuse of Trace.require / Trace.to_npz."""
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
+import qcdos
 from qcdos import _core, cli, examples, simulate_many
 from qcdos.errors import ConfigError
 from qcdos.simulate import simulate
@@ -452,3 +455,33 @@ def test_c_j_block_by_block_for_large_networks(monkeypatch):
     blocks = design.analyze(small, None, C_x0=1.0).constants["C_J"]
     assert whole.lower <= blocks.upper and blocks.lower <= whole.upper
     assert blocks.upper == pytest.approx(whole.upper, rel=2e-4)
+
+
+# ----------------------------------------------------------------- from the docs review
+
+def test_packet_size_checks_n_like_decode_packet():
+    with pytest.raises(ConfigError, match=r"state size in \[0, 4096\]") as err:
+        qcdos.packet_size(-1, 5)
+    assert err.value.field == "n"
+    assert qcdos.packet_size(2, 5) == 11  # 8 header + 1 (2 x 4 bits) + 2 CRC
+
+
+@pytest.mark.parametrize("field, kw", [("theta0", dict(theta0=1e308)), ("theta0", dict(theta0=1e-320)),
+                                       ("sigma", dict(sigma=1e-310)), ("sigma", dict(sigma=1e306, R=1000))])
+def test_agent_model_names_the_parameter_outside_its_domain(field, kw):
+    args = dict(gamma1=0.5, gamma2=1.2, theta0=1.0, sigma=0.5, R=5)
+    args.update(kw)
+    with pytest.raises(ConfigError) as err:
+        qcdos.AgentModel(np.eye(2), np.eye(2), np.array([[1.0, 0.0]]), np.eye(2), np.array([[0.1], [0.1]]), **args)
+    assert err.value.field == field
+
+
+def test_lazy_submodules_after_a_plain_import():
+    # A fresh interpreter: in this one other tests imported them already.
+    code = ("import qcdos; assert callable(qcdos.config.load_config); assert qcdos.plot.__name__ == 'qcdos.plot'; "
+            "assert qcdos.report.__name__ == 'qcdos.report'; "
+            "import sys; assert 'qcdos.cli' not in sys.modules; qcdos.cli; assert 'qcdos.cli' in sys.modules\n"
+            "try:\n    qcdos.no_such_name\nexcept AttributeError as e:\n    assert 'no_such_name' in str(e)\n"
+            "else:\n    raise SystemExit('no AttributeError')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
