@@ -232,9 +232,9 @@ class DosSchedule:
             raise ConfigError("intervals", f"expected shape (Q, 2) of (start, length) pairs, got {arr.shape}")
         for q, (s, l) in enumerate(arr):
             if not (math.isfinite(s) and s >= 0.0):
-                raise ConfigError("intervals", f"interval {q}: start must be finite and >= 0, got {s!r}")
+                raise ConfigError("intervals", f"interval {q}: start must be finite and >= 0, got {float(s)!r}")
             if not (math.isfinite(l) and l >= 0.0):
-                raise ConfigError("intervals", f"interval {q}: length must be finite and >= 0, got {l!r}")
+                raise ConfigError("intervals", f"interval {q}: length must be finite and >= 0, got {float(l)!r}")
         # Sort by (start, length): a stable, documented order; overlaps are checked after.
         order = np.lexsort((arr[:, 1], arr[:, 0]))
         arr = arr[order]

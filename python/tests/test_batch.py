@@ -87,6 +87,10 @@ def test_2d_mask_array_is_one_run_per_row():
     masks = np.array(_masks(ex.steps))
     got = simulate_many(ex.scenario, masks, ex.steps, mode="shared")
     assert got["ratio"].shape == (masks.shape[0],)
+    listed = simulate_many(ex.scenario, [m for m in masks], ex.steps, mode="shared")
+    for key in SUMMARY_FIELDS:
+        np.testing.assert_array_equal(got[key], listed[key], err_msg=key)
+    assert len(set(got["ratio"].tolist())) > 1  # the rows are different schedules, not one broadcast
 
 
 @pytest.mark.parametrize("kwargs,field", [

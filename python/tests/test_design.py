@@ -383,8 +383,9 @@ def test_directed_and_disconnected_graphs_refused():
         general(lap=disc)
     with pytest.raises(ConfigError, match="disconnected"):
         laplacian_eigenvalues(disc)
-    with pytest.raises(ConfigError):
+    with pytest.raises(ConfigError, match="disconnected") as err:
         consensus_gain(A_G, B_G, disc)
+    assert err.value.field == "laplacian"
 
 
 def test_violation_dos_frequency_and_lemma1():
@@ -411,8 +412,9 @@ def test_dos_inputs_refused():
         analyze(general(), DosSchedule([(0.5, 0.2)]))
     with pytest.raises(ConfigError, match="dos"):
         analyze(general(), dos=(1, 2, 3, 4))
-    with pytest.raises(ConfigError, match="T"):
+    with pytest.raises(ConfigError, match="must be > 1") as err:
         DosConstants(eta=0, tau_D=1, kappa=0, T=1.0)
+    assert err.value.field == "T"
     with pytest.raises(ConfigError, match="tau_D"):
         DosConstants(eta=0, tau_D=0, kappa=0, T=2)
     with pytest.raises(ConfigError, match="eta"):
@@ -458,10 +460,12 @@ def test_observer_gain_random(seed):
 def test_scalar_helper_errors():
     with pytest.raises(DesignError, match="gamma1"):
         scalar_gamma2(1.1, 0.66, 0.6)
-    with pytest.raises(DesignError, match="A"):
+    with pytest.raises(DesignError, match=r"\|A\| > 1, got \|A\| = 0.9") as err:
         scalar_gamma2(0.9, 0.66, 0.7)
-    with pytest.raises(DesignError):
+    assert err.value.assumption == "scalar_unstable"
+    with pytest.raises(DesignError, match=r"0 < rho\(J\) < 1, got 1.2") as err:
         scalar_dos_bound(1.1, 1.2)
+    assert err.value.assumption == "consensus_gain"
     r = analyze(scalar(A=0.9, K=0.2, gamma1=0.8, gamma2=0.95))
     assert r.violated("scalar_unstable") and r.violated("rho_A_ge_1")
 

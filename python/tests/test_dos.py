@@ -433,6 +433,13 @@ def test_bad_intervals(intervals):
     assert _field(e) == "intervals"
 
 
+def test_bad_interval_message_names_the_pair_and_plain_value():
+    with pytest.raises(ConfigError, match=r"interval 2: length must be finite and >= 0, got -1\.0$"):
+        DosSchedule([(0.0, 1.0), (2.0, 0.5), (4.0, -1.0)])
+    with pytest.raises(ConfigError, match=r"interval 1: start must be finite and >= 0, got nan$"):
+        DosSchedule([(0.0, 1.0), (math.nan, 0.5)])
+
+
 def test_bad_discrete_arguments():
     s = DosSchedule([(0.3, 0.2)])
     cases = [

@@ -485,3 +485,12 @@ def test_lazy_submodules_after_a_plain_import():
             "else:\n    raise SystemExit('no AttributeError')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+@pytest.mark.parametrize("backend", ["cpp", "reference"])
+def test_steps_must_fit_the_packets_32_bit_instant_counter(backend):
+    ex = examples.paper_general()
+    with pytest.raises(ConfigError, match=r"< 2\^32 - 1") as err:
+        simulate(ex.scenario, None, 2**32 - 1, backend=backend)  # refused before any allocation
+    assert err.value.field == "steps"
+    assert simulate(ex.scenario, None, 2, backend=backend).x.shape[0] == 3

@@ -2,6 +2,7 @@
 
 import fcntl
 import os
+import re
 import pty
 import struct
 import subprocess
@@ -28,7 +29,8 @@ def test_progress_bar_on_terminal_only(tmp_path):
     cmd = [sys.executable, "-m", "qcdos", "reproduce", "general", "--out"]
     code, tty_out = _run_on_pty(cmd + [str(tmp_path / "tty")])
     assert code == 0
-    assert "100%|" in tty_out and "it/s" in tty_out  # the bar was drawn
+    # the bar was drawn and completed: "100%|████| n/n [..."
+    assert re.search(r"100%\|[^|\n]*\| (\d+)/\1 \[", tty_out), tty_out
     piped = subprocess.run(cmd + [str(tmp_path / "pipe")], capture_output=True, text=True, check=True)
     assert "%|" not in piped.stderr and "%|" not in piped.stdout
     assert "Consensus reached" in piped.stdout

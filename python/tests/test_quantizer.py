@@ -152,5 +152,6 @@ def test_zoom_parameter_f32_config_must_be_a_normal_float(args, field):
     with pytest.raises(qcdos.ConfigError) as err:
         qcdos.ZoomParameterF32(*args)
     assert err.value.field == field
-    z = qcdos.ZoomParameterF32(1.0, 0.85, 1.4)
-    assert z.theta == 1.0
+    z = qcdos.ZoomParameterF32(1.0, 0.85, 1.4)  # the same values in range: accepted, and θ zooms in float32
+    z.update(True)
+    assert z.theta == np.float32(1.0) * np.float32(0.85)

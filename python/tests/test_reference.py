@@ -193,7 +193,6 @@ def assert_trace_matches_naive(trace, ref, dtype):
         # Same operations in the same order: bit-identical, which is stronger
         # than the 1e-12 relative agreement asked of the firmware.
         np.testing.assert_array_equal(got, want, err_msg=name)
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=name)
 
 
 # ---------------------------------------------------------------------------

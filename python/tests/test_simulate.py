@@ -351,9 +351,16 @@ def test_jammed_equals_schedule(dos):
     for mode in ("faithful", "shared"):
         t = simulate(sc, dos, 100, mode=mode)
         assert np.array_equal(t.jammed, dos.jammed(100, sc.delta_t))
-        # every jammed run starts with an "on" event; at most one on and one off per interval
-        runs = int(np.sum(np.diff(np.r_[0, t.jammed.astype(int)]) == 1))
-        assert runs >= 1 and runs <= t.meta["dos_events"] <= 2 * len(dos)
+        # Events processed: each interval that jams an instant in 1..100 turns on at
+        # its first instant and off after its last, if that is still within the horizon
+        # (its instants from the Python model, one interval at a time).
+        expected = 0
+        for start, length in zip(dos.starts, dos.lengths):
+            hit = np.flatnonzero(DosSchedule([(start, length)]).jammed(100, sc.delta_t))
+            if hit.size:
+                assert np.all(np.diff(hit) == 1)  # an interval jams consecutive instants
+                expected += 1 + int(hit[-1] + 1 <= 100)
+        assert expected >= 2 and t.meta["dos_events"] == expected
 
 
 def test_grid_boundary_rule():
