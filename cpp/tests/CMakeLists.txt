@@ -35,6 +35,23 @@ if(TARGET qcdos_host AND QCDOS_HAVE_CALLGRIND_H AND CMAKE_SYSTEM_PROCESSOR MATCH
   add_test(NAME faithful_floor_odd COMMAND faithful_floor 37 41)
 endif()
 
+# The C API from C (zeroed storage, refused and kept configurations, one instant).
+enable_language(C)
+add_executable(test_capi test_capi.c ${PROJECT_SOURCE_DIR}/cpp/capi/qcdos_agent_c.cpp)
+target_include_directories(test_capi PRIVATE ${PROJECT_SOURCE_DIR}/cpp/capi)
+target_link_libraries(test_capi PRIVATE qcdos::qcdos)
+set_source_files_properties(test_capi.c PROPERTIES COMPILE_OPTIONS "-std=c11")
+target_compile_options(test_capi PRIVATE -Wall -Wextra -Werror ${QCDOS_FP_FLAGS} ${QCDOS_SAN_FLAGS})
+target_link_options(test_capi PRIVATE ${QCDOS_SAN_FLAGS})
+add_test(NAME test_capi COMMAND test_capi)
+
+# run_network's instant loop allocates nothing (counting operator new, 10 vs 30 instants).
+if(TARGET qcdos_host)
+  qcdos_add_test(test_sim_no_heap test_sim_no_heap.cpp)
+  target_include_directories(test_sim_no_heap PRIVATE ${PROJECT_SOURCE_DIR}/benchmarks)
+  target_link_libraries(test_sim_no_heap PRIVATE qcdos_host)
+endif()
+
 # The no-heap proof: a counting global operator new (which takes precedence
 # over the sanitizer's own) plus Eigen's run-time malloc check.
 qcdos_add_test(test_no_heap test_no_heap.cpp)

@@ -1,0 +1,88 @@
+/* The C API (cpp/capi/qcdos_agent_c.h), from C: zero-initialised storage
+ * (static objects never configured) answers QCDOS_NOT_CONFIGURED on every call
+ * that returns a status and neutral values from the getters; a failed model
+ * configuration keeps the previous one; a configured agent runs an instant. */
+#include <stdio.h>
+#include <string.h>
+
+#include "qcdos_agent_c.h"
+
+static int failures = 0;
+#define CHECK(cond)                                                     \
+  do {                                                                  \
+    if (!(cond)) {                                                      \
+      fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
+      ++failures;                                                       \
+    }                                                                   \
+  } while (0)
+
+static qcdos_model model;  /* static: zero-initialised, never configured */
+static qcdos_agent agent;
+
+/* The paper's general example (row-major), float. */
+static const float A[4] = {1.1162f, 0.1109f, 0.2218f, 1.1162f}, B[4] = {0.1052f, 0.0053f, 0.0f, 0.1052f};
+static const float C[2] = {1.0f, 2.0f}, F[2] = {0.2757f, 0.2134f}, K[4] = {4.2f, 0.0f, 0.0f, 4.2f};
+
+int main(void) {
+  float y[QCDOS_C_OUTPUT_SIZE] = {0.5f};
+  float u[QCDOS_C_INPUT_SIZE] = {7.0f, 7.0f};
+  float xhat[QCDOS_C_STATE_SIZE] = {7.0f, 7.0f};
+  uint8_t packet[QCDOS_C_MAX_PACKET_BYTES];
+  size_t written = 99;
+  const uint16_t neighbours[1] = {1};
+  const float weights[1] = {1.0f};
+
+  /* Never configured: every status call refuses, the getters are neutral. */
+  CHECK(qcdos_agent_start(&agent, y) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_measure(&agent, y) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_prepare(&agent) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_write_packet(&agent, packet, sizeof packet, &written) == QCDOS_NOT_CONFIGURED);
+  CHECK(written == 99);
+  CHECK(qcdos_agent_receive_packet(&agent, packet, 11) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_finish(&agent, u) == QCDOS_NOT_CONFIGURED);
+  CHECK(u[0] == 7.0f && u[1] == 7.0f);
+  CHECK(qcdos_agent_theta(&agent) == 0.0f && qcdos_agent_step(&agent) == 0u);
+  CHECK(qcdos_agent_overflow_count(&agent) == 0u && qcdos_agent_rejected_count(&agent) == 0u);
+  CHECK(qcdos_agent_packet_size(&agent) == 0u);
+  qcdos_agent_estimate(&agent, xhat);
+  CHECK(xhat[0] == 7.0f && xhat[1] == 7.0f);
+
+  /* A model never configured is refused, and the agent stays unconfigured. */
+  CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_start(&agent, y) == QCDOS_NOT_CONFIGURED);
+
+  /* A refused model configuration (gamma1 >= 1) leaves it unconfigured too… */
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 1.5f, 1.4f, 2.0f, 0.5f, 5) ==
+        QCDOS_INVALID_ARGUMENT);
+  CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_NOT_CONFIGURED);
+  /* …and, once configured, keeps the configuration it had. */
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 5) ==
+        QCDOS_OK);
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 0) ==
+        QCDOS_INVALID_ARGUMENT);
+
+  /* Configured: one instant. θ(0) = θ0 = 2; the packet for n = 2, R = 5 is 11 bytes. */
+  CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_OK);
+  CHECK(qcdos_agent_packet_size(&agent) == 11u);
+  CHECK(qcdos_agent_start(&agent, y) == QCDOS_OK);
+  CHECK(qcdos_agent_theta(&agent) == 2.0f);
+  CHECK(qcdos_agent_measure(&agent, y) == QCDOS_OK);
+  CHECK(!qcdos_status_is_error(qcdos_agent_prepare(&agent)));
+  CHECK(qcdos_agent_step(&agent) == 1u);
+  CHECK(qcdos_agent_write_packet(&agent, packet, sizeof packet, &written) == QCDOS_OK);
+  CHECK(written == 11u);
+  /* No packet from the neighbour: a jammed instant, u = 0, θ zooms out by γ2. */
+  CHECK(qcdos_agent_finish(&agent, u) == QCDOS_JAMMED);
+  CHECK(u[0] == 0.0f && u[1] == 0.0f);
+  CHECK(qcdos_agent_theta(&agent) == 2.0f * 1.4f);
+  /* Its own packet is not from a neighbour: refused and counted. */
+  CHECK(qcdos_agent_measure(&agent, y) == QCDOS_OK);
+  CHECK(!qcdos_status_is_error(qcdos_agent_prepare(&agent)));
+  CHECK(qcdos_agent_write_packet(&agent, packet, sizeof packet, &written) == QCDOS_OK);
+  CHECK(qcdos_agent_receive_packet(&agent, packet, written) == QCDOS_PACKET_UNKNOWN_SENDER);
+  CHECK(qcdos_agent_rejected_count(&agent) == 1u);
+  CHECK(strcmp(qcdos_status_string(QCDOS_NOT_CONFIGURED), "not_configured") == 0);
+
+  if (failures == 0) printf("all checks passed\n");
+  return failures == 0 ? 0 : 1;
+}

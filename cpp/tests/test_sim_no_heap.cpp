@@ -1,0 +1,88 @@
+// run_network's fixed-size kernels allocate nothing inside the instant loop: a
+// counting global operator new around whole runs of 10 and of 30 instants
+// gives the same count (the allocations are setup: agents, tables, per-thread
+// tallies), for faithful and shared mode, one and two threads, per-link loss
+// and wire bytes. (benchmarks/sim_loop.cpp reports the same count; this keeps
+// it checked.)
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <new>
+
+#include "check.hpp"
+#include "ring_problem.hpp"
+
+static std::atomic<long> g_allocations{0};
+
+void* operator new(std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t size) {
+  ++g_allocations;
+  if (void* p = std::malloc(size ? size : 1)) return p;
+  throw std::bad_alloc();
+}
+// std::stable_sort's temporary buffer uses the nothrow forms: count them too
+// (and pair them with free, as the sanitizer checks).
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  ++g_allocations;
+  return std::malloc(size ? size : 1);
+}
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
+  ++g_allocations;
+  return std::malloc(size ? size : 1);
+}
+void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+struct Variant {
+  const char* name;
+  bool shared;
+  int threads;
+  double link_loss;
+  bool wire_bytes;
+};
+
+// Allocations made by one run_network call of `steps` instants.
+long allocations(const Variant& v, long N, long steps, std::string& kernel) {
+  RingProblem ring(N, steps, v.shared);
+  ring.p.threads = v.threads;
+  ring.p.link_loss = v.link_loss;
+  ring.p.wire_bytes = v.wire_bytes;
+  RingTrace trace(N, steps);
+  const long before = g_allocations.load();
+  const qcdos::host::SimReport rep = qcdos::host::run_network(ring.p, trace.o);
+  const long made = g_allocations.load() - before;
+  QCDOS_CHECK(rep.status == qcdos::host::SimStatus::ok);
+  kernel = rep.kernel;
+  // the report's strings may allocate; they are built before the loop or after it
+  return made;
+}
+
+int main() {
+  const long probe = g_allocations.load();
+  delete new int(1);
+  QCDOS_CHECK_EQ(g_allocations.load() - probe, 1);  // the counter really counts
+
+  const Variant variants[] = {
+      {"faithful", false, 1, 0.0, false}, {"faithful, 2 threads", false, 2, 0.0, false},
+      {"faithful, per-link loss", false, 1, 0.2, false}, {"faithful, wire bytes", false, 1, 0.0, true},
+      {"shared", true, 1, 0.0, false},    {"shared, 2 threads", true, 2, 0.0, false},
+  };
+  const long N = 1100;  // >= 2 x 512 agents: two threads really run
+  for (const Variant& v : variants) {
+    std::string kernel10, kernel30;
+    const long a10 = allocations(v, N, 10, kernel10), a30 = allocations(v, N, 30, kernel30);
+    if (a10 != a30) std::printf("%s (%s): %ld allocations at 10 instants, %ld at 30\n", v.name, kernel10.c_str(), a10, a30);
+    QCDOS_CHECK_EQ(a10, a30);
+    QCDOS_CHECK(a10 > 0);  // setup does allocate: the count covers the call
+    QCDOS_CHECK(kernel10.find("X") == std::string::npos);  // a fixed-size kernel ran (Dynamic would be "X")
+  }
+  QCDOS_TEST_MAIN_END();
+}
