@@ -320,6 +320,73 @@ def test_link_loss_is_reported_not_silent():
     assert not simulate(sc, None, 200, link_loss=0.1, seed=6).equals(t)
 
 
+def ring_with_chords(N: int) -> np.ndarray:
+    """Dense Laplacian of the ring with chords i±1, i±2 (degree 4)."""
+    W = np.zeros((N, N))
+    for i in range(N):
+        for h in (1, 2):
+            W[i, (i + h) % N] = W[(i + h) % N, i] = 1.0
+    return np.diag(W.sum(axis=1)) - W
+
+
+class _MT19937_64:
+    """std::mt19937_64 (Matsumoto and Nishimura's 64-bit Mersenne Twister, the
+    parameters the C++ standard fixes), written out to predict the simulator's
+    per-link loss draws independently of it."""
+
+    _MASK = (1 << 64) - 1
+
+    def __init__(self, seed: int):
+        self.mt = [seed & self._MASK]
+        for i in range(1, 312):
+            prev = self.mt[-1]
+            self.mt.append((6364136223846793005 * (prev ^ (prev >> 62)) + i) & self._MASK)
+        self.index = 312
+
+    def __call__(self) -> int:
+        if self.index >= 312:
+            upper, lower = 0xFFFFFFFF80000000, 0x7FFFFFFF
+            for i in range(312):
+                x = (self.mt[i] & upper) | (self.mt[(i + 1) % 312] & lower)
+                self.mt[i] = self.mt[(i + 156) % 312] ^ (x >> 1) ^ (0xB5026F5AA96619E9 if x & 1 else 0)
+            self.index = 0
+        x = self.mt[self.index]
+        self.index += 1
+        x ^= (x >> 29) & 0x5555555555555555
+        x ^= (x << 17) & 0x71D67FFFEDA60000
+        x ^= (x << 37) & 0xFFF7EEE000000000
+        return (x ^ (x >> 43)) & self._MASK
+
+
+def test_mt19937_64_model_matches_the_cpp_standard():
+    rng = _MT19937_64(5489)  # the default seed; [rand.predef]: the 10000th output
+    for _ in range(9999):
+        rng()
+    assert rng() == 9981545732273789042
+
+
+@pytest.mark.parametrize("seed", [0, 11, 2**40 + 3])
+def test_link_loss_draws_are_portable_mt19937_64(seed):
+    """docs/simulator.md: per-link loss draws std::mt19937_64(seed), one
+    (r >> 11) * 2^-53 per link in CSR (receiver, then sender) order at every
+    instant that is not jammed, and drops the link when the draw is below
+    link_loss. At instant 1 every agent is still in sync, so the partial
+    deliveries of that instant follow from the draws alone."""
+    N, loss = 40, 0.3
+    L = sp.csr_matrix(ring_with_chords(N))
+    sc = dataclasses.replace(paper_general(), laplacian=L, x0=np.random.default_rng(1).uniform(-1, 1, (N, 2)))
+    t = simulate(sc, None, 1, mode="faithful", link_loss=loss, seed=seed)
+    indptr, _, _ = sc.adjacency_lists()
+    rng = _MT19937_64(seed)
+    partial = 0
+    for i in range(N):
+        degree = int(indptr[i + 1] - indptr[i])
+        dropped = sum((rng() >> 11) * 2.0**-53 < loss for _ in range(degree))
+        partial += 0 < dropped < degree
+    assert partial > 0  # the draws did split some receivers
+    assert t.partial_deliveries[1] == partial
+
+
 def test_total_link_loss_equals_permanent_dos():
     """link_loss = 1: no packet ever arrives, every agent sees a jammed instant."""
     sc = paper_general()
