@@ -7,6 +7,7 @@ lists at the binding boundary, and misuse of Trace.require / Trace.to_npz."""
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -80,7 +81,10 @@ def test_cli_run_that_diverges_to_inf_reports_the_instant(tmp_path):
     assert (tmp_path / "o" / "boom.png").stat().st_size > 0
 
 
-def test_figures_accept_a_boolean_mask_and_shade_the_same_intervals():
+def test_figures_accept_a_boolean_mask_and_shade_the_jammed_instants():
+    """A schedule is drawn as its attack intervals, a mask as runs of jammed
+    instants, so the two figures' spans differ; both must cover every jammed
+    instant kΔ and no free one (a free instant may only touch a span's edge)."""
     pytest.importorskip("matplotlib")
     from qcdos import plot
 
@@ -90,11 +94,18 @@ def test_figures_accept_a_boolean_mask_and_shade_the_same_intervals():
     tr = simulate(sc, mask, ex.steps)
     from_mask = plot.figure_scalar(tr, sc, mask)
     from_schedule = plot.figure_scalar(tr, sc, ex.dos)
-    # One gray span per maximal run of jammed instants (the mask's view of the schedule).
-    runs = int(np.sum(mask[1:] & ~mask[:-1]))
-    spans = [p for p in from_mask.axes[0].patches]
-    assert len(spans) == runs > 0
-    assert len(from_schedule.axes[0].patches) > 0
+    t = np.arange(ex.steps + 1) * sc.delta_t
+    tol = 1e-9
+    for fig, expected_spans in ((from_mask, int(np.sum(mask[1:] & ~mask[:-1]))), (from_schedule, None)):
+        ax = fig.axes[0]
+        spans = [(v[:, 0].min(), v[:, 0].max()) for v in
+                 (p.get_patch_transform().transform(p.get_path().vertices) for p in ax.patches)]
+        if expected_spans is not None:  # the mask: one gray span per maximal run of jammed instants
+            assert len(spans) == expected_spans > 0
+        inside = np.array([any(a - tol <= tk <= b + tol for a, b in spans) for tk in t])
+        interior = np.array([any(a + tol < tk < b - tol for a, b in spans) for tk in t])
+        assert inside[mask].all()
+        assert not interior[~mask].any()
 
 
 def test_figures_leave_out_values_beyond_the_plot_limit_and_say_so():
@@ -316,8 +327,15 @@ def test_analyze_handles_one_step_consensus():
                   sigma=0.5, R=5)
     rep = analyze(sc)  # used to fail: math.log(0)
     assert rep.rho_J == pytest.approx(0.0, abs=1e-15)
-    # (67) tends to 1 as rho(J) -> 0: L / (ln(a/gamma2) + L), L = ln(gamma1/rho_J) -> inf
-    assert rep.scalar_consensus_bound == min(rep.theorem1_bound, 1.0)
+    # Theorem 1's bound -ln(gamma1) / (ln(gamma2) - ln(gamma1)) by hand: ln 2 / (ln 1.05 + ln 2)
+    by_hand = math.log(2.0) / (math.log(1.05) + math.log(2.0))
+    assert by_hand == pytest.approx(0.934239508880, rel=1e-11)
+    assert rep.theorem1_bound == pytest.approx(by_hand, rel=1e-12)
+    # (67)'s own term L / (ln(a/gamma2) + L), L = ln(gamma1/rho_J), tends to 1 as rho_J -> 0
+    # (at rho_J = 1e-12 it is already 0.998 > 0.934), so the minimum is Theorem 1's bound.
+    L = math.log(0.5 / 1e-12)
+    assert 0.99 < L / (math.log(1.1 / 1.05) + L) < 1.0
+    assert rep.scalar_consensus_bound == pytest.approx(by_hand, rel=1e-12)
 
 
 def test_analyze_reports_overflowing_constants_instead_of_raising():
