@@ -423,8 +423,9 @@ struct FaithfulLoop {
         check.links(i);
       }
 #ifdef QCDOS_TEST_FAULT_INJECTION
+      // Two statuses, so that the report shows which agent's failure it kept.
       if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant)
-        return PhaseError{"prepare", Status::invalid_argument};
+        return PhaseError{"prepare", i == test_fail_agents[0] ? Status::invalid_argument : Status::dimension_mismatch};
 #endif
       plants[i].step(a.input());
       Status s = a.measure(plants[i].output());

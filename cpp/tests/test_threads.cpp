@@ -140,7 +140,9 @@ int main() {
   }
   // Injected failures: at instant 5, agents in the first, the last or two
   // threads' ranges; each run must return (no thread left at a barrier) with
-  // the report of the one-thread run: the earliest instant, then the lowest agent.
+  // the report of the one-thread run: the earliest instant, then the lowest
+  // agent (agent cases[c][0] fails with invalid_argument, cases[c][1] with
+  // dimension_mismatch, so the message says whose failure was kept).
   const std::int64_t cases[][2] = {{0, -1}, {kN - 1, -1}, {kN / 2 + 3, kN / 3}, {700, 1400}};
   for (const auto& agents : cases) {
     qcdos::host::test_fail_agents[0] = agents[0];
@@ -149,7 +151,9 @@ int main() {
     const Run serial = run(SimMode::faithful, false, 1);
     QCDOS_CHECK(serial.report.status == qcdos::host::SimStatus::firmware_error);
     QCDOS_CHECK_EQ(serial.report.instant, 5);
-    QCDOS_CHECK(serial.report.message == "prepare: invalid_argument");
+    const bool second_is_lower = agents[1] >= 0 && agents[1] < agents[0];
+    QCDOS_CHECK(serial.report.message ==
+                (second_is_lower ? "prepare: dimension_mismatch" : "prepare: invalid_argument"));
     for (int threads : {2, 3}) {
       const Run f = run(SimMode::faithful, false, threads);
       QCDOS_CHECK(f.report.status == qcdos::host::SimStatus::firmware_error);
