@@ -101,8 +101,20 @@ def test_cJ_is_not_max_of_per_block_constants():
     # C_J normalises every block by rho(J), not by its own spectral radius: the lambda=4 block
     # alone has constant 1.7496 but contributes less than 1.1070.
     J4 = A_G - 4 * B_G @ K_G
-    assert transient_constant(J4).value == pytest.approx(1.7496387735839, rel=1e-9)
-    assert analyze(general()).C_J == pytest.approx(1.1070112502124, rel=1e-10)
+    assert transient_constant(J4).value == pytest.approx(brute(J4, 3000), rel=1e-9)
+    assert round(transient_constant(J4).value, 4) == 1.7496
+    # C_J by plain products: max over the blocks J_i = A - lambda_i B K (lambda in {1, 1, 4},
+    # the star) and k of ||J_i^k|| / rho(J)^k, with rho(J) the largest block radius.
+    blocks = [A_G - lam * B_G @ K_G for lam in (1.0, 4.0)]
+    rho_J = max(spectral_radius(M) for M in blocks)
+    by_products = 1.0
+    for M in blocks:
+        P = np.eye(2)
+        for _ in range(3000):
+            P = P @ (M / rho_J)
+            by_products = max(by_products, np.linalg.norm(P, 2))
+    assert analyze(general()).C_J == pytest.approx(by_products, rel=1e-9)
+    assert by_products < transient_constant(J4).value
 
 
 def test_infinity_norm_does_not_reproduce_printed_constants():
