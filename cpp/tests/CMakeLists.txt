@@ -15,6 +15,7 @@ endfunction()
 
 qcdos_add_test(test_quantizer test_quantizer.cpp)
 qcdos_add_test(test_packet test_packet.cpp)
+qcdos_add_test(test_packet_fuzz test_packet_fuzz.cpp)  # malformed radio input against a second parser
 qcdos_add_test(test_agent test_agent.cpp)
 if(TARGET qcdos_host)
   # Limits found in review: θ's upper clamp, index_bits/packet_size ranges, run_batch argument checks.
