@@ -1,6 +1,7 @@
 """The paper's Section IV examples: DoS statistics as printed, design numbers, outcomes."""
 
 import math
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +40,12 @@ def test_general_design_and_outcome():
     assert rep["outcome"]["disagreement_ratio"] < 1e-2
     assert rep["outcome"]["max_abs_index"] <= 5
     assert rep["dos"]["jammed_instants"] == int(trace.jammed.sum()) == 21
+    # the same count from the schedule's intervals in exact arithmetic (instant k at k/10 s;
+    # a drawn start is never within the grid tolerance of an instant)
+    tenth = Fraction(1, 10)
+    exact = sum(any(Fraction(s) <= k * tenth < Fraction(s) + Fraction(l) for s, l in ex.dos.intervals)
+                for k in range(1, ex.steps + 1))
+    assert exact == 21
     assert rep["design"]["R_below_theorem1_factor"] == pytest.approx(rep["design"]["R_required"] / 5)
     assert rep["design"]["R_below_theorem1_factor"] > 100
 
