@@ -4,42 +4,12 @@
 // tallies), for faithful and shared mode, one and two threads, per-link loss
 // and wire bytes. (benchmarks/sim_loop.cpp reports the same count; this keeps
 // it checked.)
-#include <atomic>
 #include <cstdio>
 #include <cstdlib>
-#include <new>
 
 #include "check.hpp"
+#include "counting_new.hpp"
 #include "ring_problem.hpp"
-
-static std::atomic<long> g_allocations{0};
-
-void* operator new(std::size_t size) {
-  ++g_allocations;
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) {
-  ++g_allocations;
-  if (void* p = std::malloc(size ? size : 1)) return p;
-  throw std::bad_alloc();
-}
-// std::stable_sort's temporary buffer uses the nothrow forms: count them too
-// (and pair them with free, as the sanitizer checks).
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  ++g_allocations;
-  return std::malloc(size ? size : 1);
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  ++g_allocations;
-  return std::malloc(size ? size : 1);
-}
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
 
 struct Variant {
   const char* name;
@@ -56,9 +26,9 @@ long allocations(const Variant& v, long N, long steps, std::string& kernel) {
   ring.p.link_loss = v.link_loss;
   ring.p.wire_bytes = v.wire_bytes;
   RingTrace trace(N, steps);
-  const long before = g_allocations.load();
+  const long before = qcdos_test::allocations.load();
   const qcdos::host::SimReport rep = qcdos::host::run_network(ring.p, trace.o);
-  const long made = g_allocations.load() - before;
+  const long made = qcdos_test::allocations.load() - before;
   QCDOS_CHECK(rep.status == qcdos::host::SimStatus::ok);
   kernel = rep.kernel;
   // the report's strings may allocate; they are built before the loop or after it
@@ -66,9 +36,9 @@ long allocations(const Variant& v, long N, long steps, std::string& kernel) {
 }
 
 int main() {
-  const long probe = g_allocations.load();
+  const long probe = qcdos_test::allocations.load();
   delete new int(1);
-  QCDOS_CHECK_EQ(g_allocations.load() - probe, 1);  // the counter really counts
+  QCDOS_CHECK_EQ(qcdos_test::allocations.load() - probe, 1);  // the counter really counts
 
   const Variant variants[] = {
       {"faithful", false, 1, 0.0, false}, {"faithful, 2 threads", false, 2, 0.0, false},
