@@ -1,24 +1,35 @@
-// How few instructions faithful mode could take: a hand-written instant loop
-// for exactly the benchmark's case (n = 2, w = 2, v = 1, degree ≤ 4, double,
-// global DoS, no per-link loss) that keeps every receiver's own copy of every
-// neighbour's decoder, as faithful mode must, but none of the firmware's
-// structure: flat arrays instead of `Agent` objects, no phases or status
-// values, no per-call checks, and packet admission cut to what a receiver
-// cannot skip (one 64-bit compare of the packet's instant and sync byte, the
-// index range, the arrival count). It uses the firmware's quantizer and
-// ZoomParameter and performs the same floating-point operations in the same
-// order, so its trace must equal run_network's faithful trace bit for bit —
-// checked by every run (exit status 1 otherwise), so the count below is the
-// count of a correct loop.
+// How many instructions a faithful loop takes without the firmware: a
+// hand-written instant loop for exactly the benchmark's case (n = 2, w = 2,
+// v = 1, degree ≤ 4, double, global DoS, no per-link loss) that keeps every
+// receiver's own copy of every neighbour's decoder, as faithful mode must, but
+// none of the firmware's structure: flat arrays instead of `Agent` objects, no
+// phases or status values, no per-call checks, and packet admission cut to one
+// 64-bit compare of the packet's instant and sync byte, the index range and
+// the arrival count. It uses the firmware's quantizer and ZoomParameter and
+// performs the same floating-point operations in the same order, so its trace
+// must equal run_network's faithful trace bit for bit — checked by every run
+// (exit status 1 otherwise; also a CTest), so the count is that of a loop
+// that computes the right trace. It is one such loop, not a proof that none
+// could be shorter.
 //   ./faithful_floor N STEPS                       runs both, compares, prints
 //   valgrind --tool=callgrind --instr-atstart=no ./faithful_floor N STEPS
 // instruments only the floor loop (callgrind client requests).
 //
-// This is a measurement, not a simulator: it has none of the firmware checks
-// that make faithful mode a conformance test of the firmware (phase, slot,
-// sender id, repeated and stale packets, per-link counters).
+// What the comparison does not test: admission's refusal paths are never
+// taken here (global DoS, no loss, saturated indices stay within ±R), and the
+// problem (shared with sim_loop.cpp) saturates the quantizer from instant 39
+// on (ρ(A) = 1.27 against γ1 = 0.85); both loops cost the same per
+// agent-instant before and after (304 and 529 instructions at 200–220 as at
+// 10–30). This is a measurement, not a simulator: it has none of the firmware
+// checks that make faithful mode a conformance test of the firmware (phase,
+// slot, sender id, repeated and stale packets, per-link counters).
 #include <emmintrin.h>
+#if __has_include(<valgrind/callgrind.h>)
 #include <valgrind/callgrind.h>
+#else  // no valgrind headers: the comparison still runs (CTest), only uninstrumented
+#define CALLGRIND_START_INSTRUMENTATION
+#define CALLGRIND_STOP_INSTRUMENTATION
+#endif
 
 #include <chrono>
 #include <climits>
@@ -189,13 +200,26 @@ bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
 int main(int argc, char** argv) {
   const long N = argc > 1 ? std::atol(argv[1]) : 1000;
   const long steps = argc > 2 ? std::atol(argv[2]) : 100;
+  if (N < 5 || steps < 6) {  // the ring with chords i±1, i±2 needs 5 agents; instant 5 is the first jammed one
+    std::printf("usage: faithful_floor N STEPS (N >= 5, STEPS >= 6)\n");
+    return 2;
+  }
   RingProblem ring(N, steps, false);
   RingTrace reference(N, steps), floor_trace(N, steps);
   // Both into pre-touched buffers (RingTrace zero-fills them), one thread.
   const auto t0 = std::chrono::steady_clock::now();
   const qcdos::host::SimReport rep = qcdos::host::run_network(ring.p, reference.o);
   const auto t1 = std::chrono::steady_clock::now();
-  if (rep.status != qcdos::host::SimStatus::ok) return 1;
+  if (rep.status != qcdos::host::SimStatus::ok) {
+    std::printf("run_network refused the problem: %s\n", rep.message.c_str());
+    return 1;
+  }
+  // What the floor takes for granted of this problem: the channel is the
+  // schedule, and every copy equals its sender's (run_network checks them too).
+  bool as_assumed = true;
+  for (long k = 0; k <= steps; ++k)
+    as_assumed = as_assumed && reference.jo[k] == ring.jam[k] && reference.cm[k] == 0 && reference.pd[k] == 0 &&
+                 reference.sm[k] == 0;
 
   Floor floor(ring);
   // Instant 0 as run_network records it (x0, y(0), zeros, θ0).
@@ -213,7 +237,7 @@ int main(int argc, char** argv) {
   const bool same = same_bits(reference.x, floor_trace.x) && same_bits(reference.xh, floor_trace.xh) &&
                     same_bits(reference.xt, floor_trace.xt) && same_bits(reference.u, floor_trace.u) &&
                     same_bits(reference.z, floor_trace.z) && same_bits(reference.th, floor_trace.th) &&
-                    std::memcmp(reference.ov.get(), floor_trace.ov.get(), (steps + 1) * N) == 0;
+                    std::memcmp(reference.ov.get(), floor_trace.ov.get(), (steps + 1) * N) == 0 && as_assumed;
   if (std::getenv("FLOOR_DEBUG")) {
     auto first = [&](const char* name, const auto& a, const auto& b) {
       for (std::size_t t = 0; t < a.size(); ++t)

@@ -83,6 +83,7 @@ struct Family {
     const double upper = Zoom::upper_clamp_for(static_cast<std::int32_t>(R), sigma);
     if (!(theta0 >= Zoom::min_theta() && theta0 <= upper)) {
       std::ostringstream why;
+      why.precision(std::numeric_limits<double>::max_digits10);  // bounds that can be copied back exactly
       why << "must lie in [" << Zoom::min_theta() << ", " << upper << "] (theta's clamps for R = " << R
           << " and sigma = " << sigma << ")";
       raise_config("theta0", why.str());

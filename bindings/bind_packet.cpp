@@ -14,6 +14,11 @@ using qcdos::bindings::raise_error;
 
 namespace {
 
+// The largest n the Python packet functions take (a sanity bound on the
+// buffer they allocate; the firmware's n is its compile-time state size).
+constexpr long long kMaxPacketStateSize = 4096;
+constexpr const char* kStateSizeRange = "expected a state size in [0, 4096]";
+
 struct PyPacket {
   std::uint16_t sender;
   std::uint32_t step;
@@ -75,7 +80,7 @@ void bind_packet(py::module_& m) {
       "decode_packet",
       [](py::bytes data, long long n, long long R) {
         check_R(R);
-        if (n < 0 || n > 4096) raise_config("n", "expected a state size in [0, 4096]");
+        if (n < 0 || n > kMaxPacketStateSize) raise_config("n", kStateSizeRange);
         const std::string raw = data;
         std::vector<std::int32_t> z(static_cast<std::size_t>(n));
         PacketHeader header;
@@ -96,7 +101,7 @@ void bind_packet(py::module_& m) {
       "Parse bytes into a Packet; raises PacketError naming the failed check.");
 
   m.def("packet_size", [](long long n, long long R) {
-    if (n < 0 || n > 4096) raise_config("n", "expected a state size in [0, 4096]");  // as decode_packet
+    if (n < 0 || n > kMaxPacketStateSize) raise_config("n", kStateSizeRange);  // as decode_packet
     check_R(R);
     return packet_size(static_cast<std::size_t>(n), static_cast<std::int32_t>(R));
   }, py::arg("n"), py::arg("R"), "Length in bytes of a packet with n indices.");

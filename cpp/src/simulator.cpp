@@ -1255,7 +1255,7 @@ SimReport validate(const SimProblem& p) {
     // the DoS: the two modes would disagree. The paper's graph is connected.
     if (p.indptr[i + 1] == p.indptr[i])
       return bad("every agent needs at least one neighbour (an agent without links cannot observe the channel; the "
-                 "graph must be connected)");
+                 "paper's graph is connected)");
     for (std::int64_t e = p.indptr[i]; e < p.indptr[i + 1]; ++e) {
       const std::int64_t j = p.indices[e];
       if (j < 0 || j >= p.N || j == i) return bad("neighbour index out of range or a self loop");

@@ -26,10 +26,9 @@ endif()
 # benchmarks/faithful_floor.cpp measures a hand-written faithful loop; it exits
 # with 1 unless its trace equals run_network's faithful trace bit for bit. Run
 # here (small sizes) so that the benchmark cannot drift from the simulator
-# unnoticed. Needs SSE2 and valgrind's client-request header.
-include(CheckIncludeFileCXX)
-check_include_file_cxx(valgrind/callgrind.h QCDOS_HAVE_CALLGRIND_H)
-if(TARGET qcdos_host AND QCDOS_HAVE_CALLGRIND_H AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+# unnoticed. Needs SSE2 (valgrind's header is optional: without it the run is
+# uninstrumented).
+if(TARGET qcdos_host AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   qcdos_add_test(faithful_floor ${PROJECT_SOURCE_DIR}/benchmarks/faithful_floor.cpp)
   target_include_directories(faithful_floor PRIVATE ${PROJECT_SOURCE_DIR}/benchmarks)
   target_link_libraries(faithful_floor PRIVATE qcdos_host)

@@ -55,10 +55,14 @@ int main(void) {
   CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 1.5f, 1.4f, 2.0f, 0.5f, 5) ==
         QCDOS_INVALID_ARGUMENT);
   CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_NOT_CONFIGURED);
-  /* …and, once configured, keeps the configuration it had. */
+  /* …and, once configured, keeps the configuration it had when a new one is
+   * refused (here with other θ0 and γ as well as a bad γ1 or R, so that a
+   * partial overwrite would show in θ below). */
   CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 5) ==
         QCDOS_OK);
-  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 0) ==
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.5f, 3.0f, 9.0f, 0.25f, 0) ==
+        QCDOS_INVALID_ARGUMENT);
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 1.5f, 3.0f, 9.0f, 0.25f, 7) ==
         QCDOS_INVALID_ARGUMENT);
 
   /* Configured: one instant. θ(0) = θ0 = 2; the packet for n = 2, R = 5 is 11 bytes. */

@@ -7,6 +7,9 @@ model, the design calculator, a NumPy reference model, simulation, figures.
 
 from __future__ import annotations
 
+import types
+from typing import TYPE_CHECKING
+
 from . import _core, design, dos, examples, reference
 from ._core import (
     Observer,
@@ -36,13 +39,20 @@ __version__ = "0.1.0"
 # ``qcdos.report`` still work after a plain ``import qcdos``.
 _LAZY_SUBMODULES = ("cli", "config", "plot", "report")
 
+if TYPE_CHECKING:  # type checkers see them as the submodules they are
+    from . import cli, config, plot, report
 
-def __getattr__(name: str):
+
+def __getattr__(name: str) -> types.ModuleType:
     if name in _LAZY_SUBMODULES:
         import importlib
 
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'qcdos' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY_SUBMODULES))
 
 __all__ = [
     "Agent", "AgentModel", "DosFit", "DosSchedule", "DosStatistics", "periodic", "random_schedule", "AgentStateError", "ConfigError", "DesignError", "LinearPlant", "Observer", "Packet", "PacketError",

@@ -33,6 +33,10 @@ def _peak_rss_growth(setup: str, run: str, timeout: float = 300.0) -> tuple[floa
         "_ctypes.CDLL('libc.so.6').malloc_trim(0)",
         "open('/proc/self/clear_refs', 'w').write('5')",
         "_before = _status('VmRSS')",
+        # The reset must have taken (some containers ignore clear_refs): else the
+        # mark would still hold the setup's peak.
+        "if _status('VmHWM') - _before >= 8 * 1024:",
+        "    raise SystemExit(77)",
         textwrap.dedent(run),
         "_grown = (_status('VmHWM') - _before) / 1024",
         "print(_json.dumps({'grown_mib': _grown, 'result': result}))",
@@ -40,6 +44,8 @@ def _peak_rss_growth(setup: str, run: str, timeout: float = 300.0) -> tuple[floa
     if not sys.platform.startswith("linux"):
         pytest.skip("the peak-RSS measurement needs Linux's /proc/self/clear_refs")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=timeout)
+    if out.returncode == 77:
+        pytest.skip("this kernel did not reset the peak-RSS mark (/proc/self/clear_refs)")
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout.strip().splitlines()[-1])
     return data["grown_mib"], data["result"]

@@ -478,9 +478,11 @@ def test_c_j_block_by_block_for_large_networks(monkeypatch):
 # ----------------------------------------------------------------- from the docs review
 
 def test_packet_size_checks_n_like_decode_packet():
-    with pytest.raises(ConfigError, match=r"state size in \[0, 4096\]") as err:
-        qcdos.packet_size(-1, 5)
-    assert err.value.field == "n"
+    for n in (-1, 4097):
+        with pytest.raises(ConfigError, match=r"state size in \[0, 4096\]") as err:
+            qcdos.packet_size(n, 5)
+        assert err.value.field == "n"
+    assert qcdos.packet_size(4096, 5) == 8 + 4096 * 4 // 8 + 2
     assert qcdos.packet_size(2, 5) == 11  # 8 header + 1 (2 x 4 bits) + 2 CRC
 
 
@@ -499,6 +501,7 @@ def test_lazy_submodules_after_a_plain_import():
     code = ("import qcdos; assert callable(qcdos.config.load_config); assert qcdos.plot.__name__ == 'qcdos.plot'; "
             "assert qcdos.report.__name__ == 'qcdos.report'; "
             "import sys; assert 'qcdos.cli' not in sys.modules; qcdos.cli; assert 'qcdos.cli' in sys.modules\n"
+            "assert {'cli', 'config', 'plot', 'report', 'simulate'} <= set(dir(qcdos))\n"
             "try:\n    qcdos.no_such_name\nexcept AttributeError as e:\n    assert 'no_such_name' in str(e)\n"
             "else:\n    raise SystemExit('no AttributeError')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

@@ -375,16 +375,25 @@ def test_link_loss_draws_are_portable_mt19937_64(seed):
     N, loss = 40, 0.3
     L = sp.csr_matrix(ring_with_chords(N))
     sc = dataclasses.replace(paper_general(), laplacian=L, x0=np.random.default_rng(1).uniform(-1, 1, (N, 2)))
-    t = simulate(sc, None, 1, mode="faithful", link_loss=loss, seed=seed)
     indptr, _, _ = sc.adjacency_lists()
-    rng = _MT19937_64(seed)
-    partial = 0
-    for i in range(N):
-        degree = int(indptr[i + 1] - indptr[i])
-        dropped = sum((rng() >> 11) * 2.0**-53 < loss for _ in range(degree))
-        partial += 0 < dropped < degree
+
+    def predicted_partials(rng):
+        partial = 0
+        for i in range(N):
+            degree = int(indptr[i + 1] - indptr[i])
+            dropped = sum((rng() >> 11) * 2.0**-53 < loss for _ in range(degree))
+            partial += 0 < dropped < degree
+        return partial
+
+    t = simulate(sc, None, 1, mode="faithful", link_loss=loss, seed=seed)
+    partial = predicted_partials(_MT19937_64(seed))
     assert partial > 0  # the draws did split some receivers
     assert t.partial_deliveries[1] == partial
+    # A jammed instant draws nothing: with instant 1 jammed (every agent sees
+    # nothing, all still in sync), instant 2 takes the stream's first draws.
+    jam = np.array([False, True, False])
+    t2 = simulate(sc, jam, 2, mode="faithful", link_loss=loss, seed=seed)
+    assert t2.partial_deliveries[1] == 0 and t2.partial_deliveries[2] == partial
 
 
 def test_total_link_loss_equals_permanent_dos():
