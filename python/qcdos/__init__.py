@@ -7,7 +7,6 @@ model, the design calculator, a NumPy reference model, simulation, figures.
 
 from __future__ import annotations
 
-import types
 from typing import TYPE_CHECKING
 
 from . import _core, design, dos, examples, reference
@@ -40,10 +39,12 @@ __version__ = "0.1.0"
 _LAZY_SUBMODULES = ("cli", "config", "plot", "report")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
+    from types import ModuleType
+
     from . import cli, config, plot, report
 
 
-def __getattr__(name: str) -> types.ModuleType:
+def __getattr__(name: str) -> ModuleType:
     if name in _LAZY_SUBMODULES:
         import importlib
 
