@@ -11,8 +11,8 @@
 // (exit status 1 otherwise; also a CTest), so the count is that of a loop
 // that computes the right trace. It is one such loop, not a proof that none
 // could be shorter.
-//   ./faithful_floor N STEPS                       runs both, compares, prints
-//   valgrind --tool=callgrind --instr-atstart=no ./faithful_floor N STEPS
+//   ./faithful_floor N STEPS [nodos]               runs both, compares, prints
+//   valgrind --tool=callgrind --instr-atstart=no ./faithful_floor N STEPS [nodos]
 // instruments only the floor loop (callgrind client requests).
 //
 // What the comparison does not test: admission's refusal paths are never
@@ -201,10 +201,11 @@ int main(int argc, char** argv) {
   const long N = argc > 1 ? std::atol(argv[1]) : 1000;
   const long steps = argc > 2 ? std::atol(argv[2]) : 100;
   if (N < 5 || steps < 6) {  // the ring with chords i±1, i±2 needs 5 agents; instant 5 is the first jammed one
-    std::printf("usage: faithful_floor N STEPS (N >= 5, STEPS >= 6)\n");
+    std::printf("usage: faithful_floor N STEPS [nodos] (N >= 5, STEPS >= 6)\n");
     return 2;
   }
-  RingProblem ring(N, steps, false);
+  const bool dos = !(argc > 3 && std::strcmp(argv[3], "nodos") == 0);  // default: every fifth instant jammed
+  RingProblem ring(N, steps, false, dos);
   RingTrace reference(N, steps), floor_trace(N, steps);
   // Both into pre-touched buffers (RingTrace zero-fills them), one thread.
   const auto t0 = std::chrono::steady_clock::now();

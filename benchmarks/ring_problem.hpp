@@ -1,6 +1,7 @@
 // The benchmark problem shared by sim_loop.cpp and faithful_floor.cpp: n = 2,
 // w = 2, v = 1, degree 4 (ring with chords i±1, i±2), unit weights, double,
-// every fifth instant jammed, and trace buffers for every instant.
+// every fifth instant jammed (or none: jammed instants skip the deliveries and
+// the control, so they are cheaper), and trace buffers for every instant.
 #pragma once
 
 #include <algorithm>
@@ -22,7 +23,8 @@ struct RingProblem {
   std::unique_ptr<bool[]> jam;
   qcdos::host::SimProblem p;
 
-  RingProblem(long N_, long steps_, bool shared) : N(N_), steps(steps_), indptr(N_ + 1), jam(new bool[steps_ + 1]) {
+  RingProblem(long N_, long steps_, bool shared, bool dos = true)
+      : N(N_), steps(steps_), indptr(N_ + 1), jam(new bool[steps_ + 1]) {
     for (long i = 0; i < N; ++i) {
       long nb[4] = {(i + N - 2) % N, (i + N - 1) % N, (i + 1) % N, (i + 2) % N};
       std::sort(nb, nb + 4);
@@ -37,7 +39,7 @@ struct RingProblem {
     }
     const double dt = 0.1;
     for (long k = 0; k <= steps; ++k) {
-      jam[k] = k > 0 && k % 5 == 0;
+      jam[k] = dos && k > 0 && k % 5 == 0;
       if (jam[k]) {
         intervals.push_back((k - 0.5) * dt);
         intervals.push_back(dt);

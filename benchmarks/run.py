@@ -145,22 +145,29 @@ def callgrind_ir(exe, *args, env=None):
     return int(m.group(1))
 
 
-def instructions(N, s1, s2):
+def instructions(N, s1, s2, dos=True):
+    """Instructions per agent-instant on the ring problem (benchmarks/ring_problem.hpp):
+    every fifth instant jammed (dos=True) or none (jammed instants skip the
+    deliveries and the control, so no DoS is the costlier case)."""
+    extra = () if dos else ("nodos",)
     res = {}
     for name, exe, mode in (("agent_step", "agent_step", "direct"), ("sim_faithful", "sim_loop", "faithful"),
                             ("sim_shared", "sim_loop", "shared")):
-        a, b = callgrind_ir(exe, N, s1, mode), callgrind_ir(exe, N, s2, mode)
+        if exe == "agent_step" and not dos:
+            continue  # agent_step.cpp has its own schedule
+        args = (mode, *extra) if exe == "sim_loop" else (mode,)
+        a, b = callgrind_ir(exe, N, s1, *args), callgrind_ir(exe, N, s2, *args)
         res[name] = (b - a) / (N * (s2 - s1))
     # The shared loops' SSE2 baseline copy (the one every x86-64 CPU can run).
     env = dict(os.environ, QCDOS_SIMD="baseline")
-    a, b = callgrind_ir("sim_loop", N, s1, "shared", env=env), callgrind_ir("sim_loop", N, s2, "shared", env=env)
+    a, b = (callgrind_ir("sim_loop", N, s, "shared", *extra, env=env) for s in (s1, s2))
     res["sim_shared_baseline"] = (b - a) / (N * (s2 - s1))
     # The hand-written faithful loop (benchmarks/faithful_floor.cpp); each run
     # exits with 1 unless its trace equals run_network's faithful trace bit for bit.
     for name in ("faithful_floor", "faithful_floor_avx2"):
         if os.path.exists(os.path.join(BUILD, name)):
-            subprocess.run([os.path.join(BUILD, name), str(N), str(s2)], check=True, capture_output=True)
-            a, b = callgrind_ir(name, N, s1), callgrind_ir(name, N, s2)
+            subprocess.run([os.path.join(BUILD, name), str(N), str(s2), *extra], check=True, capture_output=True)
+            a, b = callgrind_ir(name, N, s1, *extra), callgrind_ir(name, N, s2, *extra)
             res[name] = (b - a) / (N * (s2 - s1))
     return res
 
@@ -266,6 +273,7 @@ def main(argv=None):
     compile_tools()
     Ni = 500 if a.quick else 1000
     res["instructions"] = instructions(Ni, 10, 30)
+    res["instructions_nodos"] = instructions(Ni, 10, 30, dos=False)
     res["simd"] = simulate_simd_level()
     res["allocations"] = allocations(Ni, 10, 30)
     res["floor_wall"] = floor_wall(N2, s2)
@@ -291,14 +299,16 @@ def main(argv=None):
                      f"{r['reference']:12.4f} {rf:10.1f} {rs:10.1f} {r['reference'] / r['shared_1thread']:12.1f}")
     lines.append(f"(threads at N={N2}: faithful {res['N2']['faithful_threads']}, shared {res['N2']['shared_threads']}, "
                  f"shared 1T 1; reference: NumPy, one thread)")
-    ins = res["instructions"]
-    lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10): "
-                 f"Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f}, "
-                 f"sim shared {ins['sim_shared']:.1f} ({res['simd']} copy; SSE2 baseline copy {ins['sim_shared_baseline']:.1f})")
+    ins, ins0 = res["instructions"], res["instructions_nodos"]
+    lines.append(f"instructions / agent-instant (n=2, degree 4, double, N={Ni}, steps 30-10; every 5th instant "
+                 f"jammed | no DoS): Agent step {ins['agent_step']:.1f}, sim faithful {ins['sim_faithful']:.1f} | "
+                 f"{ins0['sim_faithful']:.1f}, sim shared {ins['sim_shared']:.1f} | {ins0['sim_shared']:.1f} "
+                 f"({res['simd']} copy; SSE2 baseline copy {ins['sim_shared_baseline']:.1f} | "
+                 f"{ins0['sim_shared_baseline']:.1f})")
     floor = f"hand-written faithful loop without the firmware (benchmarks/faithful_floor.cpp, trace identical): " \
-            f"{ins['faithful_floor']:.1f} (SSE2)"
+            f"{ins['faithful_floor']:.1f} | {ins0['faithful_floor']:.1f} (SSE2)"
     if "faithful_floor_avx2" in ins:
-        floor += f", {ins['faithful_floor_avx2']:.1f} (same source, -mavx2)"
+        floor += f", {ins['faithful_floor_avx2']:.1f} | {ins0['faithful_floor_avx2']:.1f} (same source, -mavx2)"
     lines.append(floor)
     fw, ff = res["floor_wall"]
     lines.append(f"  the same two loops at N={N2} x {s2} instants, one thread, pre-touched buffers: firmware "
@@ -329,14 +339,16 @@ def main(argv=None):
         f"C++ >= 10x reference, N={N2} (faithful)": rf2 >= 10, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
         f"C++ >= 10x reference, N={N2}, record=('x',) (faithful)": rf2x >= 10,
         f"C++ >= 10x reference, N={N2}, record=('x',) (shared)": rs2x >= 10,
-        f"shared <= 120 instr/agent-instant ({res['simd']} copy)": ins["sim_shared"] <= 120,
-        "shared <= 120 instr/agent-instant (SSE2 baseline copy)": ins["sim_shared_baseline"] <= 120,
-        "faithful <= 200 instr/agent-instant": ins["sim_faithful"] <= 200,
+        f"shared <= 120 instr/agent-instant ({res['simd']} copy), with and without DoS":
+            max(ins["sim_shared"], ins0["sim_shared"]) <= 120,
+        "shared <= 120 instr/agent-instant (SSE2 baseline copy), with and without DoS":
+            max(ins["sim_shared_baseline"], ins0["sim_shared_baseline"]) <= 120,
+        "faithful <= 200 instr/agent-instant, with and without DoS": max(ins["sim_faithful"], ins0["sim_faithful"]) <= 200,
         "no heap allocation in the instant loop": all(c[0] == c[1] for c in al.values()),
         "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
     }
     for k, v in tg.items():
-        lines.append(f"  {k:62s} {ok(v)}")
+        lines.append(f"  {k:76s} {ok(v)}")
     res["targets"] = tg
     text = "\n".join(lines)
     print(text)

@@ -1,8 +1,9 @@
 // Instruction and allocation count of the host simulator's instant loop:
 // qcdos::host::run_network for n = 2, w = 2, v = 1, degree 4 (ring with chords
-// i±1, i±2), double, 20 % of instants jammed, faithful or shared mode.
-//   ./sim_loop N STEPS MODE          prints the heap allocations made by the call
-//   valgrind --tool=callgrind --instr-atstart=no ./sim_loop N STEPS MODE
+// i±1, i±2), double, 20 % of instants jammed (or none: "nodos"), faithful or
+// shared mode.
+//   ./sim_loop N STEPS MODE [nodos]  prints the heap allocations made by the call
+//   valgrind --tool=callgrind --instr-atstart=no ./sim_loop N STEPS MODE [nodos]
 // instruments only the run_network call (callgrind client requests). Run two
 // step counts and take the difference to cancel setup (agents, timeline, ...).
 #include <valgrind/callgrind.h>
@@ -35,7 +36,8 @@ int main(int argc, char** argv) {
   const long N = argc > 1 ? std::atol(argv[1]) : 1000;
   const long steps = argc > 2 ? std::atol(argv[2]) : 100;
   const bool shared = argc > 3 && std::strcmp(argv[3], "shared") == 0;
-  RingProblem ring(N, steps, shared);
+  const bool dos = !(argc > 4 && std::strcmp(argv[4], "nodos") == 0);  // default: every fifth instant jammed
+  RingProblem ring(N, steps, shared, dos);
   RingTrace trace(N, steps);
   const qcdos::host::SimProblem& p = ring.p;
   const qcdos::host::SimOutputs<double>& o = trace.o;

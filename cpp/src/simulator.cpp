@@ -23,6 +23,7 @@
 #include <random>
 #include <thread>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "qcdos/agent.hpp"
@@ -746,6 +747,10 @@ struct SharedLoop {
   const std::int64_t* offsets;  ///< per link j → i: j·n, where x̃_j starts in a trace row
   const Scalar* weights;
   bool unit_weights;  ///< every a_ij == 1: the coupling skips the multiplications (1·d == d exactly)
+  /// Every agent has this many neighbours (2, 3 or 4: rings, cubic and
+  /// 4-regular graphs), else 0: the control loop then has a compile-time trip
+  /// count (unrolled, no per-agent loop tests) instead of the general loop.
+  int uniform_degree;
   Pair* pairs;        ///< kPairs: ceil(N/2) pairs, u has N + 1 entries (the last one zero)
   bool wide;          ///< run the AVX2 copies of the fixed-size loops (shared_simd_level)
 
@@ -910,8 +915,8 @@ struct SharedLoop {
     if (last < 0) last = N;
     if constexpr (kFixed) {
       if (jam) control_jammed(out, row, first, last);
-      else if (unit_weights) control_fixed<true>(out, row, first, last);
-      else control_fixed<false>(out, row, first, last);
+      else if (unit_weights) control_by_degree<true>(out, row, first, last);
+      else control_by_degree<false>(out, row, first, last);
     } else {
       control_dynamic(out, row, jam);
     }
@@ -922,23 +927,39 @@ struct SharedLoop {
   // in cache better than in the state arrays). u = K Σ_j a_ij (x̃_j − x̃_i), the
   // sum from zero in slot order, as Agent::finish.
   template <bool UnitWeights>
+  void control_by_degree(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
+    switch (uniform_degree) {
+      case 2: return control_fixed<UnitWeights, 2>(out, row, first, last);
+      case 3: return control_fixed<UnitWeights, 3>(out, row, first, last);
+      case 4: return control_fixed<UnitWeights, 4>(out, row, first, last);
+      default: return control_fixed<UnitWeights, 0>(out, row, first, last);
+    }
+  }
+  template <bool UnitWeights, int Degree>
   void control_fixed(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
 #if QCDOS_HOST_AVX2_CLONES
-    if (wide) return control_fixed_avx2<UnitWeights>(out, row, first, last);
+    if (wide) return control_fixed_avx2<UnitWeights, Degree>(out, row, first, last);
 #endif
-    control_fixed_baseline<UnitWeights>(out, row, first, last);
+    control_fixed_baseline<UnitWeights, Degree>(out, row, first, last);
   }
-  template <bool UnitWeights>
+  template <bool UnitWeights, int Degree>
   QCDOS_HOST_NOINLINE void control_fixed_baseline(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
-    control_fixed_body<UnitWeights>(out, row, first, last);
+    control_fixed_body<UnitWeights, Degree>(out, row, first, last);
   }
 #if QCDOS_HOST_AVX2_CLONES
-  template <bool UnitWeights>
+  template <bool UnitWeights, int Degree>
   QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void control_fixed_avx2(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
-    control_fixed_body<UnitWeights>(out, row, first, last);
+    control_fixed_body<UnitWeights, Degree>(out, row, first, last);
   }
 #endif
-  template <bool UnitWeights>
+  template <bool UnitWeights, class State, int... S>
+  static QCDOS_ALWAYS_INLINE void add_links(State& coupling, const Scalar* xt, const std::int64_t* o, const Scalar* wt,
+                                            const State& xi, std::integer_sequence<int, S...>) noexcept {
+    if constexpr (UnitWeights) ((coupling += Eigen::Map<const State>(xt + o[S]) - xi), ...);
+    else ((coupling += wt[S] * (Eigen::Map<const State>(xt + o[S]) - xi)), ...);
+    (void)wt;
+  }
+  template <bool UnitWeights, int Degree>
   QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t row, std::int64_t first, std::int64_t last) const {
     using State = typename T::State;
     const typename T::Model::FeedbackGain K = model.K;
@@ -961,6 +982,14 @@ struct SharedLoop {
     for (std::int64_t i = first; i < last; ++i) {
       const State xi = Eigen::Map<const State>(xt + i * n);
       State coupling = State::Zero();
+      if constexpr (Degree > 0) {
+        // Every agent has Degree links: unrolled at compile time (a fold over
+        // the slots: GCC -O2 keeps a 4-trip loop), the same additions in slot
+        // order as the general loop below.
+        add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, Degree>{});
+        o += Degree;
+        wt += Degree;
+      } else {
       // Two links per iteration (fewer loop tests), still added one by one in slot order.
       const std::int64_t* const end = offsets + indptr[i + 1];
       const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
@@ -978,6 +1007,7 @@ struct SharedLoop {
         else coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
         ++o;
         ++wt;
+      }
       }
       typename T::Input ui;
 #if QCDOS_QUANTIZER_SSE2
@@ -1090,10 +1120,14 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   y.setZero(v);
   bool unit_weights = true;
   for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
+  int uniform_degree = static_cast<int>(std::min<std::int64_t>(indptr[1] - indptr[0], 5));
+  for (std::int64_t i = 1; i < N && uniform_degree != 0; ++i)
+    if (indptr[i + 1] - indptr[i] != uniform_degree) uniform_degree = 0;
+  if (uniform_degree < 2 || uniform_degree > 4) uniform_degree = 0;
   std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
   u[N].setZero(w);
   Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
-            next, coupling, bu, y, offsets.data(), nb_w.data(), unit_weights, pairs.data(),
+            next, coupling, bu, y, offsets.data(), nb_w.data(), unit_weights, uniform_degree, pairs.data(),
             std::strcmp(shared_simd_level(p.simd_baseline), "avx2") == 0};
   rep.simd = Loop::kFixed ? shared_simd_level(p.simd_baseline) : "scalar";
 

@@ -159,6 +159,43 @@ def test_shared_pair_kernel_edge_cases(sizes, unit_weights):
         assert np.array_equal(getattr(f, field), getattr(s, field)), field
 
 
+@pytest.mark.parametrize("simd", ["auto", "baseline"])
+@pytest.mark.parametrize("unit_weights", [True, False])
+@pytest.mark.parametrize("sizes", [(1, 1, 1), (2, 1, 1), (2, 2, 1)])
+def test_shared_regular_graphs_equal_faithful(sizes, unit_weights, simd, monkeypatch):
+    """On graphs where every agent has 2, 3 or 4 neighbours shared mode's
+    control loop has a compile-time trip count (unrolled); it must add the
+    same terms in the same slot order as faithful mode's firmware."""
+    import networkx as nx
+
+    if simd == "baseline":
+        monkeypatch.setenv("QCDOS_SIMD", "baseline")
+    n, w, v = sizes
+    for degree, offsets in ((2, [1]), (3, [1, 6]), (4, [1, 2]), (5, [1, 2, 6])):  # 5: the general loop
+        N = 12
+        G = nx.circulant_graph(N, offsets)
+        assert all(d == degree for _, d in G.degree())
+        rng = np.random.default_rng(100 * degree + 10 * n + w + unit_weights)
+        for a, b in G.edges:
+            G[a][b]["weight"] = 1.0 if unit_weights else float(rng.uniform(0.5, 2.0))
+        L = nx.laplacian_matrix(G, weight="weight").toarray().astype(float)
+        A = np.diag([1.05] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.05, 0.05, (n, n)), 1)
+        B = np.eye(n)[:, :w]
+        K = (0.4 / degree) * np.eye(n)[:w, :]
+        measured = n == 1
+        C = np.eye(n) if measured else rng.uniform(0.5, 1.5, (v, n))
+        F = None if measured else observer_gain(A, C, 0.5)
+        sc = Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=rng.uniform(-5, 5, (N, n)), gamma1=0.9,
+                      gamma2=1.3, theta0=2.0, sigma=0.5, R=7)
+        mask = rng.random(81) < 0.2
+        mask[0] = False
+        f = simulate(sc, mask, 80, mode="faithful")
+        s = simulate(sc, mask, 80, mode="shared")
+        assert s.meta["kernel"] == f"shared<double,{n},{w},{v}>"
+        assert np.abs(s.u[1:]).max() > 0  # the control really acts
+        assert f.equals(s), (degree, unit_weights)
+
+
 @pytest.mark.parametrize("name", ["paper_general", "paper_scalar", "n2_w1_v1_N50"])
 def test_shared_avx2_and_baseline_copies_agree(name, monkeypatch):
     """The fixed-size shared loops exist as an SSE2 (baseline) and an AVX2 copy,
