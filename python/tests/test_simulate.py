@@ -124,6 +124,17 @@ def test_faithful_equals_shared_bitwise(name):
     assert f.theta[k_end] < f.theta[0]
 
 
+def _pair_kernel_agents(sizes, rng, gain):
+    """A, B, C, K, F for the pair kernel's sizes (n, w, v): n = 1 measures the
+    state (F = None), the others use a Luenberger observer; K = gain·[I 0]."""
+    n, w, v = sizes
+    A = np.diag([1.05] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.05, 0.05, (n, n)), 1)
+    measured = n == 1
+    C = np.eye(n) if measured else rng.uniform(0.5, 1.5, (v, n))
+    return dict(A=A, B=np.eye(n)[:, :w], C=C, K=gain * np.eye(n)[:w, :],
+                F=None if measured else observer_gain(A, C, 0.5))
+
+
 @pytest.mark.parametrize("unit_weights", [True, False])
 @pytest.mark.parametrize("sizes", [(1, 1, 1), (2, 1, 1), (2, 2, 1)])
 def test_shared_pair_kernel_edge_cases(sizes, unit_weights):
@@ -138,14 +149,8 @@ def test_shared_pair_kernel_edge_cases(sizes, unit_weights):
         W[i, (i + 1) % N] = W[(i + 1) % N, i] = 1.0 if unit_weights else rng.uniform(0.5, 2.0)
     W[0, 3] = W[3, 0] = 1.0 if unit_weights else 1.7
     L = np.diag(W.sum(axis=1)) - W
-    A = np.diag([1.05] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.05, 0.05, (n, n)), 1)
-    B = np.eye(n)[:, :w]
-    K = 0.3 * np.eye(n)[:w, :]
-    measured = n == 1
-    C = np.eye(n) if measured else rng.uniform(0.5, 1.5, (v, n))
-    F = None if measured else observer_gain(A, C, 0.5)
     # theta0 small against x0: the first instants saturate (overflow), then the zoom catches up
-    sc = Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=rng.uniform(-20, 20, (N, n)), gamma1=0.9,
+    sc = Scenario(**_pair_kernel_agents(sizes, rng, 0.3), laplacian=L, x0=rng.uniform(-20, 20, (N, n)), gamma1=0.9,
                   gamma2=1.3, theta0=0.5, sigma=0.5, R=3)
     mask = rng.random(121) < 0.25
     mask[0] = False
@@ -179,14 +184,8 @@ def test_shared_regular_graphs_equal_faithful(sizes, unit_weights, simd, monkeyp
         for a, b in G.edges:
             G[a][b]["weight"] = 1.0 if unit_weights else float(rng.uniform(0.5, 2.0))
         L = nx.laplacian_matrix(G, weight="weight").toarray().astype(float)
-        A = np.diag([1.05] * w + [0.9] * (n - w)) + np.triu(rng.uniform(-0.05, 0.05, (n, n)), 1)
-        B = np.eye(n)[:, :w]
-        K = (0.4 / degree) * np.eye(n)[:w, :]
-        measured = n == 1
-        C = np.eye(n) if measured else rng.uniform(0.5, 1.5, (v, n))
-        F = None if measured else observer_gain(A, C, 0.5)
-        sc = Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=rng.uniform(-5, 5, (N, n)), gamma1=0.9,
-                      gamma2=1.3, theta0=2.0, sigma=0.5, R=7)
+        sc = Scenario(**_pair_kernel_agents(sizes, rng, 0.4 / degree), laplacian=L, x0=rng.uniform(-5, 5, (N, n)),
+                      gamma1=0.9, gamma2=1.3, theta0=2.0, sigma=0.5, R=7)
         mask = rng.random(81) < 0.2
         mask[0] = False
         f = simulate(sc, mask, 80, mode="faithful")
