@@ -990,24 +990,24 @@ struct SharedLoop {
         o += Degree;
         wt += Degree;
       } else {
-      // Two links per iteration (fewer loop tests), still added one by one in slot order.
-      const std::int64_t* const end = offsets + indptr[i + 1];
-      const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
-      for (; o != pairs_end; o += 2, wt += 2) {
-        if constexpr (UnitWeights) {
-          coupling += Eigen::Map<const State>(xt + o[0]) - xi;
-          coupling += Eigen::Map<const State>(xt + o[1]) - xi;
-        } else {
-          coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
-          coupling += wt[1] * (Eigen::Map<const State>(xt + o[1]) - xi);
+        // Two links per iteration (fewer loop tests), still added one by one in slot order.
+        const std::int64_t* const end = offsets + indptr[i + 1];
+        const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
+        for (; o != pairs_end; o += 2, wt += 2) {
+          if constexpr (UnitWeights) {
+            coupling += Eigen::Map<const State>(xt + o[0]) - xi;
+            coupling += Eigen::Map<const State>(xt + o[1]) - xi;
+          } else {
+            coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
+            coupling += wt[1] * (Eigen::Map<const State>(xt + o[1]) - xi);
+          }
         }
-      }
-      if (o != end) {
-        if constexpr (UnitWeights) coupling += Eigen::Map<const State>(xt + o[0]) - xi;
-        else coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
-        ++o;
-        ++wt;
-      }
+        if (o != end) {
+          if constexpr (UnitWeights) coupling += Eigen::Map<const State>(xt + o[0]) - xi;
+          else coupling += wt[0] * (Eigen::Map<const State>(xt + o[0]) - xi);
+          ++o;
+          ++wt;
+        }
       }
       typename T::Input ui;
 #if QCDOS_QUANTIZER_SSE2
@@ -1120,10 +1120,10 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, DosTime
   y.setZero(v);
   bool unit_weights = true;
   for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
-  int uniform_degree = static_cast<int>(std::min<std::int64_t>(indptr[1] - indptr[0], 5));
-  for (std::int64_t i = 1; i < N && uniform_degree != 0; ++i)
-    if (indptr[i + 1] - indptr[i] != uniform_degree) uniform_degree = 0;
-  if (uniform_degree < 2 || uniform_degree > 4) uniform_degree = 0;
+  const std::int64_t degree0 = indptr[1] - indptr[0];
+  bool regular = true;
+  for (std::int64_t i = 1; i < N && regular; ++i) regular = indptr[i + 1] - indptr[i] == degree0;
+  const int uniform_degree = regular && degree0 >= 2 && degree0 <= 4 ? static_cast<int>(degree0) : 0;
   std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
   u[N].setZero(w);
   Loop loop{model, N, n, w, indptr, x.data(), obs.data(), enc.data(), u.data(), nb_x.data(), nb_wv.data(),
