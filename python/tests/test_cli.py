@@ -3,12 +3,14 @@
 import json
 import subprocess
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from qcdos import cli
+from qcdos.examples import paper_scalar
 from qcdos.trace import Trace
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -59,8 +61,13 @@ def test_reproduce_scalar(reproduced):
     assert u["permits_consensus"] == (u["jammed_fraction"] < u["critical_fraction"])
     assert o["consensus"] == u["permits_consensus"]
     assert (u["predicted_factor"] > 1) == (o["disagreement_ratio"] > 1)
-    # seed 0: 208 of 250 instants jammed (0.832 > 0.8134), so the count forbids consensus
+    # seed 0: 208 of 250 instants jammed (0.832 > 0.8134), so the count forbids consensus;
+    # the same count from the example's intervals in exact arithmetic (instant k at k/10 s)
     assert (s["dos"]["jammed_instants"], s["dos"]["steps"]) == (208, 250)
+    ex = paper_scalar(seed=0)
+    exact = sum(any(Fraction(a) <= Fraction(k, 10) < Fraction(a) + Fraction(b) for a, b in ex.dos.intervals)
+                for k in range(1, 251))
+    assert exact == 208
     assert u["permits_consensus"] is False and o["consensus"] is False
     counts = [v for v in s["verdict"] if v.startswith("Instant count ")]
     assert len(counts) == 1 and counts[0].startswith("Instant count does NOT permit unquantized consensus: ")
