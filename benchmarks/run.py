@@ -150,12 +150,11 @@ def instructions(N, s1, s2, dos=True):
     every fifth instant jammed (dos=True) or none (jammed instants skip the
     deliveries and the control, so no DoS is the costlier case)."""
     extra = () if dos else ("nodos",)
+    runs = [("sim_faithful", "sim_loop", ("faithful", *extra)), ("sim_shared", "sim_loop", ("shared", *extra))]
+    if dos:  # agent_step.cpp has its own schedule: counted once
+        runs.insert(0, ("agent_step", "agent_step", ("direct",)))
     res = {}
-    for name, exe, mode in (("agent_step", "agent_step", "direct"), ("sim_faithful", "sim_loop", "faithful"),
-                            ("sim_shared", "sim_loop", "shared")):
-        if exe == "agent_step" and not dos:
-            continue  # agent_step.cpp has its own schedule
-        args = (mode, *extra) if exe == "sim_loop" else (mode,)
+    for name, exe, args in runs:
         a, b = callgrind_ir(exe, N, s1, *args), callgrind_ir(exe, N, s2, *args)
         res[name] = (b - a) / (N * (s2 - s1))
     # The shared loops' SSE2 baseline copy (the one every x86-64 CPU can run).

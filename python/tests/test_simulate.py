@@ -356,15 +356,6 @@ def test_link_loss_is_reported_not_silent():
     assert not simulate(sc, None, 200, link_loss=0.1, seed=6).equals(t)
 
 
-def ring_with_chords(N: int) -> np.ndarray:
-    """Dense Laplacian of the ring with chords i±1, i±2 (degree 4)."""
-    W = np.zeros((N, N))
-    for i in range(N):
-        for h in (1, 2):
-            W[i, (i + h) % N] = W[(i + h) % N, i] = 1.0
-    return np.diag(W.sum(axis=1)) - W
-
-
 class _MT19937_64:
     """std::mt19937_64 (Matsumoto and Nishimura's 64-bit Mersenne Twister, the
     parameters the C++ standard fixes), written out to predict the simulator's
@@ -409,7 +400,9 @@ def test_link_loss_draws_are_portable_mt19937_64(seed):
     link_loss. At instant 1 every agent is still in sync, so the partial
     deliveries of that instant follow from the draws alone."""
     N, loss = 40, 0.3
-    L = sp.csr_matrix(ring_with_chords(N))
+    import networkx as nx
+
+    L = nx.laplacian_matrix(nx.circulant_graph(N, [1, 2])).astype(float).tocsr()  # ring with chords i±1, i±2
     sc = dataclasses.replace(paper_general(), laplacian=L, x0=np.random.default_rng(1).uniform(-1, 1, (N, 2)))
     indptr, _, _ = sc.adjacency_lists()
 
