@@ -1,0 +1,201 @@
+"""qcdos against the loop a user would write instead: numba (benchmarks/numba_shared.py).
+
+    python benchmarks/peer.py [--quick] [--repeats R] [--json out.json]
+
+For each case the numba peer's result is first checked bit for bit against
+qcdos (x, z, theta and the overflow flags of one run; every summary field of
+a batch), then both are timed in the same process, interleaved (qcdos, numba,
+qcdos, numba, ...), and the medians and ranges are reported with the ratio
+qcdos time / numba time (below 1: qcdos is faster). The target of the
+performance issue is a ratio <= 0.5 on every row: one qcdos thread against
+serial numba, and all threads against ``prange`` numba.
+
+Needs the ``bench`` extra (numba). Also called by ``benchmarks/run.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+#: Target: qcdos at least twice as fast as numba on every row.
+TARGET_RATIO = 0.5
+
+
+def _oscillator(N, K=None, seed=1):
+    """The benchmark oscillator network (run.py's), with K given or designed.
+
+    Above 10^5 agents K is the gain designed for a 10^4-agent graph of the same
+    kind (random 4-regular): designing it needs the extreme Laplacian
+    eigenvalues, which at 10^6 agents would cost more than the benchmark;
+    the instruction mix does not depend on it.
+    """
+    import networkx as nx
+    import qcdos
+    from qcdos import design
+
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    B = h * np.eye(2)
+    C = np.array([[1.0, 0.0]])
+    G = nx.random_regular_graph(4, N, seed=seed)
+    L = nx.laplacian_matrix(G, nodelist=range(N)).astype(float).tocsr()
+    if K is None:
+        K = design.consensus_gain(A, B, L)
+    F = design.observer_gain(A, C, 0.5)
+    x0 = np.random.default_rng(seed).uniform(-1, 1, (N, 2))
+    return qcdos.Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=0.97, gamma2=1.5, theta0=2.0,
+                          sigma=0.5, R=20, delta_t=0.1, name=f"oscillator{N}")
+
+
+def _mask(steps):
+    m = np.zeros(steps + 1, bool)
+    m[5::5] = True  # every fifth instant jammed, as in run.py
+    return m
+
+
+def _interleaved(fns, repeats):
+    """Times of each function, taking turns within every repeat."""
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t = time.perf_counter()
+            result = fn()
+            times[name].append(time.perf_counter() - t)
+            del result
+    return times
+
+
+def _stats(ts, per):
+    return {"median": statistics.median(ts) / per, "min": min(ts) / per, "max": max(ts) / per}
+
+
+def _check_run(sc, mask, steps):
+    import numba_shared as peer
+    import qcdos
+
+    tr = qcdos.simulate(sc, mask, steps, mode="shared")
+    for fn in (peer.run, peer.run_parallel):
+        r = fn(sc, mask)
+        for name in ("x", "z", "theta", "overflow"):
+            if not np.array_equal(r[name], getattr(tr, name)):
+                raise AssertionError(f"numba peer ({fn.__name__}) differs from qcdos in {name} on {sc.name}")
+
+
+def single_run_case(label, sc, steps, repeats, record):
+    """One run: qcdos shared (1 thread / all threads) against numba (serial / prange)."""
+    import numba_shared as peer
+    import qcdos
+
+    mask = _mask(steps)
+    record_all = record == "all"  # x-only runs: neither side keeps z
+    check_steps = min(steps, 50)
+    _check_run(sc, mask[:check_steps + 1], check_steps)
+    fns = {
+        "qcdos_1thread": lambda: qcdos.simulate(sc, mask, steps, mode="shared", threads=1, record=record),
+        "numba_serial": lambda: peer.run(sc, mask, record_all),
+        "qcdos_threads": lambda: qcdos.simulate(sc, mask, steps, mode="shared", record=record),
+        "numba_prange": lambda: peer.run_parallel(sc, mask, record_all),
+    }
+    per = sc.N * steps * 1e-9  # ns per agent-instant
+    times = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "ns/agent-instant", **{k: _stats(v, per) for k, v in times.items()}}
+    row["ratio_serial"] = row["qcdos_1thread"]["median"] / row["numba_serial"]["median"]
+    row["ratio_parallel"] = row["qcdos_threads"]["median"] / row["numba_prange"]["median"]
+    return row
+
+
+def batch_case(label, repeats, runs=1000):
+    """simulate_many of the paper's general example against numba's batch loop."""
+    import numba_shared as peer
+    import qcdos
+
+    ex = qcdos.examples.paper_general()
+    steps = ex.steps
+    draws = [qcdos.random_schedule(10.0, 15, 1.9, seed, delta_t=ex.scenario.delta_t) for seed in range(runs)]
+    masks = np.array([d.jammed(steps, ex.scenario.delta_t) for d in draws])
+    ref = qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared")
+    for parallel in (False, True):
+        got = peer.run_batch(ex.scenario, masks, parallel=parallel)
+        for name in peer.BATCH_FIELDS:
+            if not np.array_equal(got[name], np.asarray(ref[name])):
+                raise AssertionError(f"numba batch (parallel={parallel}) differs from simulate_many in {name}")
+    fns = {
+        "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared", threads=1),
+        "numba_serial": lambda: peer.run_batch(ex.scenario, masks),
+        "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared"),
+        "numba_prange": lambda: peer.run_batch(ex.scenario, masks, parallel=True),
+    }
+    times = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "runs/s"}
+    for k, v in times.items():
+        row[k] = {"median": runs / statistics.median(v), "min": runs / max(v), "max": runs / min(v)}
+    # Ratio of times (qcdos / numba), as for the other rows.
+    row["ratio_serial"] = row["numba_serial"]["median"] / row["qcdos_1thread"]["median"]
+    row["ratio_parallel"] = row["numba_prange"]["median"] / row["qcdos_threads"]["median"]
+    return row
+
+
+def cases(quick=False):
+    """(label, callable(repeats)) of every row of the performance issue's table."""
+    big = [(10**4, 200), (10**5, 100), (10**6, 20)]
+    if quick:
+        big = [(10**4, 50), (10**5, 10)]
+    out = [("N = 4, 2000 instants", lambda r: single_run_case(
+        "N = 4, 2000 instants", __import__("qcdos").examples.paper_general().scenario, 2000, r, "all"))]
+    K = None
+    for N, steps in big:
+        if N <= 10**4:
+            sc = _oscillator(N)
+            K = sc.K
+        label = f"N = {N:.0e}, {steps} instants, record=('x',)".replace("e+0", "e")
+        out.append((label, lambda r, N=N, steps=steps, label=label, K=K: single_run_case(
+            label, _oscillator(N, K=K if N > 10**4 else None), steps, r, ("x",))))
+    out.append(("1000 runs of paper_general, simulate_many", lambda r: batch_case(
+        "1000 runs of paper_general, simulate_many", r)))
+    return out
+
+
+def table(rows):
+    lines = ["| case | qcdos 1 thread | numba serial | ratio | qcdos threads | numba prange | ratio | target |",
+             "|---|---|---|---|---|---|---|---|"]
+    for row in rows:
+        def cell(name):
+            s = row[name]
+            return f"{s['median']:.4g} ({s['min']:.3g}-{s['max']:.3g})"
+        met = row["ratio_serial"] <= TARGET_RATIO and row["ratio_parallel"] <= TARGET_RATIO
+        lines.append(f"| {row['case']} [{row['unit']}] | {cell('qcdos_1thread')} | {cell('numba_serial')} | "
+                     f"{row['ratio_serial']:.2f} | {cell('qcdos_threads')} | {cell('numba_prange')} | "
+                     f"{row['ratio_parallel']:.2f} | {'met' if met else 'MISSED'} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smaller sizes (a smoke run)")
+    ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    rows = []
+    for label, fn in cases(args.quick):
+        print(f"... {label}", file=sys.stderr, flush=True)
+        rows.append(fn(args.repeats))
+    print("ratio = qcdos time / numba time (<= 0.5 is the target: qcdos at least 2x faster); "
+          "medians, (min-max) over interleaved repeats; every numba result checked bit for bit first")
+    print(table(rows))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    return rows
+
+
+if __name__ == "__main__":
+    main()
