@@ -25,7 +25,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .scenario import Scenario
-from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
+from ._util import STORAGES, WIRES, check_choice, check_steps, check_threads, dos_mask_and_intervals
+from .simulate import MODES
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
 
 __all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
@@ -146,13 +147,13 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         ``mode``, ``link_loss``, ``dtype``, ``wire``, ``storage``, ``summary``,
         ``threads``, ``threshold``, ``record``.
     """
-    steps = _steps(steps)
-    mode = _choice("mode", mode, MODES)
-    wire = _choice("wire", wire, _WIRES)
-    storage = _choice("storage", storage, _STORAGES)
+    steps = check_steps(steps)
+    mode = check_choice("mode", mode, MODES)
+    wire = check_choice("wire", wire, WIRES)
+    storage = check_choice("storage", storage, STORAGES)
     if not isinstance(summary, (bool, np.bool_)):
         raise ConfigError("summary", f"expected True or False, got {summary!r}")
-    threads = _threads(threads)
+    threads = check_threads(threads)
     record = record_fields(record)
     if summary and record != OPTIONAL_FIELDS:
         raise ConfigError("record", "summaries keep no per-agent arrays; record applies with summary=False")
@@ -215,7 +216,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         got = dos_cache.get(key)
         if got is None:
             try:
-                mask, intervals = _dos(d, steps, base["delta_t"])
+                mask, intervals = dos_mask_and_intervals(d, steps, base["delta_t"])
             except ConfigError as exc:
                 raise ConfigError("dos", f"run {r}: {exc}") from exc
             got = (np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64))

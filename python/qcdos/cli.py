@@ -132,7 +132,7 @@ def _cmd_reproduce(args) -> int:
 
 
 def _title(ex, rep):
-    from .report import _g3  # non-finite values arrive as strings (the report is JSON-ready)
+    from ._util import format_number as _g3  # non-finite values arrive as strings (the report is JSON-ready)
 
     o, d = rep["outcome"], rep["dos"]
     return (f"{ex.name}: n={d['n']}, |Ξ|={_g3(d['jammed_time'])} s, level {_g3(d['level'])}, "

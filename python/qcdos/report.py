@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from .design import _json_value
+from ._util import format_number, json_value
 from .trace import Trace
 
 __all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json"]
@@ -43,7 +43,7 @@ def _run(scenario, dos, steps) -> Trace:
 
 
 # JSON-safe conversion shared with the design report (non-finite floats as strings).
-_j = _json_value
+_j = json_value
 
 
 def _design(example):
@@ -188,7 +188,7 @@ def _verdict(rep) -> list[str]:
     elif final_lost and not o["diverged"]:
         lr = o["last_resolved_instant"]
         last = ("no instant is resolved" if lr is None else
-                f"the last resolved instant, k = {lr}, shows {_g3(o['last_resolved_ratio'])} of the initial value")
+                f"the last resolved instant, k = {lr}, shows {format_number(o['last_resolved_ratio'])} of the initial value")
         out.append("Consensus cannot be judged at the horizon: float resolution of delta = x - mean(x) is lost "
                    f"at the final instant, so the final/initial ratio {o['disagreement_ratio']:.3g} is rounding "
                    f"noise, not a measurement; {last}.")
@@ -233,12 +233,6 @@ def _measured(o) -> str:
         return "; measured: none (the state became non-finite)."
     note = " (rounding noise: final instant not resolved)." if o.get("final_resolution_lost") else "."
     return f"; measured {o['disagreement_ratio']:.3g}" + note
-
-
-def _g3(v, spec: str = ".3g"):
-    """A report number formatted with ``spec``; the JSON-ready report holds
-    non-finite floats as the strings "nan"/"inf", which pass through."""
-    return format(v, spec) if isinstance(v, float) else str(v)
 
 
 def _fmt(v):

@@ -16,30 +16,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
+from ._util import real_matrix
 from .errors import ConfigError
 
 __all__ = ["Scenario", "theta_upper_clamp"]
-
-
-def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.ndim != 2:
-        raise ConfigError(name, f"expected a 2-D matrix, got an array with {arr.ndim} dimensions")
-    rows, cols = shape
-    want = f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
-    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
-        raise ConfigError(name, f"expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(name, "contains NaN or Inf")
-    return arr
 
 
 def _positive_real(name: str, value) -> float:
@@ -128,21 +108,21 @@ class Scenario:
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        A = _matrix("A", self.A, (None, None))
+        A = real_matrix("A", self.A, (None, None))
         if A.shape[0] != A.shape[1]:
             raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
         n = A.shape[0]
-        B = _matrix("B", self.B, (n, None))
+        B = real_matrix("B", self.B, (n, None))
         w = B.shape[1]
-        C = _matrix("C", self.C, (None, n))
+        C = real_matrix("C", self.C, (None, n))
         v = C.shape[0]
-        K = _matrix("K", self.K, (w, n))
+        K = real_matrix("K", self.K, (w, n))
         if self.F is None:
             if v != n or not np.array_equal(C, np.eye(n)):
                 raise ConfigError("C", "with F=None the state is measured directly, so C must be the identity")
             F = None
         else:
-            F = _matrix("F", self.F, (n, v))
+            F = real_matrix("F", self.F, (n, v))
         set_("A", A), set_("B", B), set_("C", C), set_("K", K), set_("F", F)
 
         lap = self.laplacian
@@ -161,7 +141,7 @@ class Scenario:
             rowsum = np.asarray(lap.sum(axis=1)).ravel()
             scale = max(1.0, float(abs(lap).max()))
         else:
-            lap = _matrix("laplacian", lap, (None, None))
+            lap = real_matrix("laplacian", lap, (None, None))
             if lap.shape[0] != lap.shape[1]:
                 raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
             scale = max(1.0, float(np.abs(lap).max()))

@@ -21,10 +21,12 @@ always exactly the schedule's mask.
 from __future__ import annotations
 
 import numbers
-import os
 
 import numpy as np
 
+# available_cpus is re-exported: qcdos.simulate.available_cpus() is how users ask for the default thread count.
+from ._util import STORAGES, WIRES, available_cpus, check_choice, check_steps, check_threads  # noqa: F401
+from ._util import dos_mask_and_intervals
 from .errors import ConfigError
 from .scenario import Scenario
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolution_lost
@@ -33,47 +35,6 @@ __all__ = ["simulate", "BACKENDS", "MODES"]
 
 BACKENDS = ("cpp", "reference")
 MODES = ("faithful", "shared")
-_WIRES = ("indices", "bytes")
-_STORAGES = ("auto", "dynamic")
-
-
-def _steps(steps) -> int:
-    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 0:
-        raise ConfigError("steps", f"expected an integer >= 0, got {steps!r}")
-    if steps >= 2**32 - 1:
-        raise ConfigError("steps", "must be < 2^32 - 1 (the packet's instant counter is 32-bit)")
-    return int(steps)
-
-
-def _dos(dos, steps: int, delta_t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Per-instant mask (length steps+1) and (Q, 2) intervals in seconds."""
-    from .dos import DosSchedule  # local: dos.py is optional for the reference path
-
-    if dos is None:
-        return np.zeros(steps + 1, dtype=bool), np.zeros((0, 2))
-    if hasattr(dos, "jammed") and hasattr(dos, "intervals") and not isinstance(dos, np.ndarray):
-        mask = np.asarray(dos.jammed(steps, delta_t), dtype=bool)
-        intervals = np.asarray(dos.intervals, dtype=np.float64).reshape(-1, 2)
-        return mask, intervals
-    arr = np.asarray(dos)
-    if arr.dtype != np.bool_:
-        raise ConfigError("dos", f"expected a DosSchedule, a boolean mask or None, got an array of dtype {arr.dtype}")
-    if arr.ndim != 1 or arr.size != steps + 1:
-        raise ConfigError("dos", f"a boolean mask must have shape (steps+1,) = ({steps + 1},), got {arr.shape}")
-    if arr[0]:
-        raise ConfigError("dos", "mask[0] must be False: there is no transmission attempt at instant 0")
-    # The equivalent schedule gives the C++ event sweep its on/off transitions;
-    # DosSchedule.from_steps reproduces the mask exactly (checked again in C++).
-    intervals = DosSchedule.from_steps(arr, delta_t).intervals
-    return arr.copy(), intervals
-
-
-def _choice(field: str, value, allowed) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        raise ConfigError(field, f"expected one of {', '.join(map(repr, allowed))}, got {value!r}")
-    return value
-
-
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
              link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
              storage: str = "auto", threads: int | None = None, record="all") -> Trace:
@@ -167,11 +128,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
-    steps = _steps(steps)
-    backend = _choice("backend", backend, BACKENDS)
-    mode = _choice("mode", mode, MODES)
-    wire = _choice("wire", wire, _WIRES)
-    storage = _choice("storage", storage, _STORAGES)
+    steps = check_steps(steps)
+    backend = check_choice("backend", backend, BACKENDS)
+    mode = check_choice("mode", mode, MODES)
+    wire = check_choice("wire", wire, WIRES)
+    storage = check_choice("storage", storage, STORAGES)
     if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
         raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
     link_loss = float(link_loss)
@@ -179,9 +140,9 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
     scenario.check_precision(dt_)
-    threads = _threads(threads)
+    threads = check_threads(threads)
     record = record_fields(record)
-    mask, intervals = _dos(dos, steps, scenario.delta_t)
+    mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
 
     if backend == "reference":
         if link_loss > 0:
@@ -201,24 +162,6 @@ def _reference(scenario, mask, steps, dt_, record) -> Trace:
     from .reference import simulate_reference
 
     return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
-
-
-def available_cpus() -> int:
-    """CPUs this process may run on (its affinity mask where the OS has one,
-    e.g. under taskset or a container's cpuset), else ``os.cpu_count()``."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except (AttributeError, OSError):  # not on Linux
-        return os.cpu_count() or 1
-
-
-def _threads(threads) -> int:
-    """The ``threads`` argument: None means every CPU the process may use."""
-    if threads is None:
-        return available_cpus()
-    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= 1024:
-        raise ConfigError("threads", f"expected an integer in [1, 1024] or None, got {threads!r}")
-    return int(threads)
 
 
 def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,

@@ -469,7 +469,7 @@ def test_c_j_block_by_block_for_large_networks(monkeypatch):
     # block by block gives a certified upper bound close to the whole-matrix value
     small = _ring_oscillators(30)
     whole = design.analyze(small, None, C_x0=1.0).constants["C_J"]
-    monkeypatch.setattr(design, "_BLOCKWISE_FROM", 0)
+    monkeypatch.setattr(design.transient, "_BLOCKWISE_FROM", 0)
     blocks = design.analyze(small, None, C_x0=1.0).constants["C_J"]
     assert whole.lower <= blocks.upper and blocks.lower <= whole.upper
     assert blocks.upper == pytest.approx(whole.upper, rel=2e-4)

@@ -1,0 +1,174 @@
+"""Helpers shared by several modules of the package (private: not part of the API).
+
+Every helper that more than one module needs lives here, so that no module
+imports another module's ``_private`` names. This module depends on NumPy and
+:mod:`qcdos.errors` only (and imports :mod:`qcdos.dos` lazily inside
+:func:`dos_mask_and_intervals`), so any module may import it cheaply.
+
+Contents
+--------
+``real_matrix``
+    validated float64 2-D matrix (the Scenario's and the design calculator's converter)
+``json_value`` / ``from_json_value``
+    JSON-safe copies with non-finite floats as the strings ``"inf"``/``"-inf"``/``"nan"``
+``format_number``
+    a report number formatted with a format spec; the JSON strings pass through
+``check_steps``, ``check_choice``, ``check_threads``, ``dos_mask_and_intervals``, ``WIRES``, ``STORAGES``
+    argument checks shared by :func:`qcdos.simulate` and :func:`qcdos.simulate_many`
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+
+import numpy as np
+
+from .errors import ConfigError
+
+#: Values of the ``wire`` argument of the simulators.
+WIRES = ("indices", "bytes")
+#: Values of the ``storage`` argument of the simulators.
+STORAGES = ("auto", "dynamic")
+
+
+# --------------------------------------------------------------------------- matrices
+
+
+def real_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
+    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns.
+
+    Parameters
+    ----------
+    name : str
+        Field named in the error.
+    value : array_like
+        The matrix.
+    shape : (int or None, int or None)
+        Required rows and columns; None accepts any.
+
+    Raises
+    ------
+    ConfigError
+        If ``value`` is not a real 2-D array of that shape or holds NaN/Inf.
+    """
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
+    if arr.ndim == 0:
+        arr = arr.reshape(1, 1)
+    elif arr.ndim == 1:
+        arr = arr.reshape(-1, 1)
+    if arr.ndim != 2:
+        raise ConfigError(name, f"expected a 2-D matrix, got an array with {arr.ndim} dimensions")
+    rows, cols = shape
+    want = f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
+    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
+        raise ConfigError(name, f"expected shape {want}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(name, "contains NaN or Inf")
+    return arr
+
+
+# --------------------------------------------------------------------------- JSON
+
+
+def json_value(v):
+    """JSON-safe copy: NumPy scalars/arrays to Python, non-finite floats to "inf"/"-inf"/"nan"."""
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (numbers.Integral,)):
+        return int(v)
+    if isinstance(v, numbers.Real):
+        v = float(v)
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return v
+    if isinstance(v, dict):
+        return {str(k): json_value(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [json_value(x) for x in v]
+    if isinstance(v, np.ndarray):
+        return json_value(v.tolist())
+    return v
+
+
+def from_json_value(v):
+    """Inverse of :func:`json_value` for one scalar: the strings "inf"/"-inf"/"nan" back to floats."""
+    if v in ("inf", "-inf", "nan"):
+        return float(v)
+    return v
+
+
+def format_number(v, spec: str = ".3g") -> str:
+    """A report number formatted with ``spec``; the JSON-ready reports hold
+    non-finite floats as the strings "nan"/"inf", which pass through."""
+    return format(v, spec) if isinstance(v, float) else str(v)
+
+
+# --------------------------------------------------------------------------- simulator arguments
+
+
+def check_steps(steps) -> int:
+    """The ``steps`` argument of the simulators: an integer in [0, 2^32 - 1)."""
+    if isinstance(steps, bool) or not isinstance(steps, numbers.Integral) or steps < 0:
+        raise ConfigError("steps", f"expected an integer >= 0, got {steps!r}")
+    if steps >= 2**32 - 1:
+        raise ConfigError("steps", "must be < 2^32 - 1 (the packet's instant counter is 32-bit)")
+    return int(steps)
+
+
+def check_choice(field: str, value, allowed) -> str:
+    """``value`` if it is one of the strings ``allowed``, else ``ConfigError(field, ...)``."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ConfigError(field, f"expected one of {', '.join(map(repr, allowed))}, got {value!r}")
+    return value
+
+
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one,
+    e.g. under taskset or a container's cpuset), else ``os.cpu_count()``."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return os.cpu_count() or 1
+
+
+def check_threads(threads) -> int:
+    """The ``threads`` argument: None means every CPU the process may use."""
+    if threads is None:
+        return available_cpus()
+    if isinstance(threads, bool) or not isinstance(threads, numbers.Integral) or not 1 <= threads <= 1024:
+        raise ConfigError("threads", f"expected an integer in [1, 1024] or None, got {threads!r}")
+    return int(threads)
+
+
+def dos_mask_and_intervals(dos, steps: int, delta_t: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per-instant mask (length steps+1) and (Q, 2) intervals in seconds of a DoS argument.
+
+    ``dos`` is a :class:`~qcdos.dos.DosSchedule` (duck-typed), a boolean mask of
+    shape (steps+1,) or None (no DoS).
+    """
+    from .dos import DosSchedule  # local: dos.py is optional for the reference path
+
+    if dos is None:
+        return np.zeros(steps + 1, dtype=bool), np.zeros((0, 2))
+    if hasattr(dos, "jammed") and hasattr(dos, "intervals") and not isinstance(dos, np.ndarray):
+        mask = np.asarray(dos.jammed(steps, delta_t), dtype=bool)
+        intervals = np.asarray(dos.intervals, dtype=np.float64).reshape(-1, 2)
+        return mask, intervals
+    arr = np.asarray(dos)
+    if arr.dtype != np.bool_:
+        raise ConfigError("dos", f"expected a DosSchedule, a boolean mask or None, got an array of dtype {arr.dtype}")
+    if arr.ndim != 1 or arr.size != steps + 1:
+        raise ConfigError("dos", f"a boolean mask must have shape (steps+1,) = ({steps + 1},), got {arr.shape}")
+    if arr[0]:
+        raise ConfigError("dos", "mask[0] must be False: there is no transmission attempt at instant 0")
+    # The equivalent schedule gives the C++ event sweep its on/off transitions;
+    # DosSchedule.from_steps reproduces the mask exactly (checked again in C++).
+    intervals = DosSchedule.from_steps(arr, delta_t).intervals
+    return arr.copy(), intervals
