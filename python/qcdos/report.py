@@ -28,7 +28,7 @@ import numpy as np
 from ._util import format_number, json_value
 from .trace import Trace
 
-__all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json"]
+__all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json", "critical_fraction"]
 
 #: Consensus is "reached" when max_i ||δ_i||_inf at the end is below this fraction of its
 #: initial value (and no float resolution was lost); it "fails" when it ends above 1.
@@ -108,14 +108,11 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     lam = np.linalg.eigvalsh(sc.laplacian.toarray() if hasattr(sc.laplacian, "toarray") else sc.laplacian)
     BK = sc.B @ sc.K
     rho_J = max(float(np.max(np.abs(np.linalg.eigvals(sc.A - li * BK)))) for li in lam[1:])
-    if 0 < rho_J < 1 < rho_A:
-        crit = -math.log(rho_J) / (math.log(rho_A) - math.log(rho_J))
-    else:
-        crit = float("inf") if rho_A <= 1 and rho_J < 1 else float("nan")
+    crit, crit_reason, permits_always = critical_fraction(rho_J, rho_A)
     frac = U / steps if steps else 0.0
     log_pred = S * math.log(rho_J) + U * math.log(rho_A) if rho_J > 0 else float("-inf")
     predicted = math.exp(log_pred) if log_pred < 700 else float("inf")
-    permits = bool(frac < crit) if not math.isnan(crit) else None
+    permits = bool(frac < crit) if not math.isnan(crit) else permits_always
     exact = sc.n == 1
 
     rep = {
@@ -152,7 +149,8 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
         },
         "unquantized": {
             "rho_J": rho_J, "rho_A": rho_A, "successful": S, "jammed": U, "jammed_fraction": frac,
-            "critical_fraction": crit, "permits_consensus": permits, "predicted_factor": predicted,
+            "critical_fraction": crit, "critical_fraction_reason": crit_reason,
+            "permits_consensus": permits, "predicted_factor": predicted,
             "predicted_log10_factor": log_pred / math.log(10) if math.isfinite(log_pred) else log_pred,
             "exact_per_mode": exact,
         },
@@ -162,6 +160,7 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
         rep["design"] = {k: dd.get(k) for k in _DESIGN_KEYS if k in dd}
         rep["design"]["conditions"] = dd.get("conditions", {})
         rep["design"]["violations"] = dd.get("violations", [])
+        rep["design"]["unmet_prerequisites"] = dd.get("unmet_prerequisites", {})
         rep["design_full"] = dd
         rr = dd.get("R_required")
         if isinstance(rr, (int, float)) and rr:
@@ -170,6 +169,44 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
         rep["design"] = {"error": design_error}
     rep["verdict"] = _verdict(rep)
     return _j(rep)
+
+
+def critical_fraction(rho_J: float, rho_A: float) -> tuple[float, str, bool | None]:
+    """The largest jammed fraction U/(S+U) at which rho(J)^S rho(A)^U < 1 still holds.
+
+    ``S ln rho(J) + U ln rho(A) < 0`` is ``U/(S+U) < -ln rho(J) / (ln rho(A) - ln rho(J))``
+    when rho(A) > 1 > rho(J) > 0. At the edges the formula is read as follows
+    (docs/theory.md):
+
+    * rho(A) = 1: jammed instants leave the slowest mode unchanged, so every
+      fraction below 1 permits consensus; the formula gives exactly 1.
+    * rho(J) = 0 (< 1 < rho(A)): one successful instant ends the disagreement;
+      the formula's limit as rho(J) -> 0 is 1.
+    * rho(A) < 1: jammed instants contract too, every fraction (even 1)
+      permits; there is no critical fraction (NaN, ``permits_always`` True).
+    * rho(J) >= 1: successful instants do not contract; NaN and no verdict.
+
+    Returns
+    -------
+    (fraction, reason, permits_always)
+        ``reason`` is "" where the formula applies as it stands;
+        ``permits_always`` is the verdict where ``fraction`` is NaN (else None).
+    """
+    if not rho_J < 1:
+        return (float("nan"), f"rho(J) = {rho_J:.6g} >= 1: successful instants do not contract the "
+                "disagreement, so the instant count gives no criterion", None)
+    if abs(rho_A - 1.0) <= 1e-12:
+        # rho(A) = 1 up to the rounding of the eigenvalue solver (the formula is continuous there).
+        return (1.0, "rho(A) = 1: jammed instants leave the slowest mode unchanged and every successful one "
+                "contracts it, so every jammed fraction below 1 permits unquantized consensus; "
+                "-ln rho(J)/(ln rho(A) - ln rho(J)) is exactly 1 here", None)
+    if rho_A < 1:
+        return (float("nan"), f"rho(A) = {rho_A:.6g} < 1: jammed instants contract the disagreement too, so "
+                "every jammed fraction (even 1) permits unquantized consensus; there is no critical fraction", True)
+    if rho_J == 0:
+        return (1.0, "rho(J) = 0: one successful instant ends the disagreement, so every jammed fraction "
+                "below 1 permits unquantized consensus; 1 is the limit of -ln rho(J)/(ln rho(A) - ln rho(J)) as rho(J) -> 0", None)
+    return -math.log(rho_J) / (math.log(rho_A) - math.log(rho_J)), "", None
 
 
 def _verdict(rep) -> list[str]:
@@ -205,23 +242,40 @@ def _verdict(rep) -> list[str]:
                f"{dos['level']:.4g}; {dos['jammed_instants']} of {dos['steps']} instants jammed "
                f"({dos['jammed_fraction']:.3f}).")
     cf = u["critical_fraction"]
-    if isinstance(cf, float):
+    reason = u.get("critical_fraction_reason", "")
+    if u["permits_consensus"] is not None:
         word = "permits" if u["permits_consensus"] else "does NOT permit"
+        versus = (f"critical fraction {cf:.4f}" + (f" [{reason}]" if reason else
+                                                   " = -ln rho(J)/(ln rho(A) - ln rho(J))")
+                  if isinstance(cf, float) else f"no critical fraction [{reason}]")
         out.append(f"Instant count {word} unquantized consensus: jammed fraction {u['jammed_fraction']:.3f} vs "
-                   f"-ln rho(J)/(ln rho(A) - ln rho(J)) = {cf:.4f}; predicted factor rho(J)^S rho(A)^U = "
+                   f"{versus}; predicted factor rho(J)^S rho(A)^U = "
                    f"{u['rho_J']:.4g}^{u['successful']} * {u['rho_A']:.4g}^{u['jammed']} = "
                    f"{u['predicted_factor']:.3g}" + ("" if u["exact_per_mode"] else " (spectral-radius estimate)")
                    + _measured(o))
+    elif reason:
+        out.append(f"Instant count gives no verdict on unquantized consensus: {reason}.")
     out.append(f"Quantizer: largest |index| {o['max_abs_index']} of R = {o['R']}, {o['overflow_count']} "
                f"overflow(s), {o['bits_per_transmission']} bits per transmission.")
+    scalar = des.get("route") == "proposition2"
+    result = "Proposition 2" if scalar else "Theorem 1"
+    unmet = des.get("unmet_prerequisites", {})
     if "R_below_theorem1_factor" in des:
         out.append(f"Theorem 1 asks for R >= {des['R_required']}; the R = {o['R']} used is "
-                   f"{des['R_below_theorem1_factor']:.4g} times smaller.")
-    bound = des.get("scalar_consensus_bound") if des.get("route") == "proposition2" else des.get("theorem1_bound")
-    if isinstance(bound, float):
+                   f"{des['R_below_theorem1_factor']:.4g} times smaller"
+                   + (f" (but Theorem 1 does not apply here: {'; '.join(unmet['quantizer range R sufficient'])})."
+                      if unmet.get("quantizer range R sufficient") else "."))
+    bound = des.get("scalar_consensus_bound") if scalar else des.get("theorem1_bound")
+    where = "((67), Prop. 2)" if scalar else "((DoS bound), Thm 1)"
+    if isinstance(bound, float) and unmet.get("DoS consensus bound"):
+        # The inequality holds, but a condition the bound rests on fails: no level is certified.
+        formula = "the bound (67)" if scalar else "-ln gamma1/(ln gamma2 - ln gamma1) of (DoS bound)"
+        out.append(f"No sufficient DoS bound is established: {result} does not apply here, because "
+                   f"{'; '.join(unmet['DoS consensus bound'])}. ({formula} evaluates to {bound:.4g}; "
+                   f"the DoS level is {dos['level']:.4g}.)")
+    elif isinstance(bound, float):
         rel = "below" if dos["level"] < bound else "above"
-        out.append(f"DoS level {dos['level']:.4g} is {rel} the theoretical sufficient bound {bound:.4g} "
-                   + ("((67), Prop. 2)." if des.get("route") == "proposition2" else "((DoS bound), Thm 1)."))
+        out.append(f"DoS level {dos['level']:.4g} is {rel} the theoretical sufficient bound {bound:.4g} {where}.")
     return out
 
 

@@ -25,7 +25,7 @@ from qcdos.dos import DosSchedule, random_schedule
 from qcdos.errors import ConfigError, DesignError
 from qcdos.scenario import Scenario
 
-# Star graph, spectrum {0, 1, 1, 4} (DESIGN.md: the paper only cites the graph).
+# Star graph, spectrum {0, 1, 1, 4}: the paper only cites its graph (docs/reproduce.md lists this choice).
 STAR = np.array([[3, -1, -1, -1], [-1, 1, 0, 0], [-1, 0, 1, 0], [-1, 0, 0, 1]], dtype=float)
 # A graph with spectrum {0, 1, 3, 4}: the path-like graph 1-2, 2-3, 2-4, 3-4 ... built from its spectrum.
 _U = np.linalg.qr(np.column_stack([np.ones(4), np.random.default_rng(0).standard_normal((4, 3))]))[0]

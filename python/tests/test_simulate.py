@@ -23,7 +23,7 @@ B_PAPER = np.array([[0.1052, 0.0053], [0.0, 0.1052]])
 C_PAPER = np.array([[1.0, 2.0]])
 F_PAPER = np.array([[0.2757], [0.2134]])
 K_PAPER = np.diag([4.2, 4.2])
-#: Star graph: Laplacian spectrum {0, 1, 1, 4} reproduces the paper's numbers (DESIGN.md).
+#: Star graph: Laplacian spectrum {0, 1, 1, 4} reproduces the paper's numbers (docs/reproduce.md).
 STAR4 = np.array([[3, -1, -1, -1], [-1, 1, 0, 0], [-1, 0, 1, 0], [-1, 0, 0, 1]], float)
 X0_PAPER = np.array([[1.0, -2.0], [-1.5, 0.5], [2.0, 1.0], [-0.5, -1.0]])
 

@@ -37,10 +37,11 @@ def _weights_text(L) -> str:
 def _refuse_unresolvable_spectrum(L, lam_small: float, lam_large: float, scale: float) -> None:
     """ConfigError when the computed spectrum of a Laplacian says nothing true.
 
-    Two failures of double precision are told apart from a disconnected graph:
-    eigenvalues beyond the float range (edge weights near 1e308), and a
-    lambda_2 that the eigensolver cannot resolve because it is below its
-    absolute error (about eps * max|L_ij|) although the graph is connected.
+    Two failures of double precision are told apart from a disconnected graph
+    (decided on the sparsity pattern, not on the computed lambda_2): eigenvalues
+    beyond the float range (edge weights near 1e308), and a connected graph
+    whose lambda_2 is below the threshold 1e-10 max|L_ij| at which a computed
+    lambda_2 (absolute error about N eps max|L_ij|) is taken as zero.
     """
     import scipy.sparse.csgraph as csgraph
 
@@ -50,9 +51,11 @@ def _refuse_unresolvable_spectrum(L, lam_small: float, lam_large: float, scale: 
     if lam_small <= 1e-10 * scale:
         pattern = sp.csr_matrix(L) if sp.issparse(L) else sp.csr_matrix(np.asarray(L) != 0)
         if csgraph.connected_components(pattern, directed=False)[0] == 1:
-            raise ConfigError("laplacian", f"lambda_2 = {lam_small:.3g} is not resolvable in double precision "
-                              f"({_weights_text(L)}): the graph is connected, but lambda_2 <= 1e-10 max|L_ij| "
-                              "is below the eigensolver's accuracy; use edge weights of similar magnitude")
+            raise ConfigError("laplacian", f"the graph is connected, but its computed lambda_2 = {lam_small:.3g} "
+                              f"is below 1e-10 max|L_ij| = {1e-10 * scale:.3g} ({_weights_text(L)}), where "
+                              "double-precision eigenvalues (absolute error about N eps max|L_ij|) no longer "
+                              "tell a weakly connected graph from a disconnected one; use edge weights that span "
+                              "fewer orders of magnitude")
         raise ConfigError("laplacian", "the graph is disconnected (lambda_2 = 0); the paper needs a connected graph")
 
 
@@ -76,12 +79,7 @@ def laplacian_eigenvalues(laplacian) -> np.ndarray:
     if not np.allclose(L, L.T, rtol=0, atol=1e-12 * scale):
         raise ConfigError("laplacian", "must be symmetric: the paper's graph is undirected "
                           "(a directed graph is outside Sections II-IV)")
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing row sum is refused just below
-        row_sums = L.sum(axis=1)
-    if not np.all(np.isfinite(row_sums)):
-        raise ConfigError("laplacian", f"the row sums overflow double precision ({_weights_text(L)}): "
-                          "use smaller edge weights")
-    if np.any(np.abs(row_sums) > 1e-9 * scale):
+    if np.any(np.abs(L.sum(axis=1)) > 1e-9 * scale):
         raise ConfigError("laplacian", "row sums must be zero (L = D - A_G)")
     lam = np.sort(np.linalg.eigvalsh(L))
     lam[0] = 0.0  # exactly: the all-ones vector is in the kernel by the row-sum check

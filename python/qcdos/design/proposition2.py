@@ -15,10 +15,20 @@ import math
 from ..errors import DesignError
 from .linalg import float_power
 from .report import DesignReport, format_value
-from .steps import (Network, apply_dos, dos_free_bounds, initial_state_ratio, network_norms, quantizer_verdict,
-                    start_report, transient_constants)
+from .steps import (Network, Prerequisites, apply_dos, dos_free_bounds, initial_state_ratio, network_norms,
+                    quantizer_verdict, record_unmet_prerequisites, start_report, transient_constants)
 
-__all__ = ["analyze_proposition2", "scalar_gamma2", "scalar_dos_bound"]
+__all__ = ["analyze_proposition2", "scalar_gamma2", "scalar_dos_bound", "PROPOSITION2_RESTS_ON"]
+
+_STANDING = ("rho_J < 1", "rho(J) < gamma1 < 1", "1/T + Delta/tau_D < 1 (Lemma 1)")
+
+#: What the conclusions of Proposition 2 rest on: |A| > 1, 0 < rho(J) < gamma1 < 1
+#: and Lemma 1; the quantizer range also on (67) itself and x0 within C_x0.
+PROPOSITION2_RESTS_ON = {
+    "DoS consensus bound": Prerequisites(_STANDING, (), ("scalar_unstable",)),
+    "quantizer range R sufficient": Prerequisites(_STANDING + ("DoS consensus bound",), (),
+                                                  ("scalar_unstable", "C_x0")),
+}
 
 
 def scalar_gamma2(a: float, rho_J: float, gamma1: float) -> float:
@@ -72,6 +82,7 @@ def analyze_proposition2(scenario, dos=None, C_x0: float | None = None,
     r = initial_state_ratio(rep, scenario, C_x0)
     if r is not None:
         quantizer_verdict(rep, scenario, _quantizer_requirement(rep, net, dosc, a, r))
+    record_unmet_prerequisites(rep, PROPOSITION2_RESTS_ON, "Proposition 2")
     return rep
 
 

@@ -82,7 +82,12 @@ class DesignReport:
     """Everything :func:`analyze` computed; ``None`` = not computed (see ``notes``).
 
     ``conditions`` maps a condition name to True/False (None when it could not
-    be evaluated, e.g. DoS not given); ``violations`` lists
+    be evaluated, e.g. DoS not given): whether that inequality holds, taken
+    alone. A bound is only established when the conditions it rests on hold
+    too: ``unmet_prerequisites`` maps every condition that holds but whose
+    prerequisites fail (e.g. the DoS bound of Theorem 1 with C_A = inf or
+    Lemma 3's frequency condition failing) to the list of what fails, and
+    :meth:`established` combines both. ``violations`` lists
     ``(assumption, message)`` for every assumption of the paper the scenario
     breaks; ``constants`` holds the :class:`TransientConstant` certificates of
     C_A, C_J, C_2, C_4. Print it (``str(report)`` / :meth:`to_table`) for the
@@ -143,6 +148,7 @@ class DesignReport:
     violations: list = field(default_factory=list)
     notes: list = field(default_factory=list)
     constants: dict = field(default_factory=dict)
+    unmet_prerequisites: dict = field(default_factory=dict)
 
     # -- convenience
     @property
@@ -153,6 +159,17 @@ class DesignReport:
     def violated(self, assumption: str) -> bool:
         """True if ``assumption`` is among the violations."""
         return any(a == assumption for a, _ in self.violations)
+
+    def established(self, condition: str) -> bool | None:
+        """Whether ``condition`` holds *and* everything it rests on holds.
+
+        None when the condition was not evaluated; False when it fails or
+        when it holds only as an inequality (see ``unmet_prerequisites``).
+        """
+        value = self.conditions.get(condition)
+        if value is None:
+            return None
+        return bool(value) and not self.unmet_prerequisites.get(condition)
 
     # -- table
     def to_table(self) -> str:
@@ -174,7 +191,11 @@ class DesignReport:
             out.append("")
             out.append("conditions:")
             for k, v in self.conditions.items():
-                out.append(f"  {k:<34} {'n/a' if v is None else ('holds' if v else 'FAILS')}")
+                unmet = self.unmet_prerequisites.get(k) if v else None
+                verdict = ("n/a" if v is None else
+                           f"inequality holds, NOT established: {'; '.join(unmet)}" if unmet else
+                           "holds" if v else "FAILS")
+                out.append(f"  {k:<34} {verdict}")
         out.append("")
         out.append("violations:" + ("" if self.violations else " none"))
         out += [f"  [{a}] {m}" for a, m in self.violations]
@@ -198,6 +219,8 @@ class DesignReport:
                 d[f.name] = [[a, m] for a, m in v]
             elif f.name == "conditions":
                 d[f.name] = dict(v)
+            elif f.name == "unmet_prerequisites":
+                d[f.name] = {k: list(reasons) for k, reasons in v.items()}
             elif f.name == "notes":
                 d[f.name] = list(v)
             else:
@@ -223,6 +246,8 @@ class DesignReport:
                 kw[k] = [(a, m) for a, m in v]
             elif k in ("conditions", "notes"):
                 kw[k] = type(getattr(cls(), k))(v)
+            elif k == "unmet_prerequisites":
+                kw[k] = {name: list(reasons) for name, reasons in v.items()}
             else:
                 kw[k] = from_json_value(v)
         return cls(**kw)

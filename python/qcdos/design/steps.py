@@ -23,7 +23,7 @@ from .report import DesignReport
 from .transient import block_transient_constant, transient_constant
 
 __all__ = ["Network", "start_report", "transient_constants", "dos_free_bounds", "apply_dos", "network_norms",
-           "initial_state_ratio", "quantizer_verdict"]
+           "initial_state_ratio", "quantizer_verdict", "Prerequisites", "record_unmet_prerequisites"]
 
 
 @dataclass(frozen=True)
@@ -271,3 +271,52 @@ def quantizer_verdict(rep: DesignReport, scenario, rhs: float | None) -> None:
                                    f"{rhs:.6g}: R >= {Rreq} ({rep.bits_required} bits) is needed"))
     else:
         cond["quantizer range R sufficient"] = None
+
+
+@dataclass(frozen=True)
+class Prerequisites:
+    """What one condition of a route rests on: a bound is only established when all of it holds.
+
+    Attributes
+    ----------
+    conditions : tuple of str
+        Names in ``DesignReport.conditions`` that must not be False.
+    constants : tuple of str
+        Transient constants (``DesignReport.constants``) that must be finite.
+    assumptions : tuple of str
+        Violation names (``DesignReport.violations``) that must be absent.
+    """
+
+    conditions: tuple = ()
+    constants: tuple = ()
+    assumptions: tuple = ()
+
+
+#: How an assumption the report found violated reads in "NOT established: ...".
+_ASSUMPTION_TEXT = {
+    "stabilizability": "(A, B) is not stabilizable",
+    "observability": "(A, C) is not observable",
+    "scalar_unstable": "|A| > 1 fails (Proposition 2's standing assumption)",
+    "C_x0": "the scenario's x0 exceeds C_x0",
+}
+
+
+def record_unmet_prerequisites(rep: DesignReport, rests_on: dict[str, Prerequisites], result: str) -> None:
+    """For every condition that holds but rests on something that fails, record what fails.
+
+    Fills ``rep.unmet_prerequisites`` and adds a note naming the result
+    (``result``, e.g. "Theorem 1") that is therefore not established, so that
+    neither the table nor a summary built on it calls such a bound satisfied.
+    """
+    for name, pre in rests_on.items():
+        if rep.conditions.get(name) is not True:
+            continue
+        failing = [f"{c} fails" for c in pre.conditions if rep.conditions.get(c) is False]
+        failing += [f"{c} = inf (no finite transient constant)" for c in pre.constants
+                    if c in rep.constants and not rep.constants[c].finite]
+        failing += [_ASSUMPTION_TEXT.get(a, f"assumption [{a}] is violated") for a in pre.assumptions
+                    if rep.violated(a)]
+        if failing:
+            rep.unmet_prerequisites[name] = failing
+            rep.notes.append(f"'{name}' holds only as an inequality: {result} does not establish it here, "
+                             f"because {'; '.join(failing)}")

@@ -13,10 +13,22 @@ import math
 
 from .linalg import float_power, norm2
 from .report import DesignReport, format_value
-from .steps import (Network, apply_dos, dos_free_bounds, initial_state_ratio, network_norms, quantizer_verdict,
-                    start_report, transient_constants)
+from .steps import (Network, Prerequisites, apply_dos, dos_free_bounds, initial_state_ratio, network_norms,
+                    quantizer_verdict, record_unmet_prerequisites, start_report, transient_constants)
 
-__all__ = ["analyze_theorem1"]
+__all__ = ["analyze_theorem1", "THEOREM1_RESTS_ON"]
+
+_LEMMA3 = ("rho_J < 1", "rho(J) < gamma1 < 1", "rho(A - FC) < gamma1", "gamma2 > rho(A)",
+           "1/T + Delta/tau_D < 1 (Lemma 1)", "Delta/tau_D < lemma3_bound")
+
+#: What the conclusions of Theorem 1 rest on: the DoS bound needs Lemma 3 (its
+#: conditions and finite C_A, C_J); the quantizer range needs in addition the DoS
+#: bound itself, finite C_2 and C_4, and x0 within C_x0.
+THEOREM1_RESTS_ON = {
+    "DoS consensus bound": Prerequisites(_LEMMA3, ("C_A", "C_J"), ("stabilizability", "observability")),
+    "quantizer range R sufficient": Prerequisites(_LEMMA3 + ("DoS consensus bound",), ("C_A", "C_J", "C_2", "C_4"),
+                                                  ("stabilizability", "observability", "C_x0")),
+}
 
 
 def analyze_theorem1(scenario, dos=None, C_x0: float | None = None, horizon: float | None = None) -> DesignReport:
@@ -34,6 +46,7 @@ def analyze_theorem1(scenario, dos=None, C_x0: float | None = None, horizon: flo
     r = initial_state_ratio(rep, scenario, C_x0)
     if r is not None:
         quantizer_verdict(rep, scenario, _quantizer_requirement(rep, net, r))
+    record_unmet_prerequisites(rep, THEOREM1_RESTS_ON, "Theorem 1")
     return rep
 
 
@@ -77,4 +90,8 @@ def _quantizer_requirement(rep: DesignReport, net: Network, r: float) -> float |
         return zeta * C5 * math.sqrt(net.N * net.n)
     if rep.gamma3 is not None and rep.gamma3 >= 1:
         rep.notes.append(f"gamma3 = {rep.gamma3:.6g} >= 1 (bound Lemma 3 fails): C_3 undefined")
+    infinite = [name for name in ("C_A", "C_J", "C_2") if name in rep.constants and not rep.constants[name].finite]
+    if infinite:
+        rep.notes.append(f"{', '.join(infinite)} infinite: C_3, C_5 and the quantizer requirement of Theorem 1 "
+                         "are undefined")
     return None
