@@ -14,8 +14,11 @@ Sections of the dict
               unquantized consensus evolves as ρ(J)^S ρ(A)^U (S successful, U jammed
               instants), so consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and
               the predicted factor final/initial is ρ(J)^S ρ(A)^U (exact per mode for
-              scalar agents, a spectral-radius estimate otherwise)
-``verdict``   plain sentences
+              scalar agents, a spectral-radius estimate otherwise); where that formula
+              does not apply as it stands (ρ(A) = 1, ρ(A) < 1, ρ(J) = 0 or ≥ 1) see
+              :func:`critical_fraction` and ``critical_fraction_reason``
+``verdict``   plain sentences; a bound whose prerequisites fail (``design.unmet_prerequisites``)
+              is said not to apply, never to be met
 """
 
 from __future__ import annotations
