@@ -42,8 +42,15 @@ def analyze(scenario, dos=None, C_x0: float | None = None, horizon: float | None
     to Proposition 2 (``report.route == "proposition2"``): its quantizer
     requirement, DoS condition (67) and gamma2 rule (gamma 2 DoS) decide the
     conditions; the general quantities are still reported. Other scenarios
-    use Lemma 3 and Theorem 1. With ``F is None`` and n > 1 the observer
-    error is identically zero: the C_2 terms vanish and C_4 reduces to C_A.
+    use Lemma 3 and Theorem 1 (:func:`~qcdos.design.theorem1.analyze_theorem1`,
+    :func:`~qcdos.design.proposition2.analyze_proposition2`). With ``F is None``
+    and n > 1 the observer error is identically zero: the C_2 terms vanish and
+    C_4 reduces to C_A.
+
+    ``report.conditions`` says whether each inequality holds; a bound is
+    established only where ``report.established(name)`` is True, i.e. where
+    the conditions it rests on hold too (``report.unmet_prerequisites`` lists
+    what fails otherwise).
     """
     for attr in ("A", "B", "C", "K", "laplacian", "gamma1", "gamma2", "sigma", "theta0", "R", "delta_t"):
         if not hasattr(scenario, attr):
