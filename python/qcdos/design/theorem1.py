@@ -41,7 +41,7 @@ def analyze_theorem1(scenario, dos=None, C_x0: float | None = None, horizon: flo
     dos_free_bounds(rep, net, note_gamma0=True)
     dosc = apply_dos(rep, net, dos, horizon)
     if dosc is not None:
-        _dos_conditions(rep, net, dosc)
+        _dos_conditions(rep, dosc)
     network_norms(rep, net)
     r = initial_state_ratio(rep, scenario, C_x0)
     if r is not None:
@@ -50,7 +50,7 @@ def analyze_theorem1(scenario, dos=None, C_x0: float | None = None, horizon: flo
     return rep
 
 
-def _dos_conditions(rep: DesignReport, net: Network, dosc) -> None:
+def _dos_conditions(rep: DesignReport, dosc) -> None:
     """(bound Lemma 3) and (DoS bound) for the given DoS, and gamma3, C_1 of (47)."""
     dtau, level = rep.delta_over_tau_D, rep.dos_level
     ok3 = dtau < rep.lemma3_bound
