@@ -312,12 +312,15 @@ def to_markdown(reports: dict, figures: dict | None = None, title="qcdos report"
             body = rep.get(sect, {})
             lines += [f"### {sect}", "", "| key | value |", "|---|---|"]
             for k, v in body.items():
-                if k in ("intervals", "conditions", "violations", "x0", "dos_spec", "overflow_instants"):
+                if k in ("intervals", "conditions", "violations", "unmet_prerequisites", "x0", "dos_spec",
+                         "overflow_instants"):
                     continue
                 lines.append(f"| {k} | {_fmt(v)} |")
             if sect == "design":
                 for k, v in body.get("conditions", {}).items():
-                    lines.append(f"| condition: {k} | {v} |")
+                    unmet = body.get("unmet_prerequisites", {}).get(k) if v else None
+                    shown = f"inequality holds, NOT established: {'; '.join(unmet)}" if unmet else v
+                    lines.append(f"| condition: {k} | {shown} |")
                 for a, m in body.get("violations", []):
                     lines.append(f"| violation [{a}] | {m} |")
             if sect == "choices":

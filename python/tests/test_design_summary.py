@@ -72,6 +72,9 @@ def test_ring_report_verdict_says_which_condition_fails(ring):
     assert rep["design"]["unmet_prerequisites"]["DoS consensus bound"]
     md = to_markdown({"ring": rep})
     assert "below the theoretical sufficient bound" not in md and "No sufficient DoS bound" in md
+    row = next(ln for ln in md.splitlines() if ln.startswith("| condition: DoS consensus bound |"))
+    assert "NOT established" in row and "C_A = inf" in row and "| True |" not in row
+    assert "| unmet_prerequisites |" not in md  # shown in the condition's row, not as a raw dict
 
 
 def test_ring_critical_fraction_is_one_with_its_reason(ring):
