@@ -75,3 +75,12 @@ def test_the_import_scanner_sees_lazy_imports():
     # simulate.py imports _core inside a function: the rule above would catch the same in reference.py
     assert "_core" in _imported_modules(PACKAGE / "simulate.py")
     assert "design.steps" in _imported_modules(PACKAGE / "design" / "theorem1.py")
+
+
+def test_design_modules_import_scipy_only_inside_functions():
+    # `import qcdos` imports qcdos.design; SciPy's submodules cost more than NumPy itself to import.
+    for path in sorted((PACKAGE / "design").glob("*.py")):
+        top = [n for n in ast.parse(path.read_text()).body if isinstance(n, (ast.Import, ast.ImportFrom))]
+        names = [a.name for n in top if isinstance(n, ast.Import) for a in n.names]
+        names += [n.module or "" for n in top if isinstance(n, ast.ImportFrom) and n.level == 0]
+        assert not [m for m in names if m.split(".")[0] == "scipy"], (path.name, names)

@@ -7,11 +7,12 @@ lambda_2..lambda_N gives one block.
 
 from __future__ import annotations
 
+# SciPy is imported inside the functions that use it, so that `import qcdos.design` stays cheap.
+
 import math
 import warnings
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import ConfigError, DesignError
 from .linalg import as_matrix
@@ -26,6 +27,7 @@ DENSE_EIGEN_LIMIT = 2000
 
 def _weights_text(L) -> str:
     """The range of the edge weights (off-diagonal magnitudes) for error messages."""
+    import scipy.sparse as sp
     off = abs(sp.csr_matrix(L) - sp.diags(L.diagonal())) if sp.issparse(L) else np.abs(L - np.diag(np.diag(L)))
     vals = off.data if sp.issparse(off) else off[off != 0]
     vals = vals[vals != 0]
@@ -43,6 +45,7 @@ def _refuse_unresolvable_spectrum(L, lam_small: float, lam_large: float, scale: 
     whose lambda_2 is below the threshold 1e-10 max|L_ij| at which a computed
     lambda_2 (absolute error about N eps max|L_ij|) is taken as zero.
     """
+    import scipy.sparse as sp
     import scipy.sparse.csgraph as csgraph
 
     if not (math.isfinite(lam_small) and math.isfinite(lam_large)):
@@ -71,6 +74,7 @@ def laplacian_eigenvalues(laplacian) -> np.ndarray:
         connected graph is below the eigensolver's accuracy because the edge
         weights span too many orders of magnitude).
     """
+    import scipy.sparse as sp
     L = laplacian.toarray() if sp.issparse(laplacian) else as_matrix("laplacian", laplacian)
     L = np.asarray(L, dtype=np.float64)
     if L.shape[0] != L.shape[1] or L.shape[0] < 2:
@@ -96,6 +100,7 @@ def laplacian_extremes(laplacian) -> tuple[float, float, np.ndarray | None]:
     vector (the kernel) deflated, both to 1e-9 relative; the full spectrum is
     then None and callers verify on [lambda_2, lambda_N] instead.
     """
+    import scipy.sparse as sp
     if not sp.issparse(laplacian) or laplacian.shape[0] <= DENSE_EIGEN_LIMIT:
         lam = laplacian_eigenvalues(laplacian)
         return float(lam[1]), float(lam[-1]), lam

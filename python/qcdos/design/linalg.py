@@ -6,8 +6,9 @@ infinity-norm (maximum absolute row sum), as in the paper's notation section.
 
 from __future__ import annotations
 
+# SciPy is imported inside the functions that use it, so that `import qcdos.design` stays cheap.
+
 import numpy as np
-import scipy.sparse as sp
 
 from .._util import real_matrix
 
@@ -30,6 +31,7 @@ def norm2(M) -> float:
 
 def norm_inf(M) -> float:
     """||M||_inf, the largest absolute row sum (dense or sparse; 0 for an empty matrix)."""
+    import scipy.sparse as sp
     if sp.issparse(M):
         return float(abs(M).sum(axis=1).max()) if M.shape[0] else 0.0
     M = np.atleast_2d(np.asarray(M))

@@ -8,12 +8,13 @@ them in sequence and add their own conditions in between.
 
 from __future__ import annotations
 
+# SciPy is imported inside the functions that use it, so that `import qcdos.design` stays cheap.
+
 import math
 import numbers
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from ..errors import ConfigError
 from .dos_constants import DosConstants, dos_constants_from, max_consecutive_losses
@@ -65,6 +66,7 @@ def start_report(scenario, route: str) -> tuple[DesignReport, Network]:
     observability, rho(J) < 1, rho(J) < gamma1 < 1 and the observer rate
     rho(A - FC) < gamma1 (34), (51).
     """
+    import scipy.sparse as sp
     A, B, Cm, K = scenario.A, scenario.B, scenario.C, scenario.K
     F = scenario.F
     n = A.shape[0]
@@ -211,6 +213,7 @@ def network_norms(rep: DesignReport, net: Network) -> None:
     ||H|| = max_i ||A + lambda_i BK||. ||[L H]||_inf is a row sum of the
     sparse Kronecker products.
     """
+    import scipy.sparse as sp
     lam, BK, FC, A = net.lam, net.BK, net.FC, net.A
     rep.norm_L = float(lam[-1]) * norm2(BK)
     rep.norm_H = max(norm2(A + li * BK) for li in lam)

@@ -13,13 +13,14 @@ reason; it is never silently replaced by a number.
 
 from __future__ import annotations
 
+# SciPy is imported inside the functions that use it, so that `import qcdos.design` stays cheap.
+
 import math
 import warnings
 from dataclasses import dataclass, fields
 from typing import Mapping
 
 import numpy as np
-import scipy.linalg as sla
 
 from .._util import from_json_value, json_value
 from ..errors import ConfigError
@@ -142,6 +143,7 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
     -------
     TransientConstant
     """
+    import scipy.linalg as sla
     M = as_matrix("M", M)
     if M.shape[0] != M.shape[1]:
         raise ConfigError("M", f"expected a square matrix, got shape {M.shape}")
@@ -356,6 +358,7 @@ def block_transient_constant(blocks: list[np.ndarray], **kw) -> TransientConstan
     eigenvalues rotate adds its own grid slack (about 1e-4 relative), which the
     whole matrix may avoid.
     """
+    import scipy.linalg as sla
     if sum(np.shape(b)[0] for b in blocks) <= _BLOCKWISE_FROM:
         # Small networks: the whole matrix at once, which can close enclosures
         # that the blocks alone leave open (grid slack of rotating blocks).
