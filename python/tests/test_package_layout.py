@@ -84,3 +84,33 @@ def test_design_modules_import_scipy_only_inside_functions():
         names = [a.name for n in top if isinstance(n, ast.Import) for a in n.names]
         names += [n.module or "" for n in top if isinstance(n, ast.ImportFrom) and n.level == 0]
         assert not [m for m in names if m.split(".")[0] == "scipy"], (path.name, names)
+
+
+#: The order of docs/architecture.md ("Parts and what each may import"), bottom up.
+LAYERS = ["errors", "_util", "_core", "agent", "dos", "scenario", "trace", "reference", "simulate", "batch",
+          "design", "examples", "config", "report", "plot", "cli", "__main__", "__init__"]
+
+
+def _top_level_imports(path: Path) -> set[str]:
+    """The qcdos modules a file imports at module level (not inside functions), by top-level name."""
+    rel = path.relative_to(PACKAGE).with_suffix("")
+    package = list(rel.parts[:-1])
+    found = set()
+    for node in ast.parse(path.read_text(), filename=str(path)).body:
+        if isinstance(node, ast.ImportFrom) and node.level > 0:
+            base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
+            targets = [base + node.module.split(".")] if node.module else [base + [a.name] for a in node.names]
+            found.update(t[0] for t in targets if t)
+    return found
+
+
+def test_module_level_imports_only_go_down_the_layers():
+    for path in sorted(PACKAGE.rglob("*.py")):
+        rel = path.relative_to(PACKAGE).with_suffix("")
+        me = rel.parts[0] if rel.parts[0] != "__init__" else "__init__"
+        if me not in LAYERS:
+            raise AssertionError(f"{rel}: not placed in docs/architecture.md's table")
+        for other in _top_level_imports(path):
+            if other == me:
+                continue  # inside the design package
+            assert LAYERS.index(other) < LAYERS.index(me), f"{rel} imports {other} at module level"
