@@ -14,11 +14,8 @@ Sections of the dict
               unquantized consensus evolves as ρ(J)^S ρ(A)^U (S successful, U jammed
               instants), so consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and
               the predicted factor final/initial is ρ(J)^S ρ(A)^U (exact per mode for
-              scalar agents, a spectral-radius estimate otherwise); where that formula
-              does not apply as it stands (ρ(A) = 1, ρ(A) < 1, ρ(J) = 0 or ≥ 1) see
-              :func:`critical_fraction` and ``critical_fraction_reason``
-``verdict``   plain sentences; a bound whose prerequisites fail (``design.unmet_prerequisites``)
-              is said not to apply, never to be met
+              scalar agents, a spectral-radius estimate otherwise)
+``verdict``   plain sentences
 """
 
 from __future__ import annotations
@@ -228,7 +225,7 @@ def _verdict(rep) -> list[str]:
     elif final_lost and not o["diverged"]:
         lr = o["last_resolved_instant"]
         last = ("no instant is resolved" if lr is None else
-                f"the last resolved instant, k = {lr}, shows {format_number(o['last_resolved_ratio'])} of the initial value")
+                f"the last resolved instant, k = {lr}, shows {_g3(o['last_resolved_ratio'])} of the initial value")
         out.append("Consensus cannot be judged at the horizon: float resolution of delta = x - mean(x) is lost "
                    f"at the final instant, so the final/initial ratio {o['disagreement_ratio']:.3g} is rounding "
                    f"noise, not a measurement; {last}.")
@@ -290,6 +287,10 @@ def _measured(o) -> str:
         return "; measured: none (the state became non-finite)."
     note = " (rounding noise: final instant not resolved)." if o.get("final_resolution_lost") else "."
     return f"; measured {o['disagreement_ratio']:.3g}" + note
+
+
+# A report number with a format spec; the JSON strings "nan"/"inf" pass through (shared with the CLI via _util).
+_g3 = format_number
 
 
 def _fmt(v):

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
-from ._util import real_matrix
+from ._util import real_matrix as _matrix  # the one converter, shared with qcdos.design
 from .errors import ConfigError
 
 __all__ = ["Scenario", "theta_upper_clamp"]
@@ -108,21 +108,21 @@ class Scenario:
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
-        A = real_matrix("A", self.A, (None, None))
+        A = _matrix("A", self.A, (None, None))
         if A.shape[0] != A.shape[1]:
             raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
         n = A.shape[0]
-        B = real_matrix("B", self.B, (n, None))
+        B = _matrix("B", self.B, (n, None))
         w = B.shape[1]
-        C = real_matrix("C", self.C, (None, n))
+        C = _matrix("C", self.C, (None, n))
         v = C.shape[0]
-        K = real_matrix("K", self.K, (w, n))
+        K = _matrix("K", self.K, (w, n))
         if self.F is None:
             if v != n or not np.array_equal(C, np.eye(n)):
                 raise ConfigError("C", "with F=None the state is measured directly, so C must be the identity")
             F = None
         else:
-            F = real_matrix("F", self.F, (n, v))
+            F = _matrix("F", self.F, (n, v))
         set_("A", A), set_("B", B), set_("C", C), set_("K", K), set_("F", F)
 
         lap = self.laplacian
@@ -141,7 +141,7 @@ class Scenario:
             rowsum = np.asarray(lap.sum(axis=1)).ravel()
             scale = max(1.0, float(abs(lap).max()))
         else:
-            lap = real_matrix("laplacian", lap, (None, None))
+            lap = _matrix("laplacian", lap, (None, None))
             if lap.shape[0] != lap.shape[1]:
                 raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
             scale = max(1.0, float(np.abs(lap).max()))
