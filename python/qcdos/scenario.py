@@ -16,30 +16,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.csgraph as csgraph
 
+from ._util import real_matrix as _matrix  # the one converter, shared with qcdos.design
 from .errors import ConfigError
 
 __all__ = ["Scenario", "theta_upper_clamp"]
-
-
-def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns."""
-    try:
-        arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
-    if arr.ndim == 0:
-        arr = arr.reshape(1, 1)
-    elif arr.ndim == 1:
-        arr = arr.reshape(-1, 1)
-    if arr.ndim != 2:
-        raise ConfigError(name, f"expected a 2-D matrix, got an array with {arr.ndim} dimensions")
-    rows, cols = shape
-    want = f"({'any' if rows is None else rows}, {'any' if cols is None else cols})"
-    if (rows is not None and arr.shape[0] != rows) or (cols is not None and arr.shape[1] != cols):
-        raise ConfigError(name, f"expected shape {want}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(name, "contains NaN or Inf")
-    return arr
 
 
 def _positive_real(name: str, value) -> float:
