@@ -7,7 +7,8 @@ pybind11_add_module(_core MODULE
   bind_packet.cpp
   bind_agent.cpp
   bind_simulator.cpp
-  bind_batch.cpp)
+  bind_batch.cpp
+  bind_dos_families.cpp)
 target_link_libraries(_core PRIVATE qcdos::qcdos)
 if(TARGET qcdos_host)
   target_link_libraries(_core PRIVATE qcdos_host)

@@ -55,9 +55,9 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
     if (reports[r].status != qcdos::host::SimStatus::ok)
       qcdos::bindings::raise_status(reports[r], "scenarios", "scenarios", "run " + std::to_string(r) + ": ");
   const py::ssize_t R = static_cast<py::ssize_t>(runs);
-  py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R);
-  py::array_t<std::int64_t> mx(R), ov(R);
-  py::array_t<bool> cons(R);
+  py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R), dres(R);
+  py::array_t<std::int64_t> mx(R), ov(R), ovfirst(R), lostfrom(R), lastres(R), nonfin(R);
+  py::array_t<bool> cons(R), lostfinal(R), every(R);
   py::list metas;
   for (std::size_t r = 0; r < runs; ++r) {
     const auto& s = sums[r];
@@ -69,6 +69,13 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
     mx.mutable_data()[r] = s.max_index;
     ov.mutable_data()[r] = s.overflow_count;
     cons.mutable_data()[r] = s.consensus;
+    ovfirst.mutable_data()[r] = s.overflow_first;
+    lostfrom.mutable_data()[r] = s.resolution_lost_from;
+    lostfinal.mutable_data()[r] = s.resolution_lost_final;
+    lastres.mutable_data()[r] = s.last_resolved;
+    dres.mutable_data()[r] = s.disagreement_resolved;
+    nonfin.mutable_data()[r] = s.nonfinite_from;
+    every.mutable_data()[r] = s.every_instant;
     metas.append(qcdos::bindings::meta_of(reports[r]));
   }
   py::dict sd;
@@ -80,6 +87,13 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
   sd["theta_min"] = tmin;
   sd["theta_max"] = tmax;
   sd["consensus"] = cons;
+  sd["overflow_first"] = ovfirst;
+  sd["resolution_lost_from"] = lostfrom;
+  sd["resolution_lost_final"] = lostfinal;
+  sd["last_resolved"] = lastres;
+  sd["disagreement_resolved"] = dres;
+  sd["nonfinite_from"] = nonfin;
+  sd["every_instant"] = every;
   py::dict result;
   result["summary"] = sd;
   result["meta"] = metas;

@@ -8,6 +8,7 @@ void bind_packet(py::module_& m);
 void bind_agent(py::module_& m);
 void bind_simulator(py::module_& m);
 void bind_batch(py::module_& m);
+void bind_dos_families(py::module_& m);
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "qcdos compiled core: firmware classes and the network simulator";
@@ -16,4 +17,5 @@ PYBIND11_MODULE(_core, m) {
   bind_agent(m);
   bind_simulator(m);
   bind_batch(m);
+  bind_dos_families(m);
 }

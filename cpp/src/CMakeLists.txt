@@ -4,7 +4,8 @@
 add_library(qcdos_host STATIC
   dos_timeline.cpp
   simulator.cpp
-  batch.cpp)
+  batch.cpp
+  dos_families.cpp)
 target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 find_package(Threads REQUIRED)  # std::thread: batch workers, threaded instant loops
 target_link_libraries(qcdos_host PUBLIC qcdos::qcdos Threads::Threads)

@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <thread>
+#include <vector>
 
 namespace qcdos::host {
 
@@ -30,6 +31,37 @@ double disagreement_at(const SimProblem& p, const Scalar* x, std::int64_t k) {
   return worst;
 }
 
+/// max that propagates NaN, as np.maximum.
+template <class Scalar>
+Scalar nan_max(Scalar a, Scalar b) {
+  if (std::isnan(a) || std::isnan(b)) return std::numeric_limits<Scalar>::quiet_NaN();
+  return a < b ? b : a;
+}
+
+/// Resolution and finiteness of `rows` consecutive instants of x (C order,
+/// rows × N × n): the formula of qcdos.trace.resolution_lost (ulps = 64) on
+/// the moments of state_moments, in Scalar, so the flags are the same bits.
+template <class Scalar>
+void resolution_flags(const Scalar* x, std::int64_t rows, std::int64_t N, int n, std::vector<char>& lost,
+                      std::vector<char>& nonfinite) {
+  std::vector<Scalar> hi(static_cast<std::size_t>(rows * n)), lo(hi.size()), mean(hi.size());
+  state_moments(x, rows, N, n, hi.data(), lo.data(), mean.data(), 1);
+  const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
+  lost.assign(static_cast<std::size_t>(rows), 0);
+  nonfinite.assign(static_cast<std::size_t>(rows), 0);
+  for (std::int64_t k = 0; k < rows; ++k) {
+    Scalar mag = 0, dev = 0;
+    for (int c = 0; c < n; ++c) {
+      const std::size_t e = static_cast<std::size_t>(k * n + c);
+      mag = nan_max(mag, nan_max(std::abs(hi[e]), std::abs(lo[e])));
+      dev = nan_max(dev, nan_max(static_cast<Scalar>(hi[e] - mean[e]), static_cast<Scalar>(mean[e] - lo[e])));
+    }
+    const bool finite = std::isfinite(mag);
+    nonfinite[k] = !finite;
+    lost[k] = (dev <= scale * mag && mag > 0) || !finite;
+  }
+}
+
 /// Scratch trace buffers owned by one worker.
 template <class Scalar>
 struct Scratch {
@@ -41,16 +73,23 @@ struct Scratch {
 
   std::vector<std::int64_t> z_max_abs, overflow_count;
 
-  /// Summary recording: two rows of per-agent data (instant 0 and the latest),
-  /// per-instant arrays of steps + 1 entries. Memory is independent of steps × N.
+  /// Summary recording. When the full x, z and overflow rows of the run fit in
+  /// kSummaryTraceBudget they are kept for every instant (x̂, x̃ and u cycle
+  /// through two rows: nothing reads them afterwards), so that resolution and
+  /// finiteness can be checked at every instant. Otherwise two rows of
+  /// per-agent data (instant 0 and the latest) and per-instant tallies: memory
+  /// is then independent of steps × N.
   SimOutputs<Scalar> bind(const SimProblem& p) {
     const std::size_t S = static_cast<std::size_t>(p.steps + 1), N = static_cast<std::size_t>(p.N);
-    const std::size_t rows = std::min<std::size_t>(S, 2);
-    x.resize(rows * N * p.n);
-    xhat.resize(rows * N * p.n);
-    xtilde.resize(rows * N * p.n);
-    z.resize(rows * N * p.n);
-    u.resize(rows * N * p.w);
+    const std::size_t agent_bytes = static_cast<std::size_t>(p.n) * (sizeof(Scalar) + sizeof(std::int32_t)) + 1;
+    const bool full = S <= kSummaryTraceBudget / (N * agent_bytes);
+    const std::size_t kept = full ? S : std::min<std::size_t>(S, 2);
+    const std::size_t cycled = std::min<std::size_t>(S, 2);
+    x.resize(kept * N * p.n);
+    z.resize(kept * N * p.n);
+    xhat.resize(cycled * N * p.n);
+    xtilde.resize(cycled * N * p.n);
+    u.resize(cycled * N * p.w);
     theta.resize(S);
     partial.resize(S);
     sync.resize(S);
@@ -58,7 +97,7 @@ struct Scratch {
     z_max_abs.resize(S);
     overflow_count.resize(S);
     if (jammed_cap < S) jammed.reset(new bool[jammed_cap = S]);
-    if (overflow_cap < rows * N) overflow.reset(new bool[overflow_cap = rows * N]);
+    if (overflow_cap < kept * N) overflow.reset(new bool[overflow_cap = kept * N]);
     SimOutputs<Scalar> o;
     o.x = x.data();
     o.xhat = xhat.data();
@@ -71,9 +110,13 @@ struct Scratch {
     o.partial_deliveries = partial.data();
     o.sync_mismatches = sync.data();
     o.copy_mismatches = copies.data();
-    o.latest_only = true;
-    o.z_max_abs = z_max_abs.data();
-    o.overflow_count = overflow_count.data();
+    o.latest_only = !full;
+    if (full) {
+      o.keep_xhat = o.keep_xtilde = o.keep_u = false;
+    } else {
+      o.z_max_abs = z_max_abs.data();
+      o.overflow_count = overflow_count.data();
+    }
     return o;
   }
 };
@@ -159,6 +202,36 @@ RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double 
   s.theta_min = lo;
   s.theta_max = hi;
   s.consensus = s.ratio < threshold && ov == 0;
+
+  // First saturated encoder.
+  if (out.latest_only) {
+    for (std::int64_t k = 0; k < S && s.overflow_first < 0; ++k)
+      if (out.overflow_count[k] > 0) s.overflow_first = k;
+  } else {
+    for (std::int64_t e = 0; e < S * N; ++e)
+      if (out.overflow[e]) {
+        s.overflow_first = e / N;
+        break;
+      }
+  }
+  // Resolution of δ and finiteness of x: every instant, or k = 0 and k = steps
+  // when only those rows were kept.
+  std::vector<char> lost, nonfinite;
+  const std::int64_t rows = out.latest_only ? std::min<std::int64_t>(S, 2) : S;
+  resolution_flags(out.x, rows, N, static_cast<int>(n), lost, nonfinite);
+  s.every_instant = !out.latest_only || S <= 2;
+  auto instant = [&](std::int64_t row) { return out.latest_only && row == 1 ? p.steps : row; };
+  for (std::int64_t r = 0; r < rows; ++r) {
+    if (lost[r] && s.resolution_lost_from < 0) s.resolution_lost_from = instant(r);
+    if (nonfinite[r] && s.nonfinite_from < 0) s.nonfinite_from = instant(r);
+    if (!lost[r]) s.last_resolved = instant(r);
+  }
+  s.resolution_lost_final = lost[rows - 1] != 0;
+  if (!s.every_instant && s.resolution_lost_final) s.last_resolved = -1;  // the instants between are unknown
+  if (s.last_resolved >= 0)
+    s.disagreement_resolved = disagreement_at(p, out.x, out.row_of(s.last_resolved, N) / N);
+  else
+    s.disagreement_resolved = std::numeric_limits<double>::quiet_NaN();
   return s;
 }
 

@@ -11,8 +11,24 @@ With ``summary=True`` (default) no trace is kept: each worker runs into its
 own scratch buffers, reused from run to run, that hold two rows of per-agent
 data (instant 0 and the latest one) and per-instant scalars; the simulator
 tallies what the summary needs from each instant before its row is reused.
-Memory is therefore ``threads`` times (2 N agent rows + steps scalars),
-independent of the number of runs and of the number of steps.
+When a run's full ``x``, ``z`` and overflow rows fit in 32 MiB the worker
+keeps them for every instant (the observer states, decoded values and inputs
+still cycle through two rows), so that lost float resolution and non-finite
+states are found at the instant they happen; a larger run keeps only two
+rows and per-instant tallies, and is then checked at k = 0 and k = steps only
+(summary field ``every_instant`` False). Memory is therefore at most
+``threads`` times max(32 MiB, 2 N agent rows + steps scalars), independent of
+the number of runs.
+
+Outcomes
+--------
+Each summary tells the failure modes apart (:func:`classify`, one field each):
+``converged``, ``saturated`` (with ``overflow_count`` and ``overflow_first``),
+``not_converged``, ``diverged``, ``resolution_lost`` (with
+``resolution_lost_from``), plus one ``outcome`` label and the configurable
+``consensus`` verdict. The disagreement ratio that decides them is taken at
+the last instant whose disagreement the float type resolves
+(``ratio_resolved``), not at the horizon, where it may be rounding noise.
 """
 
 from __future__ import annotations
@@ -28,13 +44,24 @@ from .scenario import Scenario
 from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
 
-__all__ = ["simulate_many", "summarize", "SUMMARY_FIELDS", "CONSENSUS_THRESHOLD"]
+__all__ = ["simulate_many", "summarize", "classify", "SUMMARY_FIELDS", "MEASURED_FIELDS", "VERDICT_FIELDS",
+           "OUTCOMES", "CONSENSUS_THRESHOLD", "DIVERGENCE_RATIO"]
 
-#: Default threshold on the disagreement ratio for the ``consensus`` flag.
+#: Default threshold on the disagreement ratio below which a run has converged.
 CONSENSUS_THRESHOLD = 1e-2
+#: Default ratio above which a run has diverged (the disagreement grew).
+DIVERGENCE_RATIO = 1.0
 
-SUMMARY_FIELDS = ("disagreement0", "disagreement_final", "ratio", "max_index", "overflow_count",
-                  "theta_min", "theta_max", "consensus")
+#: What a run measured (C++ or :func:`summarize`), before any verdict.
+MEASURED_FIELDS = ("disagreement0", "disagreement_final", "ratio", "max_index", "overflow_count",
+                   "theta_min", "theta_max", "overflow_first", "resolution_lost_from", "resolution_lost_final",
+                   "last_resolved", "disagreement_resolved", "nonfinite_from", "every_instant")
+#: What :func:`classify` derives from them with a verdict (threshold, divergence, allow_overflow).
+VERDICT_FIELDS = ("ratio_resolved", "converged", "saturated", "not_converged", "diverged", "resolution_lost",
+                  "outcome", "consensus")
+SUMMARY_FIELDS = MEASURED_FIELDS + VERDICT_FIELDS
+#: The ``outcome`` labels, in the order of precedence :func:`classify` applies.
+OUTCOMES = ("diverged", "saturated", "converged", "resolution_lost", "not_converged")
 
 
 def _disagreement_at(x: np.ndarray) -> float:
@@ -43,17 +70,109 @@ def _disagreement_at(x: np.ndarray) -> float:
     return float(np.abs(x - mean).max())
 
 
-def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
-    """The summary statistics :func:`simulate_many` computes in C++, from a trace.
+def _check_verdict(threshold, divergence, allow_overflow) -> tuple[float, float, bool]:
+    if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
+        raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
+    if isinstance(divergence, bool) or not isinstance(divergence, numbers.Real) \
+            or not float(threshold) <= float(divergence) < float("inf"):
+        raise ConfigError("divergence", f"expected a finite real number >= threshold = {float(threshold):g}, "
+                                        f"got {divergence!r}")
+    if not isinstance(allow_overflow, (bool, np.bool_)):
+        raise ConfigError("allow_overflow", f"expected True or False, got {allow_overflow!r}")
+    return float(threshold), float(divergence), bool(allow_overflow)
 
-    Keys: ``disagreement0`` and ``disagreement_final`` (max_i,c |delta_ic| at
-    k = 0 and k = steps, mean over agents summed left to right),
-    ``ratio`` = disagreement_final / disagreement0 (0 if both are 0, inf if
-    only the first is), ``max_index`` (max |z|), ``overflow_count``
-    (agent-instants with a saturated encoder), ``theta_min``/``theta_max``,
-    ``consensus`` = ``ratio < threshold and overflow_count == 0``.
+
+def classify(measured: dict, threshold: float = CONSENSUS_THRESHOLD, divergence: float = DIVERGENCE_RATIO,
+             allow_overflow: bool = True) -> dict:
+    """The verdict fields of runs from their measured fields (scalars or arrays).
+
+    Parameters
+    ----------
+    measured : dict
+        At least ``disagreement0``, ``disagreement_resolved``, ``last_resolved``,
+        ``overflow_count``, ``nonfinite_from``, ``resolution_lost_from`` and
+        ``resolution_lost_final``, as :func:`simulate_many` and
+        :func:`summarize` return them (a stored study table works too, so a
+        study can be judged again with another verdict without rerunning it).
+    threshold : float
+        A run has **converged** when ``ratio_resolved < threshold``.
+    divergence : float
+        A run has **diverged** when its state became non-finite or
+        ``ratio_resolved > divergence`` (default 1: the disagreement grew).
+    allow_overflow : bool
+        Whether a converged run whose encoders saturated still counts as
+        ``consensus`` (default True). False restores the rule of earlier
+        versions, "no overflow at all".
+
+    Returns
+    -------
+    dict
+        ``ratio_resolved``: disagreement at ``last_resolved`` over
+        ``disagreement0`` (0 if both are 0, inf if only the first is, NaN if
+        no instant is resolved); booleans ``converged``, ``saturated``
+        (``overflow_count > 0``), ``diverged``, ``not_converged`` (neither
+        converged nor diverged), ``resolution_lost`` (at some instant); the
+        label ``outcome``, the first that applies of :data:`OUTCOMES`:
+        ``"diverged"``, ``"saturated"`` (the encoders overflowed; whether the
+        run converged anyway is in ``converged``), ``"converged"``,
+        ``"resolution_lost"`` (not converged when the float type stopped
+        resolving the disagreement for good, so no verdict is possible), else
+        ``"not_converged"`` (within the horizon); and
+        ``consensus = converged and (allow_overflow or not saturated)``.
+    """
+    threshold, divergence, allow_overflow = _check_verdict(threshold, divergence, allow_overflow)
+    scalar = np.ndim(measured["disagreement0"]) == 0
+    get = lambda k: np.atleast_1d(np.asarray(measured[k]))  # noqa: E731
+    d0 = get("disagreement0").astype(np.float64)
+    dres = get("disagreement_resolved").astype(np.float64)
+    last = get("last_resolved").astype(np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(d0 == 0.0, np.where(dres == 0.0, 0.0, np.inf), dres / np.where(d0 == 0.0, 1.0, d0))
+    ratio = np.where(last < 0, np.nan, ratio)
+    converged = ratio < threshold
+    saturated = get("overflow_count").astype(np.int64) > 0
+    diverged = (get("nonfinite_from").astype(np.int64) >= 0) | (ratio > divergence)
+    lost = get("resolution_lost_from").astype(np.int64) >= 0
+    lost_final = get("resolution_lost_final").astype(bool)
+    not_converged = ~converged & ~diverged
+    outcome = np.where(diverged, "diverged", np.where(saturated, "saturated", np.where(
+        converged, "converged", np.where(lost_final | (last < 0), "resolution_lost", "not_converged"))))
+    consensus = converged & (allow_overflow | ~saturated)
+    out = {"ratio_resolved": ratio, "converged": converged, "saturated": saturated,
+           "not_converged": not_converged, "diverged": diverged, "resolution_lost": lost,
+           "outcome": outcome.astype("<U15"), "consensus": consensus}
+    if scalar:
+        return {k: (str(v[0]) if k == "outcome" else v[0].item()) for k, v in out.items()}
+    return out
+
+
+def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD, divergence: float = DIVERGENCE_RATIO,
+              allow_overflow: bool = True) -> dict:
+    """The summary :func:`simulate_many` computes in C++, from a trace.
+
+    Measured keys (:data:`MEASURED_FIELDS`): ``disagreement0`` and
+    ``disagreement_final`` (max_i,c |delta_ic| at k = 0 and k = steps, mean
+    over agents summed left to right), ``ratio`` = disagreement_final /
+    disagreement0 (0 if both are 0, inf if only the first is; raw, possibly
+    rounding noise), ``max_index`` (max |z|), ``overflow_count`` (agent-instants
+    with a saturated encoder), ``theta_min``/``theta_max``, ``overflow_first``
+    (first instant with an overflow, -1: none), ``resolution_lost_from`` (first
+    instant of :attr:`Trace.resolution_lost`, -1: none),
+    ``resolution_lost_final``, ``last_resolved`` (last instant not flagged, -1:
+    none) and ``disagreement_resolved`` (the disagreement there, NaN if none),
+    ``nonfinite_from`` (first instant with a non-finite state, -1: none),
+    ``every_instant`` (True: every instant was checked).
+
+    Verdict keys (:data:`VERDICT_FIELDS`): see :func:`classify`, which gets
+    ``threshold``, ``divergence`` and ``allow_overflow``.
+
+    .. versionchanged:: 0.2
+       ``consensus`` is decided on the ratio at the last resolved instant and,
+       by default, no longer false because of one quantizer overflow
+       (``allow_overflow=False`` restores that rule).
     """
     trace.require("z")
+    _check_verdict(threshold, divergence, allow_overflow)
     d0 = _disagreement_at(trace.x[0])
     df = _disagreement_at(trace.x[-1])
     if d0 == 0.0:
@@ -62,7 +181,12 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
         ratio = df / d0
     ov = int(np.count_nonzero(trace.overflow))
     theta = np.asarray(trace.theta, dtype=np.float64)
-    return {
+    lost = np.asarray(trace.resolution_lost, dtype=bool)
+    ov_at = np.flatnonzero(np.asarray(trace.overflow, bool).any(axis=1))
+    lost_at, kept_at = np.flatnonzero(lost), np.flatnonzero(~lost)
+    nonfinite_at = np.flatnonzero(~np.isfinite(trace.x).all(axis=(1, 2)))
+    last = int(kept_at[-1]) if kept_at.size else -1
+    measured = {
         "disagreement0": d0,
         "disagreement_final": df,
         "ratio": ratio,
@@ -70,8 +194,16 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD) -> dict:
         "overflow_count": ov,
         "theta_min": float(theta.min()),
         "theta_max": float(theta.max()),
-        "consensus": bool(ratio < threshold and ov == 0),
+        "overflow_first": int(ov_at[0]) if ov_at.size else -1,
+        "resolution_lost_from": int(lost_at[0]) if lost_at.size else -1,
+        "resolution_lost_final": bool(lost[-1]),
+        "last_resolved": last,
+        "disagreement_resolved": _disagreement_at(trace.x[last]) if last >= 0 else float("nan"),
+        "nonfinite_from": int(nonfinite_at[0]) if nonfinite_at.size else -1,
+        "every_instant": True,
     }
+    measured.update(classify(measured, threshold, divergence, allow_overflow))
+    return measured
 
 
 def _is_mask(obj) -> bool:
@@ -98,7 +230,8 @@ def _as_list(value, is_single) -> list | None:
 def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
                   link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
                   summary: bool = True, threads: int | None = None,
-                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None, record="all"):
+                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None, record="all",
+                  divergence: float = DIVERGENCE_RATIO, allow_overflow: bool = True):
     """Run many simulations in C++, in parallel, and return summaries or traces.
 
     Parameters
@@ -125,8 +258,9 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     threads : int or None
         Worker threads, at most 1024 (default: every CPU the process may run
         on, ``qcdos.simulate.available_cpus()``; never more than the runs).
-    threshold : float
-        Disagreement-ratio threshold of the ``consensus`` flag (default 1e-2).
+    threshold, divergence, allow_overflow
+        The verdict of the summaries, see :func:`classify` (defaults 1e-2,
+        1.0, True).
     record : "all" or collection of str
         With ``summary=False``: the optional per-agent arrays each trace keeps,
         as in :func:`qcdos.simulate.simulate`. Summaries need none of them,
@@ -144,7 +278,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     ConfigError
         Naming the argument: ``scenarios``, ``dos``, ``steps``, ``seeds``,
         ``mode``, ``link_loss``, ``dtype``, ``wire``, ``storage``, ``summary``,
-        ``threads``, ``threshold``, ``record``.
+        ``threads``, ``threshold``, ``divergence``, ``allow_overflow``, ``record``.
     """
     steps = _steps(steps)
     mode = _choice("mode", mode, MODES)
@@ -156,8 +290,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     record = record_fields(record)
     if summary and record != OPTIONAL_FIELDS:
         raise ConfigError("record", "summaries keep no per-agent arrays; record applies with summary=False")
-    if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
-        raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
+    threshold, divergence, allow_overflow = _check_verdict(threshold, divergence, allow_overflow)
     if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
         raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
     link_loss = float(link_loss)
@@ -251,7 +384,8 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         out = run(tasks)
     metas = [dict(m, dtype=dt_.name, wire=wire) for m in out["meta"]]
     if summary:
-        result = {k: np.asarray(v) for k, v in out["summary"].items()}
+        result = {k: np.asarray(out["summary"][k]) for k in MEASURED_FIELDS}
+        result.update(classify(result, threshold, divergence, allow_overflow))
         result["meta"] = metas
         return result
     traces = []

@@ -39,7 +39,11 @@ def test_many_masks_match_simulate(mode):
     # Values are sane, not just equal: the paper's DoS reaches consensus; 60 % jamming is worse.
     assert got["ratio"][0] < got["ratio"][3]
     assert got["consensus"][4] and got["overflow_count"][4] == 0
-    assert got["consensus"][0] == (got["overflow_count"][0] == 0 and got["ratio"][0] < 1e-2)
+    # consensus is decided at the last resolved instant and tolerates overflows by default
+    # (changed with the outcome fields); allow_overflow=False keeps the former "no overflow" rule.
+    assert got["consensus"][0] == (got["ratio_resolved"][0] < 1e-2)
+    strict = simulate_many(ex.scenario, masks, steps, mode=mode, threads=2, allow_overflow=False)
+    assert np.array_equal(strict["consensus"], got["converged"] & (got["overflow_count"] == 0))
     assert got["theta_max"][0] == pytest.approx(ex.scenario.theta0)
 
 

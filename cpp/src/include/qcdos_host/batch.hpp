@@ -8,6 +8,12 @@
 // is threads × one run's trace, independent of the number of runs), and only
 // the RunSummary is kept.
 //
+// Summary recording keeps, per worker, the full x, z and overflow rows of a run
+// when they fit in kSummaryTraceBudget bytes (x̂, x̃, u cycle through two rows),
+// so that every instant can be checked for lost float resolution; a larger run
+// falls back to two rows (instant 0 and the latest) and per-instant tallies,
+// and then checks resolution at k = 0 and k = steps only (every_instant false).
+//
 // Summary statistics (computed from the recorded trace of the run, in double):
 //   disagreement0 / disagreement_final
 //       max_i max_c |x_ic(k) − mean_j x_jc(k)| at k = 0 and k = steps, where
@@ -19,7 +25,19 @@
 //               (−1 when z was not recorded: SimOutputs::keep_z false)
 //   overflow_count  agent-instants whose encoder saturated.
 //   theta_min / theta_max  over k = 0..steps.
-//   consensus   ratio < threshold and overflow_count == 0.
+//   consensus   ratio < threshold and overflow_count == 0 (the C++ verdict,
+//               unchanged; qcdos.batch classifies runs from the fields below
+//               with its own, configurable verdict).
+//   overflow_first  first instant with a saturated encoder (−1: none).
+//   resolution_lost_from  first instant at which the float type no longer
+//               resolves δ = x − mean(x) (python: qcdos.trace.resolution_lost,
+//               same bits), −1: never; resolution_lost_final: at k = steps.
+//   last_resolved  last instant whose δ is resolved (−1: none);
+//               disagreement_resolved: the disagreement there.
+//   nonfinite_from  first instant with a non-finite state entry (−1: none).
+//   every_instant  false when the fallback checked only k = 0 and k = steps
+//               (then resolution_lost_from and nonfinite_from are among {0,
+//               steps} and last_resolved is steps or −1).
 #pragma once
 
 #include <cstddef>
@@ -39,7 +57,18 @@ struct RunSummary {
   double theta_min = 0.0;
   double theta_max = 0.0;
   bool consensus = false;
+  std::int64_t overflow_first = -1;
+  std::int64_t resolution_lost_from = -1;
+  bool resolution_lost_final = false;
+  std::int64_t last_resolved = -1;
+  double disagreement_resolved = 0.0;
+  std::int64_t nonfinite_from = -1;
+  bool every_instant = true;
 };
+
+/// Bytes of full x/z/overflow rows a batch worker keeps per run for summaries
+/// (above it: two rows, see the top of this file).
+inline constexpr std::size_t kSummaryTraceBudget = std::size_t{32} << 20;
 
 /// Runs problems[r] for every r on `threads` workers (0: hardware concurrency,
 /// at most problems.size()). outputs is either empty (summary only, scratch
