@@ -64,6 +64,7 @@ class Cell:
     scenario: dict
     dos: dict
     seeds: tuple
+    family: str = "none"
 
     @property
     def params(self) -> dict:
@@ -75,7 +76,8 @@ class Cell:
     @property
     def key(self) -> str:
         """A content hash of the cell (parameters and seeds): its file name in a study directory."""
-        return _digest({"scenario": self.scenario, "dos": self.dos, "seeds": list(self.seeds)})[:16]
+        return _digest({"scenario": self.scenario, "family": self.family, "dos": self.dos,
+                        "seeds": list(self.seeds)})[:16]
 
 
 @dataclass
@@ -126,7 +128,7 @@ class StudySpec:
                     dos[name[4:]] = v
                 else:
                     sc[name] = v
-            out.append(Cell(r, sc, dos, self.seeds))
+            out.append(Cell(r, sc, dos, self.seeds, self.family))
         return out
 
     def scenario_for(self, overrides: Mapping):
