@@ -84,6 +84,10 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=_DESIGN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("config", type=Path, help="scenario file (TOML)")
     d.add_argument("--json", action="store_true", help="print JSON instead of the table")
+
+    from .study.cli import register as register_study  # implemented in qcdos.study
+
+    register_study(sub)
     return p
 
 
@@ -188,7 +192,8 @@ def main(argv=None) -> int:
 
     args = build_parser().parse_args(argv)
     try:
-        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design}[args.command](args)
+        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design,
+                "study": lambda a: a.handler(a)}[args.command](args)
     except PlotUnavailableError as exc:
         print(f"qcdos: {exc}", file=sys.stderr)
         return 2
