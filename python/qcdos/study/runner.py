@@ -20,7 +20,7 @@ Storage (one study directory)
     The whole grid's table, rewritten when the grid is complete.
 
 Floats are written with Python's shortest round-trip repr and read back with
-``float_precision="round_trip"``, so a reloaded table is bit for bit the
+:func:`read_table` (exact float parsing), so a reloaded table is bit for bit the
 computed one.
 
 Interruption hook
@@ -46,7 +46,7 @@ from ..dos_families import family_masks, mask_statistics
 from ..errors import ConfigError
 from .spec import Cell, StudySpec, _canonical
 
-__all__ = ["StudyStore", "StudyInterrupted", "compute_cell", "run_study", "run_cells", "STORE_FORMAT",
+__all__ = ["read_table", "StudyStore", "StudyInterrupted", "compute_cell", "run_study", "run_cells", "STORE_FORMAT",
            "DOS_COLUMNS"]
 
 STORE_FORMAT = 1
@@ -65,6 +65,14 @@ def _pandas():
     except ImportError as exc:  # pragma: no cover - pandas is in the "study" extra
         raise ImportError('qcdos.study needs pandas: pip install "qcdos[study]"') from exc
     return pd
+
+
+def read_table(path):
+    """A table file written by a study, read back bit for bit (floats round-trip:
+    pandas >= 3 parses them exactly by default, older versions are asked to)."""
+    pd = _pandas()
+    exact = {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+    return pd.read_csv(path, **exact)
 
 
 def _cell_value(v):
@@ -146,7 +154,7 @@ class StudyStore:
 
     def read(self, cell: Cell):
         pd = _pandas()
-        return pd.read_csv(self.path(cell), float_precision="round_trip")
+        return read_table(self.path(cell))
 
     def computed(self) -> list[str]:
         """Keys logged in ``computed.log``, one per computed cell, in order."""

@@ -111,7 +111,7 @@ class _Search:
         self.scenario = dict(spec.fixed_scenario)
         self.dos = dict(spec.fixed_dos)
         self.fixed = dict(fixed)
-        self.extra = {k: self.fixed.pop(k) for k in ("range", "tol") if k in self.fixed}
+        self.extra = {k: self.fixed.pop(k) for k in ("range", "tol", "max") if k in self.fixed}
         for k, v in self.fixed.items():
             (self.scenario if k in SCENARIO_AXES else self.dos)[k] = v
         self.evaluations: dict = {}
@@ -219,9 +219,12 @@ def _search_R(search):
     def evaluate(R):
         return search.evaluate(R, family, dict(search.scenario, R=int(R)), search.dos)
 
+    R_max = int(search.extra.get("max", 1 << 16))
+    if R_max < 1:
+        raise ConfigError("thresholds.R.max", f"expected an integer >= 1, got {R_max!r}")
     lo, hi = 1, 1
-    while not evaluate(hi).passes and hi < (1 << 22):  # exponential search for a passing R
-        lo, hi = hi, hi * 2
+    while not evaluate(hi).passes and hi < R_max:  # exponential search for a passing R
+        lo, hi = hi, min(hi * 2, R_max)
     R, at, beyond = _integer_boundary(evaluate, lo, hi, passes_low=False)
     sc = spec.scenario_for(dict(search.scenario, R=R or 1))
     mask = family_masks(family, search.dos, spec.steps, sc.delta_t, [search.seeds[0]])[0]
