@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'packet_size', 'simulate_batch', 'simulate_network']
+__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'budget_masks', 'composition_masks', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'packet_size', 'periodic_masks', 'simulate_batch', 'simulate_network']
 class Quantizer:
     """
     The paper's uniform quantizer q_R with integer indices in [-R, R].
@@ -596,6 +596,18 @@ def index_bits(R: typing.SupportsInt | typing.SupportsIndex) -> int:
 def packet_size(n: typing.SupportsInt | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex) -> int:
     """
     Length in bytes of a packet with n indices.
+    """
+def budget_masks(steps: typing.SupportsInt | typing.SupportsIndex, eta: typing.SupportsFloat | typing.SupportsIndex, tau_D: typing.SupportsFloat | typing.SupportsIndex, kappa: typing.SupportsFloat | typing.SupportsIndex, T: typing.SupportsFloat | typing.SupportsIndex, delta_t: typing.SupportsFloat | typing.SupportsIndex, p_start: typing.SupportsFloat | typing.SupportsIndex, p_continue: typing.SupportsFloat | typing.SupportsIndex, seeds: typing.Annotated[numpy.typing.ArrayLike, numpy.uint64]) -> numpy.typing.NDArray[numpy.bool]:
+    """
+    Random masks within the (eta, tau_D, kappa, T) budgets of Assumptions 1 and 2. Use qcdos.dos_families.
+    """
+def composition_masks(steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.SupportsInt | typing.SupportsIndex, bursts: typing.SupportsInt | typing.SupportsIndex, seeds: typing.Annotated[numpy.typing.ArrayLike, numpy.uint64]) -> numpy.typing.NDArray[numpy.bool]:
+    """
+    Masks with exactly `jammed` jammed instants in `bursts` runs, uniform; one per seed. Use qcdos.dos_families.
+    """
+def periodic_masks(steps: typing.SupportsInt | typing.SupportsIndex, period: typing.SupportsInt | typing.SupportsIndex, on: typing.SupportsInt | typing.SupportsIndex, phase: typing.SupportsInt | typing.SupportsIndex, seeds: typing.Annotated[numpy.typing.ArrayLike, numpy.uint64]) -> numpy.typing.NDArray[numpy.bool]:
+    """
+    Periodic masks in instants (phase < 0: a random phase per seed). Use qcdos.dos_families.
     """
 def simulate_batch(runs: list, mode: str = 'faithful', link_loss: typing.SupportsFloat | typing.SupportsIndex = 0.0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, summary: bool = True, threads: typing.SupportsInt | typing.SupportsIndex = 0, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.01, record: typing.Any = ('xhat', 'xtilde', 'u', 'z')) -> dict:
     """
