@@ -21,6 +21,8 @@ if(TARGET qcdos_host)
   # Limits found in review: θ's upper clamp, index_bits/packet_size ranges, run_batch argument checks.
   qcdos_add_test(test_limits test_limits.cpp)
   target_link_libraries(test_limits PRIVATE qcdos_host)
+  qcdos_add_test(test_dos_families test_dos_families.cpp)  # DoS family mask generators
+  target_link_libraries(test_dos_families PRIVATE qcdos_host)
 endif()
 
 # benchmarks/faithful_floor.cpp measures a hand-written faithful loop; it exits

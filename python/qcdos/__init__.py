@@ -36,12 +36,12 @@ __version__ = "0.1.0"
 # Submodules not imported above (they pull in tomllib, argparse or, for plot,
 # matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli`` and
 # ``qcdos.report`` still work after a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "plot", "report")
+_LAZY_SUBMODULES = ("cli", "config", "plot", "report", "dos_families", "study")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, plot, report
+    from . import cli, config, dos_families, plot, report, study
 
 
 def __getattr__(name: str) -> ModuleType:

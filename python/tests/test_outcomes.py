@@ -102,3 +102,24 @@ def test_verdict_validation(kw, field):
     with pytest.raises(ConfigError) as info:
         simulate_many(ex.scenario, None, 10, **kw)
     assert info.value.field == field
+
+
+def test_runs_beyond_the_summary_budget_are_checked_at_both_ends_only():
+    """A run whose full x/z rows exceed 32 MiB keeps two rows: resolution and
+    finiteness are then known at k = 0 and k = steps only, and say so."""
+    import networkx as nx
+
+    N, steps = 1000, 1400  # 1401 instants x 1000 agents x (2 x 12 + 1) bytes > 32 MiB
+    L = nx.laplacian_matrix(nx.cycle_graph(N)).astype(float).tocsr()
+    h = 0.1
+    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
+    sc = qcdos.Scenario(A, h * np.eye(2), np.eye(2), np.eye(2), L, np.random.default_rng(0).uniform(-1, 1, (N, 2)),
+                        0.9, 1.2, 1.0, 0.5, 20, F=None, delta_t=h)
+    big = simulate_many(sc, None, steps, mode="shared", threads=1)
+    small = simulate_many(sc, None, 1000, mode="shared", threads=1)  # 1001 instants fit: every one checked
+    assert not big["every_instant"][0] and small["every_instant"][0]
+    ref = summarize(qcdos.simulate(sc, None, steps, mode="shared"))
+    for key in ("disagreement0", "disagreement_final", "overflow_count", "overflow_first", "max_index",
+                "resolution_lost_final", "outcome", "consensus"):
+        assert big[key][0] == ref[key], key
+    assert big["last_resolved"][0] == steps and big["resolution_lost_from"][0] == -1

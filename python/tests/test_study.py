@@ -188,3 +188,38 @@ def test_shipped_study_runs_and_reports(tmp_path):
     assert "Measured tolerable jammed fraction" in text and "Measured minimal R" in text
     for name in ("heatmap.png", "curves.png", "thresholds.png"):
         assert (out / name).stat().st_size > 10_000
+
+
+def test_study_killed_with_sigkill_resumes_without_partial_cells(tmp_path):
+    """A real kill (SIGKILL, no cleanup) while cells are being written: the rerun
+    computes exactly the cells without a complete file, and the table equals an
+    uninterrupted run's."""
+    import signal
+    import time
+
+    cfg = tmp_path / "k.toml"
+    cfg.write_text(f'name = "k"\nscenario = "{(EXAMPLES / "paper_general.toml").as_posix()}"\n'
+                   '[study]\nsteps = 200\nseeds = 40\n[grid]\nR = [2, 3, 4, 5, 6, 8]\n'
+                   '[dos]\nfamily = "fraction"\nfraction = [0.0, 0.1, 0.2, 0.3, 0.4]\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "qcdos", "study", str(cfg), "--out", str(out), "--no-figure"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    cells_dir = out / "cells"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if cells_dir.exists() and len(list(cells_dir.glob("*.csv"))) >= 3:
+            break
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=60)
+    finished = {p.stem for p in cells_dir.glob("*.csv")}
+    assert len(finished) >= 3
+    rerun = _cli([cfg, "--out", out, "--no-figure"])
+    assert rerun.returncode == 0, rerun.stderr
+    assert f"({30 - len(finished)} computed now" in rerun.stdout
+    log = [line.split()[0] for line in (out / "computed.log").read_text().splitlines()]
+    assert len(log) == len(set(log))  # no cell computed twice
+    # Every cell was computed once (a kill between a cell's rename and its log line leaves it unlogged).
+    assert set(log) | finished == {c.key for c in load_study(cfg).cells()}
+    whole = run_study(load_study(cfg), tmp_path / "whole", progress=False).table
+    pd.testing.assert_frame_equal(read_table(out / "table.csv"), whole)
