@@ -206,6 +206,28 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD, divergence: 
     return measured
 
 
+def _mask_runs(masks: np.ndarray, steps: int) -> list:
+    """For a 2-D boolean array (one mask per row): per row, the first jammed instant
+    and the length in instants of every run of jammed instants, computed for all
+    rows at once. ``k0 * delta_t`` and ``length * delta_t`` are then the intervals
+    ``DosSchedule.from_steps(row, delta_t).intervals`` gives, bit for bit (the
+    same products; from_steps' schedule keeps them as they are)."""
+    if masks.shape[1] != steps + 1:
+        raise ConfigError("dos", f"run 0: a boolean mask must have shape (steps+1,) = ({steps + 1},), "
+                                 f"got rows of {masks.shape[1]}")
+    bad = np.flatnonzero(masks[:, 0])
+    if bad.size:
+        raise ConfigError("dos", f"run {int(bad[0])}: mask[0] must be False: there is no transmission attempt "
+                                 "at instant 0")
+    padded = np.zeros((masks.shape[0], masks.shape[1] + 2), dtype=np.int8)
+    padded[:, 1:-1] = masks
+    edges = np.diff(padded, axis=1)
+    rows_on, k0 = np.nonzero(edges == 1)
+    _, k_end = np.nonzero(edges == -1)  # row-major: the same order of rows and runs as the starts
+    cuts = np.searchsorted(rows_on, np.arange(1, masks.shape[0]))
+    return list(zip(np.split(k0, cuts), np.split(k_end - k0, cuts)))
+
+
 def _is_mask(obj) -> bool:
     if isinstance(obj, np.ndarray):
         return obj.ndim == 1 and obj.dtype != object  # an object array holds one schedule per run
@@ -323,6 +345,10 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not 0 <= s < 2**64:
             raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")
 
+    mask_rows = mask_runs = None
+    if isinstance(dos, np.ndarray) and dos.ndim == 2 and dos.dtype == np.bool_:
+        mask_rows = np.ascontiguousarray(dos)
+        mask_runs = _mask_runs(mask_rows, steps)
     # Scenario arrays are converted once per distinct scenario object.
     cache: dict[int, dict] = {}
     dos_cache: dict[int, tuple] = {}
@@ -346,7 +372,11 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         d = dos_list[r]
         key = (id(d), base["delta_t"])
         got = dos_cache.get(key)
-        if got is None:
+        if got is None and mask_runs is not None:  # a 2-D mask array: no schedule object per run
+            k0, length = mask_runs[r]
+            got = (mask_rows[r], np.ascontiguousarray(np.column_stack((k0 * base["delta_t"],
+                                                                        length * base["delta_t"]))))
+        elif got is None:
             try:
                 mask, intervals = _dos(d, steps, base["delta_t"])
             except ConfigError as exc:

@@ -190,3 +190,32 @@ def test_summary_memory_does_not_grow_with_steps(peak_rss_growth):
     grown_mib, (theta_min, theta_max) = peak_rss_growth(setup, run)
     assert theta_min < theta_max
     assert grown_mib < 100, f"summary run grew the peak RSS by {grown_mib:.0f} MiB"
+
+
+def test_2d_mask_fast_path_gives_the_schedules_intervals():
+    """A 2-D mask array skips one DosSchedule per run: the intervals it hands to C++
+    equal DosSchedule.from_steps(row).intervals bit for bit (edge cases: no DoS, a run
+    reaching the last instant, single instants)."""
+    from qcdos import dos_families
+    from qcdos.batch import _mask_runs
+
+    masks = dos_families.random_masks(100, 15, 1.9, 0.1, range(40))
+    masks[5] = False
+    masks[7, 1:] = True
+    masks[7, 50] = False
+    masks[9] = False
+    masks[9, [1, 3, 100]] = True
+    for r, (k0, length) in enumerate(_mask_runs(masks, 100)):
+        for dt in (0.1, 0.3):
+            ref = DosSchedule.from_steps(masks[r], dt).intervals
+            assert np.array_equal(np.column_stack((k0 * dt, length * dt)).reshape(-1, 2), ref), (r, dt)
+    ex = examples.paper_general()
+    fast = simulate_many(ex.scenario, masks, 100, mode="shared")
+    listed = simulate_many(ex.scenario, list(masks), 100, mode="shared")
+    for key in SUMMARY_FIELDS:
+        np.testing.assert_array_equal(fast[key], listed[key], err_msg=key)
+    bad = masks.copy()
+    bad[3, 0] = True
+    with pytest.raises(ConfigError, match="run 3") as info:
+        simulate_many(ex.scenario, bad, 100)
+    assert info.value.field == "dos"
