@@ -87,7 +87,8 @@ class StudyResult:
     def cells(self, confidence: float = 0.95, table=None):
         """One row per cell: the axis values, ``runs``, ``consensus`` (count),
         ``p`` (fraction), ``ci_low``/``ci_high`` (Clopper-Pearson) and the count of every outcome."""
-        pd = __import__("pandas")
+        import pandas as pd
+
         t = self.table if table is None else table
         keys = self.axes or ["cell_key"]
         rows = []

@@ -13,7 +13,6 @@ import copy
 import hashlib
 import itertools
 import json
-import math
 import numbers
 import os
 from dataclasses import dataclass, field
@@ -47,8 +46,6 @@ def _canonical(value):
         return {str(k): _canonical(v) for k, v in sorted(value.items())}
     if isinstance(value, (list, tuple, np.ndarray)):
         return [_canonical(v) for v in value]
-    if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
-        return value  # keep 5.0 a float: R = 5 and R = 5.0 are different inputs
     return value
 
 
@@ -353,8 +350,3 @@ def load_study(path) -> StudySpec:
     except _toml.TOMLDecodeError as exc:
         raise ConfigError("toml", f"not valid TOML: {exc}", source=source) from None
     return parse_study(data, source, base_dir=Path(source).parent)
-
-
-def finite_or_none(v):
-    """A float for JSON reports: NaN/inf become None."""
-    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v

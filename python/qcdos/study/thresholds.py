@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..dos_families import FAMILIES, family_masks, level_masks
+from ..dos_families import FAMILIES, family_masks
 from ..errors import ConfigError
 from .result import proportion_ci
 from .spec import SCENARIO_AXES, Cell
@@ -81,8 +81,8 @@ class Threshold:
     assumption: str = ""
 
     def to_dict(self) -> dict:
-        d = asdict(self)
-        return d
+        """Plain dict (evaluations as dicts), JSON-ready but for non-finite floats."""
+        return asdict(self)
 
 
 def data_rate_floor(A) -> float:
