@@ -215,7 +215,9 @@ def _run_dask(spec, store, todo, scheduler, bar) -> int:
     client = Client(scheduler) if own else scheduler
     done = 0
     try:
-        futures = {client.submit(compute_cell, spec, cell, 1, pure=False, key=f"qcdos-cell-{cell.key}"): cell
+        # The key names the study too: two studies on one cluster may share cell parameters.
+        futures = {client.submit(compute_cell, spec, cell, 1, pure=False,
+                                 key=f"qcdos-cell-{spec.config_hash[:12]}-{cell.key}"): cell
                    for cell in todo}
         for fut in as_completed(futures):
             cell = futures[fut]
