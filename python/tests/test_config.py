@@ -27,10 +27,20 @@ def _err(tmp_path, text) -> ConfigError:
     return ei.value
 
 
-@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.name)
+# examples/study_*.toml are study files (qcdos study, docs/studies.md), not scenarios.
+@pytest.mark.parametrize("path", sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("study_")),
+                         ids=lambda p: p.name)
 def test_shipped_examples_load(path):
     ex = load_config(path)
     assert ex.steps >= 1 and ex.scenario.N >= 4
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("study_*.toml")), ids=lambda p: p.name)
+def test_shipped_studies_load(path):
+    from qcdos.study import load_study
+
+    spec = load_study(path)
+    assert spec.cells() and spec.base.scenario.N >= 4
 
 
 def test_negative_R_message(tmp_path):

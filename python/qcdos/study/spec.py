@@ -240,7 +240,7 @@ def parse_study(data: Mapping, source: str = "<study>", base_dir: str | os.PathL
     try:
         base = load_config(path)
     except ConfigError as exc:
-        raise err("scenario", f"{path}: {exc}") from exc
+        raise err("scenario", str(exc)) from exc  # names the scenario file and its key
 
     def table(key):
         t = data.get(key, {})
