@@ -130,7 +130,7 @@ def heatmap(result, x_axis: str | None = None, y_axis: str | None = None, title:
 
 def curves(result, x_axis: str | None = None, line_axis: str | None = None, confidence: float = 0.95):
     """Consensus fraction against one axis, one line per value of another, with
-    Clopper-Pearson bands."""
+    Clopper-Pearson bands (the runs of any further axes are pooled)."""
     spec = result.spec
     axes = [a for a in spec.axes if len(spec.axes[a]) > 1]
     if not axes:
