@@ -55,8 +55,9 @@ def design_conditions(result, x_axis: str, y_axis: str) -> dict:
             cache[key] = (rep.theorem1_bound, rep.lemma3_bound)
         b1, b3 = cache[key]
         row = cells.iloc[cell.index]
-        t1[i, j] = float(row["dos_level"] < b1)
-        l3[i, j] = float(row["dos_delta_over_tau_D"] < b3)
+        # Cells pooled over further axes: a condition holds where it holds for all of them.
+        t1[i, j] = np.fmin(t1[i, j], float(row["dos_level"] < b1))
+        l3[i, j] = np.fmin(l3[i, j], float(row["dos_delta_over_tau_D"] < b3))
     bounds = sorted({v for v in cache.values()})
     return {"theorem1": t1, "lemma3": l3, "bounds": bounds}
 
@@ -120,10 +121,12 @@ def heatmap(result, x_axis: str | None = None, y_axis: str | None = None, title:
     ax.set_xlabel(x_axis)
     ax.set_ylabel(y_axis)
     fig.colorbar(im, ax=ax, label=f"consensus fraction ({len(spec.seeds)} seeds per cell)")
+    import textwrap
+
     b = cond["bounds"]
-    note = "; ".join(f"level < {t:.4g}, Δ/τ_D < {l:.4g}" for t, l in b[:2])
-    ax.set_title(title or f"{spec.name}: consensus fraction\n(certified side of the lines: {note}; "
-                          "the theorem also needs R ≥ R_required)", fontsize=8)
+    note = "; ".join(f"level < {t:.4g}, Δ/τ_D < {l:.4g}" for t, l in b[:3]) + ("; ..." if len(b) > 3 else "")
+    text = f"certified side of the lines: {note}; the theorem also needs R ≥ R_required"
+    ax.set_title(title or f"{spec.name}: consensus fraction\n" + "\n".join(textwrap.wrap(text, 95)), fontsize=8)
     fig.tight_layout()
     return fig
 
