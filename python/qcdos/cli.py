@@ -71,6 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="which example (default: all)")
     r.add_argument("--out", default="qcdos-reproduce", type=Path, help="output directory (default: %(default)s)")
     r.add_argument("--seed", default=0, type=int, help="seed of the random DoS generator (default: 0)")
+    _figure_options(r)
 
     q = sub.add_parser("run", help="simulate a TOML scenario (trace, figure, report)",
                        description="Simulate a TOML scenario file.", epilog=_RUN_EPILOG,
@@ -78,6 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("config", type=Path, help="scenario file (TOML)")
     q.add_argument("--out", default=None, type=Path, help="output directory (default: ./<name>)")
     q.add_argument("--no-figure", action="store_true", help="skip the figure (no matplotlib needed)")
+    _figure_options(q)
 
     d = sub.add_parser("design", help="print the design report of a TOML scenario",
                        description="Print the design calculator's report for a TOML scenario.",
@@ -87,26 +89,44 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _figure_options(parser):
+    parser.add_argument("--format", default="png", choices=["png", "svg", "pdf"], dest="figure_format",
+                        help="figure file format (default: %(default)s)")
+    parser.add_argument("--dpi", default=200, type=_positive_dpi,
+                        help="resolution of PNG figures in dots per inch (default: %(default)s)")
+
+
+def _positive_dpi(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not 10 <= value <= 2400:
+        raise argparse.ArgumentTypeError(f"must be between 10 and 2400, got {text}")
+    return value
+
+
 def _progress(items, desc):
     from tqdm import tqdm
 
     return tqdm(items, desc=desc, disable=not sys.stderr.isatty(), leave=False)
 
 
-def _save(fig, path: Path):
-    fig.savefig(path, dpi=130)
+def _save(fig, path: Path, args):
+    fig.savefig(path, dpi=args.dpi, format=args.figure_format)
 
 
 def _write_reports(out: Path, reports: dict, figures: dict, title: str):
-    from .report import dump_json, to_markdown
+    from .report import dump_json, to_html, to_markdown
 
     (out / "report.json").write_text(dump_json(reports) + "\n")
     (out / "report.md").write_text(to_markdown(reports, figures, title) + "\n")
+    (out / "report.html").write_text(to_html(reports, figures, title, directory=out) + "\n")
 
 
 def _cmd_reproduce(args) -> int:
-    from . import examples, plot
-    from .report import run_example
+    from . import examples, paper, plot
+    from .report import figure_title, run_example
 
     makers = {"general": (examples.paper_general, plot.figure_general),
               "scalar": (examples.paper_scalar, plot.figure_scalar)}
@@ -119,30 +139,24 @@ def _cmd_reproduce(args) -> int:
         make, fig_fn = makers[key]
         ex = make(seed=args.seed)
         trace, rep, _ = run_example(ex)
-        fig = fig_fn(trace, ex.scenario, ex.dos, title=_title(ex, rep))
-        name = f"{ex.name}.png"
-        _save(fig, out / name)
+        sweep = paper.level_sweep(ex, **paper.DIVERGENCE_LEVEL) if key == "general" else None
+        rep["paper_comparison"] = paper.compare(key, ex, trace, rep, sweep)
+        fig = fig_fn(trace, ex.scenario, ex.dos, title=figure_title(ex, rep))
+        name = f"{ex.name}.{args.figure_format}"
+        _save(fig, out / name, args)
         reports[key] = rep
         figures[key] = [name]
     _write_reports(out, reports, figures, "qcdos: reproduction of the paper's Section IV")
     for key, rep in reports.items():
         print(f"{key}: " + " ".join(rep["verdict"][:1]))
-    print(f"wrote {', '.join(f for fs in figures.values() for f in fs)}, report.md, report.json to {out}")
+    print(f"wrote {', '.join(f for fs in figures.values() for f in fs)}, report.md, report.json, report.html "
+          f"to {out}")
     return 0
-
-
-def _title(ex, rep):
-    from .report import _g3  # non-finite values arrive as strings (the report is JSON-ready)
-
-    o, d = rep["outcome"], rep["dos"]
-    return (f"{ex.name}: n={d['n']}, |Ξ|={_g3(d['jammed_time'])} s, level {_g3(d['level'])}, "
-            f"{d['jammed_instants']}/{d['steps']} instants jammed; final/initial max|δ| = "
-            f"{_g3(o['disagreement_ratio'], '.2g')}")
 
 
 def _cmd_run(args) -> int:
     from .config import load_config
-    from .report import run_example
+    from .report import figure_title, run_example
 
     ex = load_config(args.config)
     if not args.no_figure:
@@ -162,13 +176,15 @@ def _cmd_run(args) -> int:
         elif stage == "figure":
             from . import plot
 
-            _save(plot.figure_run(trace, ex.scenario, ex.dos, title=_title(ex, rep)), out / f"{ex.name}.png")
-            figures.append(f"{ex.name}.png")
+            name = f"{ex.name}.{args.figure_format}"
+            _save(plot.figure_run(trace, ex.scenario, ex.dos, title=figure_title(ex, rep)), out / name, args)
+            figures.append(name)
         else:
             _write_reports(out, {ex.name: rep}, {ex.name: figures}, f"qcdos run: {args.config}")
     for line in rep["verdict"]:
         print(line)
-    print(f"wrote {ex.name}.npz{', ' + figures[0] if figures else ''}, report.md, report.json to {out}")
+    print(f"wrote {ex.name}.npz{', ' + figures[0] if figures else ''}, report.md, report.json, report.html "
+          f"to {out}")
     return 0
 
 

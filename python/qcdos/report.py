@@ -15,7 +15,14 @@ Sections of the dict
               instants), so consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and
               the predicted factor final/initial is ρ(J)^S ρ(A)^U (exact per mode for
               scalar agents, a spectral-radius estimate otherwise)
+``explanation`` why the run ends as it does, in plain words (the instant count
+              against the measured outcome)
+``paper_comparison`` (``qcdos reproduce`` only) the rows of :func:`qcdos.paper.compare`:
+              every number Section IV prints beside the computed one, with a verdict
 ``verdict``   plain sentences
+
+:func:`to_markdown` and :func:`to_html` render the same dicts; :func:`figure_title`
+gives the figures' human titles.
 """
 
 from __future__ import annotations
@@ -28,7 +35,8 @@ import numpy as np
 from .design import _json_value
 from .trace import Trace
 
-__all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "dump_json"]
+__all__ = ["CONSENSUS_RATIO", "run_example", "build_report", "to_markdown", "to_html", "dump_json",
+           "figure_title"]
 
 #: Consensus is "reached" when max_i ||δ_i||_inf at the end is below this fraction of its
 #: initial value (and no float resolution was lost); it "fails" when it ends above 1.
@@ -169,6 +177,7 @@ def build_report(example, trace: Trace, design=None, design_error=None) -> dict:
     else:
         rep["design"] = {"error": design_error}
     rep["verdict"] = _verdict(rep)
+    rep["explanation"] = _explanation(rep)
     return _j(rep)
 
 
@@ -249,19 +258,114 @@ def _fmt(v):
     return str(v)
 
 
+def _explanation(rep) -> str:
+    """Why the run ends as it does: the instant count of unquantized consensus against the measurement."""
+    o, u, dos, des = rep["outcome"], rep["unquantized"], rep["dos"], rep.get("design", {})
+    cf = u["critical_fraction"]
+    if o.get("identical_states"):
+        return "Every agent starts at the same state and stays there, so there is no disagreement to remove."
+    if not isinstance(cf, float) or not isinstance(u["predicted_factor"], float):
+        return ("The instant count has no finite threshold for this scenario (rho(A) <= 1 or rho(J) >= 1), "
+                "so only the measured outcome above tells what happened.")
+    total = u["successful"] + u["jammed"]
+    mode = ("exactly, mode by mode, for scalar agents" if u["exact_per_mode"]
+            else "as a spectral-radius estimate for vector agents")
+    count = (f"The DoS jammed {u['jammed']} of {total} instants (fraction {u['jammed_fraction']:.3f}). "
+             f"Even with exact, unquantized exchange, the disagreement shrinks by rho(J) = {u['rho_J']:.4g} at a "
+             f"delivered instant and grows by rho(A) = {u['rho_A']:.4g} at a jammed one ({mode}), so it can "
+             f"shrink overall only while the jammed fraction stays below -ln rho(J)/(ln rho(A) - ln rho(J)) = "
+             f"{cf:.4f}; the predicted factor is rho(J)^S rho(A)^U = {u['predicted_factor']:.3g}.")
+    measured = _measured(o).lstrip("; ").rstrip(".")
+    if u["permits_consensus"] and o["consensus"]:
+        tail = f" The count permits consensus and the quantized run follows it ({measured})"
+    elif not u["permits_consensus"] and not o["consensus"]:
+        tail = (f" The jammed fraction is above that threshold, so no quantizer could give consensus under this "
+                f"DoS: the failure is the attacker's, not the quantization's ({measured})")
+    elif u["permits_consensus"]:
+        ovf = o["overflow_count"]
+        tail = (f" The count permits consensus, yet the quantized run does not reach it ({measured}): the loss is "
+                f"the quantized scheme's (the zoom scale grows by gamma2 = {rep['choices']['gamma2']:g} per jammed "
+                f"instant; {ovf} quantizer overflow(s))" + ("" if ovf == 0 else ", which corrupt the exchanged states"))
+    else:
+        tail = (f" The count forbids consensus, yet the run ends below the threshold ({measured}); the count is "
+                "a spectral-radius estimate, not exact, for vector agents")
+    bound = des.get("scalar_consensus_bound") if des.get("route") == "proposition2" else des.get("theorem1_bound")
+    level = ""
+    if isinstance(bound, float):
+        level = (f" The paper's sufficient condition is a bound on the DoS level: {dos['level']:.4g} is "
+                 f"{'below' if dos['level'] < bound else 'above'} {bound:.4g}"
+                 + (", so the paper's guarantee does not apply (the condition is sufficient, not necessary)."
+                    if dos["level"] >= bound else "."))
+    return count + tail.rstrip(".") + "." + level
+
+
+_SECTIONS = ("dos", "outcome", "unquantized", "design", "choices")
+_SKIP = ("intervals", "conditions", "violations", "x0", "dos_spec", "overflow_instants")
+
+
+def _comparison_counts(rows) -> str:
+    from .paper import VERDICTS
+
+    counts = {v: sum(r["verdict"] == v for r in rows) for v in VERDICTS}
+    return ", ".join(f"{n} {v}" for v, n in counts.items() if n)
+
+
+def _md_cell(text) -> str:
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _comparison_markdown(key, rep) -> list[str]:
+    rows = rep["paper_comparison"]
+    lines = [f"### {rep['name']} ({_comparison_counts(rows)})", "",
+             "| quantity | symbol | equation | paper | qcdos | verdict | reason |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        reason = r["reason"] + (f" ([details]({r['docs']}))" if r["docs"] else "")
+        lines.append("| " + " | ".join(_md_cell(c) for c in (r["quantity"], r["symbol"], r["equation"], r["paper"],
+                                                              r["shown"], f"**{r['verdict']}**", reason)) + " |")
+    return lines + [""]
+
+
 def to_markdown(reports: dict, figures: dict | None = None, title="qcdos report") -> str:
-    """``report.md``: one section per run with verdict, DoS, outcome, theory and choices."""
+    """``report.md``: the paper-vs-computed tables, then one section per run.
+
+    Parameters
+    ----------
+    reports : dict
+        Run reports (:func:`build_report`) by key; those with a
+        ``paper_comparison`` get a row table at the top.
+    figures : dict, optional
+        Figure file names per key, linked in the run's section.
+    title : str
+        The page title.
+
+    Returns
+    -------
+    str
+        Markdown text.
+    """
     lines = [f"# {title}", ""]
+    compared = {k: r for k, r in reports.items() if r.get("paper_comparison")}
+    if compared:
+        lines += ["## Paper vs computed", "",
+                  "Every number the paper's Section IV prints, beside what qcdos computes. A number with d "
+                  "decimals is a *match* when the computed value rounds to it, *rounding* when it is within one "
+                  "unit of the last printed place, *differs* otherwise; printed inputs match when the example "
+                  "uses exactly them, printed claims when the run shows them. Links go to the docs section "
+                  "with the details.", ""]
+        for key, rep in compared.items():
+            lines += _comparison_markdown(key, rep)
     for key, rep in reports.items():
         lines += [f"## {key}: {rep['name']}", "", rep.get("description", ""), ""]
         for fig in (figures or {}).get(key, []):
             lines += [f"![{fig}]({fig})", ""]
         lines += [f"- {s}" for s in rep["verdict"]] + [""]
-        for sect in ("dos", "outcome", "unquantized", "design", "choices"):
+        if rep.get("explanation"):
+            lines += [f"**Why.** {rep['explanation']}", ""]
+        for sect in _SECTIONS:
             body = rep.get(sect, {})
             lines += [f"### {sect}", "", "| key | value |", "|---|---|"]
             for k, v in body.items():
-                if k in ("intervals", "conditions", "violations", "x0", "dos_spec", "overflow_instants"):
+                if k in _SKIP:
                     continue
                 lines.append(f"| {k} | {_fmt(v)} |")
             if sect == "design":
@@ -274,6 +378,134 @@ def to_markdown(reports: dict, figures: dict | None = None, title="qcdos report"
                 lines.append(f"| dos_spec | {body.get('dos_spec')} |")
             lines.append("")
     return "\n".join(lines)
+
+
+_HTML_STYLE = """
+body { font-family: Georgia, 'Times New Roman', serif; max-width: 72rem; margin: 2rem auto; padding: 0 1rem;
+       color: #222; line-height: 1.4; }
+table { border-collapse: collapse; margin: 0.5rem 0 1.5rem; font-size: 0.9rem; }
+th, td { border: 1px solid #ccc; padding: 0.25rem 0.5rem; text-align: left; vertical-align: top; }
+th { background: #f2f2f2; }
+td.match { background: #e6f4e6; } td.rounding { background: #fff6d6; }
+td.differs { background: #fde2e2; } td.not-computed { background: #eee; }
+img, object { max-width: 100%; border: 1px solid #ddd; }
+code { font-size: 0.9em; }
+"""
+
+
+def _figure_html(name: str, directory) -> str:
+    """A figure inline: PNG and SVG embedded as data URIs, PDF as an object linking the file."""
+    import base64
+    import html
+    from pathlib import Path
+
+    esc = html.escape(name)
+    suffix = Path(name).suffix.lower()
+    path = Path(directory) / name if directory is not None else None
+    if path is not None and path.exists() and suffix in (".png", ".svg"):
+        mime = "image/png" if suffix == ".png" else "image/svg+xml"
+        data = base64.b64encode(path.read_bytes()).decode("ascii")
+        return f'<figure><img alt="{esc}" src="data:{mime};base64,{data}"><figcaption>{esc}</figcaption></figure>'
+    if suffix == ".pdf":
+        return (f'<figure><object data="{esc}" type="application/pdf" width="100%" height="900">'
+                f'<a href="{esc}">{esc}</a></object><figcaption>{esc}</figcaption></figure>')
+    return f'<figure><img alt="{esc}" src="{esc}"><figcaption>{esc}</figcaption></figure>'
+
+
+def to_html(reports: dict, figures: dict | None = None, title="qcdos report", directory=None) -> str:
+    """``report.html``: the content of :func:`to_markdown` as one self-contained page, figures inline.
+
+    Parameters
+    ----------
+    reports, figures, title
+        As in :func:`to_markdown`.
+    directory : path-like, optional
+        Where the figure files are; PNG and SVG figures found there are
+        embedded in the page (data URIs), PDF figures are linked.
+
+    Returns
+    -------
+    str
+        An HTML5 document.
+    """
+    import html
+
+    e = html.escape
+    parts = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">', f"<title>{e(title)}</title>",
+             f"<style>{_HTML_STYLE}</style></head><body>", f"<h1>{e(title)}</h1>"]
+    compared = {k: r for k, r in reports.items() if r.get("paper_comparison")}
+    if compared:
+        parts += ["<h2>Paper vs computed</h2>",
+                  "<p>Every number the paper's Section IV prints, beside what qcdos computes; verdicts compare at "
+                  "the printed precision (<em>match</em>: rounds to the printed value, <em>rounding</em>: within "
+                  "one unit of its last place, <em>differs</em>: further off).</p>"]
+        for key, rep in compared.items():
+            rows = rep["paper_comparison"]
+            parts += [f"<h3>{e(rep['name'])} ({e(_comparison_counts(rows))})</h3>", "<table>",
+                      "<tr><th>quantity</th><th>symbol</th><th>equation</th><th>paper</th><th>qcdos</th>"
+                      "<th>verdict</th><th>reason</th></tr>"]
+            for r in rows:
+                cls = r["verdict"].replace(" ", "-")
+                link = f' (<a href="{e(r["docs"])}">details</a>)' if r["docs"] else ""
+                parts.append("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in (
+                    r["quantity"], r["symbol"], r["equation"], r["paper"], r["shown"]))
+                    + f'<td class="{cls}">{e(r["verdict"])}</td><td>{e(r["reason"])}{link}</td></tr>')
+            parts.append("</table>")
+    for key, rep in reports.items():
+        parts += [f"<h2>{e(key)}: {e(rep['name'])}</h2>", f"<p>{e(rep.get('description', ''))}</p>"]
+        parts += [_figure_html(f, directory) for f in (figures or {}).get(key, [])]
+        parts += ["<ul>"] + [f"<li>{e(s)}</li>" for s in rep["verdict"]] + ["</ul>"]
+        if rep.get("explanation"):
+            parts.append(f"<p><strong>Why.</strong> {e(rep['explanation'])}</p>")
+        for sect in _SECTIONS:
+            body = rep.get(sect, {})
+            parts += [f"<h3>{e(sect)}</h3>", "<table><tr><th>key</th><th>value</th></tr>"]
+            parts += [f"<tr><td>{e(k)}</td><td>{e(_fmt(v))}</td></tr>" for k, v in body.items() if k not in _SKIP]
+            if sect == "design":
+                parts += [f"<tr><td>condition: {e(k)}</td><td>{e(str(v))}</td></tr>"
+                          for k, v in body.get("conditions", {}).items()]
+                parts += [f"<tr><td>violation [{e(a)}]</td><td>{e(m)}</td></tr>" for a, m in body.get("violations", [])]
+            parts.append("</table>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+_HUMAN_NAMES = {"paper_general": "General example of the paper (Sec. IV)",
+                "paper_scalar": "Scalar example of the paper (Sec. IV)"}
+
+
+def figure_title(example, rep) -> str:
+    """A human title for a run's figure: what was run, the DoS and the outcome.
+
+    Parameters
+    ----------
+    example : Example
+        The run's example (its ``name`` and scenario).
+    rep : dict
+        Its report (:func:`build_report`).
+
+    Returns
+    -------
+    str
+        One sentence; the figure functions wrap it to the figure's width.
+    """
+    o, d = rep["outcome"], rep["dos"]
+    name = _HUMAN_NAMES.get(example.name, example.name.replace("_", " ").strip().capitalize())
+    sc = example.scenario
+    dos = (f"DoS: {d['n']} bursts, {_g3(d['jammed_time'])} s of {_g3(rep['choices']['horizon'])} s "
+           f"(level {_g3(d['level'])}, {d['jammed_instants']} of {d['steps']} instants jammed)")
+    if o.get("identical_states"):
+        result = "all agents identical throughout"
+    elif o.get("nonfinite_from") is not None:
+        result = "consensus fails (state became non-finite)"
+    elif o["consensus"]:
+        result = f"consensus reached (max|δ| down to {_g3(o['disagreement_ratio'], '.2g')} of its start)"
+    elif o["diverged"]:
+        result = f"consensus fails (max|δ| grows {_g3(o['disagreement_ratio'], '.3g')}-fold)"
+    else:
+        result = f"no consensus within the horizon (max|δ| at {_g3(o['disagreement_ratio'], '.2g')} of its start)"
+    agents = f"{sc.N} agent{'s' if sc.N != 1 else ''}, {sc.n} state{'s' if sc.n != 1 else ''} each"
+    return f"{name}: {agents}; {dos}; {result}"
 
 
 def dump_json(obj) -> str:
