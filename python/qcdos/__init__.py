@@ -34,14 +34,14 @@ from .trace import Trace
 __version__ = "0.1.0"
 
 # Submodules not imported above (they pull in tomllib, argparse or, for plot,
-# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli`` and
-# ``qcdos.report`` still work after a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "plot", "report")
+# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli``,
+# ``qcdos.paper`` and ``qcdos.report`` still work after a plain ``import qcdos``.
+_LAZY_SUBMODULES = ("cli", "config", "paper", "plot", "report")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, plot, report
+    from . import cli, config, paper, plot, report
 
 
 def __getattr__(name: str) -> ModuleType:

@@ -6,20 +6,20 @@
 
 Sections of the dict
 --------------------
-``choices``   the values the paper leaves open (θ0, σ, R, x0, C_x0, graph, DoS seed/placement)
-``dos``       statistics of the DoS actually generated (n, |Ξ|, τ_D, T, level, jammed instants)
-``design``    headline numbers of :func:`qcdos.design.analyze` (full table in ``design_full``)
-``outcome``   what the simulation shows (disagreement ratio, indices used, overflows, bits)
-``unquantized`` the instant-count criterion: the disagreement along the slowest mode of
-              unquantized consensus evolves as ρ(J)^S ρ(A)^U (S successful, U jammed
-              instants), so consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and
-              the predicted factor final/initial is ρ(J)^S ρ(A)^U (exact per mode for
-              scalar agents, a spectral-radius estimate otherwise)
-``explanation`` why the run ends as it does, in plain words (the instant count
-              against the measured outcome)
-``paper_comparison`` (``qcdos reproduce`` only) the rows of :func:`qcdos.paper.compare`:
-              every number Section IV prints beside the computed one, with a verdict
-``verdict``   plain sentences
+* ``choices``: the values the paper leaves open (θ0, σ, R, x0, C_x0, graph, DoS seed/placement).
+* ``dos``: statistics of the DoS actually generated (n, |Ξ|, τ_D, T, level, jammed instants).
+* ``design``: headline numbers of :func:`qcdos.design.analyze` (full table in ``design_full``).
+* ``outcome``: what the simulation shows (disagreement ratio, indices used, overflows, bits).
+* ``unquantized``: the instant-count criterion. The disagreement along the slowest mode of
+  unquantized consensus evolves as ρ(J)^S ρ(A)^U (S successful, U jammed instants), so
+  consensus needs U/(S+U) < -ln ρ(J) / (ln ρ(A) - ln ρ(J)), and the predicted factor
+  final/initial is ρ(J)^S ρ(A)^U (exact per mode for scalar agents, a spectral-radius
+  estimate otherwise).
+* ``explanation``: why the run ends as it does, in plain words (the instant count against
+  the measured outcome).
+* ``paper_comparison`` (``qcdos reproduce`` only): the rows of :func:`qcdos.paper.compare`,
+  every number Section IV prints beside the computed one, with a verdict.
+* ``verdict``: plain sentences.
 
 :func:`to_markdown` and :func:`to_html` render the same dicts; :func:`figure_title`
 gives the figures' human titles.

@@ -312,7 +312,34 @@ class Scenario:
         return cached
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed, validated again as a new scenario.
+
+        Parameters
+        ----------
+        **changes
+            Constructor arguments to change (``A``, ``B``, ``C``, ``K``,
+            ``laplacian``, ``x0``, ``gamma1``, ``gamma2``, ``theta0``,
+            ``sigma``, ``R``, ``F``, ``delta_t``, ``name``); the others are
+            taken from this scenario.
+
+        Returns
+        -------
+        Scenario
+            The new scenario (this one is unchanged: scenarios are immutable).
+
+        Raises
+        ------
+        ConfigError
+            If a changed value is invalid, as the constructor would; an
+            unknown name raises ``TypeError``.
+
+        Examples
+        --------
+        >>> from qcdos import examples
+        >>> smaller = examples.paper_general().scenario.replace(R=3, name="R3")
+        >>> smaller.R, smaller.gamma1
+        (3, 0.85)
+        """
         fields = {k: getattr(self, k) for k in (
             "A", "B", "C", "K", "laplacian", "x0", "gamma1", "gamma2", "theta0", "sigma", "R", "F",
             "delta_t", "name")}
