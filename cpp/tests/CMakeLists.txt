@@ -84,6 +84,15 @@ add_test(NAME consumer_add_subdirectory
     -DEigen3_DIR=${Eigen3_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/subproject/run_subproject.cmake)
 
+# README.md's C++ section, extracted from the README and run as a user would:
+# install to a prefix, find_package(qcdos), build, run, compare the printed line.
+add_test(NAME readme_cpp_snippet
+  COMMAND ${CMAKE_COMMAND}
+    -DQCDOS_SOURCE_DIR=${PROJECT_SOURCE_DIR}
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/readme_work
+    -DEigen3_DIR=${Eigen3_DIR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/readme/run_readme.cmake)
+
 # Eigen from the cmeel-eigen wheel when the system has none (what `pip install .`
 # relies on); skipped when the wheel is not installed.
 add_test(NAME eigen_fallback_cmeel
