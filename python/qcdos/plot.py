@@ -71,8 +71,10 @@ _STYLE = {
 }
 
 _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "h")
-_DOS_FACE = "0.85"
-_DOS_EDGE = "0.62"
+# DoS spans: light gray as in the paper. Their edge has the face's colour, so a burst
+# narrower than a pixel still shows as a light stripe, never as a dark grid-like line.
+_DOS_FACE = "0.82"
+_DOS_EDGE = "0.82"
 _WIDTH = 7.5  # inches
 
 
@@ -131,19 +133,19 @@ def _agent_colors(N):
 
 
 def _shade(ax, dos, horizon, label=True):
-    """Gray spans for the DoS intervals; a darker edge keeps bursts shorter than a pixel visible."""
+    """Gray spans for the DoS intervals; an edge of the same gray keeps bursts shorter than a pixel visible."""
     if dos is None:
         return
+    shown = [(a, b) for a, b in dos.intervals if a <= horizon]
+    name = f"DoS ({len(shown)} interval{'s' if len(shown) != 1 else ''})"
     first = True
-    for start, length in dos.intervals:
-        if start > horizon:
-            break
+    for start, length in shown:
         end = min(start + max(length, 0.0), horizon)
         if length <= 0:
             ax.axvline(start, color=_DOS_EDGE, lw=0.8, zorder=0)
         else:
             ax.axvspan(start, end, facecolor=_DOS_FACE, edgecolor=_DOS_EDGE, lw=0.6, zorder=0,
-                       label="DoS" if (label and first) else None)
+                       label=name if (label and first) else None)
         first = False
 
 
@@ -172,7 +174,7 @@ def _agent_lines(ax, t, values, colors, regime, log=False):
     if regime == "bands":
         _bands(ax, t, values, "C0", log=log)
         return
-    lw = 1.1 if regime == "legend" else 0.7
+    lw = 1.1 if regime == "legend" else 0.6
     for i in range(N):
         y = values[:, i]
         if log:
@@ -223,6 +225,10 @@ def _qhat_panel(ax, trace, q, R, sigma, colors, regime, ylabel):
     ax.axhline(lim, color="k", ls=":", lw=0.9)
     ax.axhline(-lim, color="k", ls=":", lw=0.9)
     ax.set_ylim(-1.2 * lim, 1.2 * lim)
+    if float(2.0 * sigma).is_integer():  # Q̂ takes integer values only: integer ticks
+        from matplotlib.ticker import MaxNLocator
+
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=6, integer=True))
     ax.set_ylabel(ylabel)
     handles.append(Line2D([], [], ls=":", color="k", lw=0.9, label=r"$\pm 2\sigma R$"))
     if regime == "bands":
@@ -281,10 +287,10 @@ def _finish(fig, axes, trace, dos, title, regime, clipped=False, legend_axis=0):
             from matplotlib.lines import Line2D
 
             colors = _agent_colors(N)
-            dos_handles = [h for h, lab in zip(handles, labels) if lab == "DoS"]
+            dos_entries = [(h, lab) for h, lab in zip(handles, labels) if lab.startswith("DoS")]
             handles = [Line2D([], [], color=colors[i], lw=1.1, marker=_MARKERS[i % len(_MARKERS)], ms=3.5)
-                       for i in range(N)] + dos_handles
-            labels = [f"agent {i + 1}" for i in range(N)] + ["DoS"] * len(dos_handles)
+                       for i in range(N)] + [h for h, _ in dos_entries]
+            labels = [f"agent {i + 1}" for i in range(N)] + [lab for _, lab in dos_entries]
         if handles:
             lead.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
                         frameon=False, ncol=1)

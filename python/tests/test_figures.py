@@ -103,16 +103,16 @@ def test_agents_are_named_by_legend_or_colorbar(rendered, kind, N):
     if N <= plot.LEGEND_MAX_AGENTS:
         assert legend is not None
         labels = [t.get_text() for t in legend.get_texts()]
-        assert labels[:N] == [f"agent {i + 1}" for i in range(N)] and "DoS" in labels
+        assert labels[:N] == [f"agent {i + 1}" for i in range(N)] and labels[N:] == ["DoS (8 intervals)"]
         assert not colorbars
     elif N <= plot.COLORBAR_MAX_AGENTS:
         assert len(colorbars) == 1
         assert colorbars[0].get_ylim() == pytest.approx((1, N))
-        assert legend is not None and [t.get_text() for t in legend.get_texts()] == ["DoS"]
+        assert legend is not None and [t.get_text() for t in legend.get_texts()] == ["DoS (8 intervals)"]
     else:
         assert legend is not None and not colorbars
         labels = [t.get_text() for t in legend.get_texts()]
-        assert {"median", "10–90 % of agents", "min–max over agents", "DoS"} <= set(labels)
+        assert {"median", "10–90 % of agents", "min–max over agents", "DoS (8 intervals)"} <= set(labels)
 
 
 @pytest.mark.parametrize("N", SIZES)
