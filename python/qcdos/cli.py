@@ -17,7 +17,7 @@ __all__ = ["main", "build_parser"]
 
 _MAIN_EPILOG = """\
 examples:
-  qcdos reproduce all --out results/        # the paper's Fig. 1 and Fig. 2, report.md, report.json
+  qcdos reproduce all --out results/        # the paper's Fig. 1 and Fig. 2, report.md/.json/.html
   qcdos run examples/ring_double_integrator.toml --out ring/
   qcdos design examples/paper_general.toml  # the design calculator's table
 
@@ -26,22 +26,24 @@ Scenario files: see examples/*.toml and docs/reproduce.md.
 
 _REPRODUCE_EPILOG = """\
 Simulates the two numerical examples of the paper's Section IV (qcdos.examples),
-writes <out>/paper_general.png (Fig. 1: delta_i^1, delta_i^2, theta, Q^_i with DoS
-shaded), <out>/paper_scalar.png (Fig. 2: |delta_i|, theta, Q^_i), report.md and
-report.json (design numbers, DoS statistics, measured outcome, theoretical bounds).
+writes <out>/paper_general.<format> (Fig. 1: delta_i^1, delta_i^2, theta, Q^_i with
+DoS shaded), <out>/paper_scalar.<format> (Fig. 2: |delta_i|, theta, Q^_i), and
+report.md, report.json and report.html (figures inline): every number the paper's
+Section IV prints beside the computed one with a verdict, then per example the DoS
+statistics, measured outcome, design numbers and why the run ends as it does.
 
 example:
-  qcdos reproduce all --out results/ --seed 0
+  qcdos reproduce all --out results/ --seed 0 --format svg
 """
 
 _RUN_EPILOG = """\
 Simulates the scenario of a TOML file (matrices, graph as edge list or Laplacian,
 gains, quantizer, zoom, DoS as intervals, random/periodic generator or mask) and
-writes <out>/<name>.npz (qcdos.Trace.to_npz), <out>/<name>.png, report.md and
-report.json.
+writes <out>/<name>.npz (qcdos.Trace.to_npz), <out>/<name>.<format>, report.md,
+report.json and report.html.
 
 example:
-  qcdos run examples/paper_general_strong_dos.toml --out strong/
+  qcdos run examples/paper_general_strong_dos.toml --out strong/ --format pdf
 """
 
 _DESIGN_EPILOG = """\

@@ -228,7 +228,7 @@ def _qhat_panel(ax, trace, q, R, sigma, colors, regime, ylabel):
     if float(2.0 * sigma).is_integer():  # Q̂ takes integer values only: integer ticks
         from matplotlib.ticker import MaxNLocator
 
-        ax.yaxis.set_major_locator(MaxNLocator(nbins=6, integer=True))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=6, steps=[1, 2, 5, 10], integer=True))
     ax.set_ylabel(ylabel)
     handles.append(Line2D([], [], ls=":", color="k", lw=0.9, label=r"$\pm 2\sigma R$"))
     if regime == "bands":

@@ -160,3 +160,13 @@ def test_rows_are_computed_from_the_example():
     assert rows["δ diverges when the DoS level is raised"]["verdict"] == "not computed"  # no sweep given
     with pytest.raises(ConfigError, match="key"):
         paper.compare("third", changed, trace, rep)
+
+
+def test_run_writes_the_chosen_format_and_html(tmp_path):
+    toml = Path(__file__).resolve().parents[2] / "examples" / "paper_general_strong_dos.toml"
+    assert cli.main(["run", str(toml), "--out", str(tmp_path), "--format", "svg"]) == 0
+    assert (tmp_path / "paper_general_strong_dos.svg").read_bytes().startswith(b"<?xml")
+    html = (tmp_path / "report.html").read_text()
+    assert "data:image/svg+xml;base64," in html and "Paper vs computed" not in html  # not a paper example
+    rep = json.loads((tmp_path / "report.json").read_text())["paper_general_strong_dos"]
+    assert "paper_comparison" not in rep and rep["explanation"].startswith("The DoS jammed ")

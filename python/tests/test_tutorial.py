@@ -63,3 +63,16 @@ def test_study_claims(tutorial):
     assert mild["consensus"].mean() > strong["consensus"].mean()
     # "a smaller quantizer range would cost ... more saturation"
     assert (ns["summary_small"]["overflow_count"] > 0).sum() > (ns["summary_full"]["overflow_count"] > 0).sum()
+
+
+def test_plotting_page_example_runs(tmp_path, monkeypatch):
+    """docs/plotting.md's example writes the figure it says it writes."""
+    pytest.importorskip("matplotlib")
+    page = TUTORIAL.with_name("plotting.md")
+    blocks = re.findall(r"```python\n(.*?)```", page.read_text(), re.S)
+    assert blocks
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for i, block in enumerate(blocks):
+        exec(compile(block, f"{page.name}[block {i}]", "exec"), namespace)  # noqa: S102 - our docs
+    assert (tmp_path / "general.png").stat().st_size > 20_000
