@@ -263,9 +263,11 @@ def _general(example, trace, report, sweep):
                     des["lemma3_bound"],
                     f"the printed γ0, C_A, C_J give {printed_formula:.4f} too; 0.3257 is (DoS bound)'s "
                     "−ln γ1/(ln γ2 − ln γ1), printed a paragraph later"),
-        _claim_row("(bound Lemma 3) holds", "Δ/τ_D < −ln γ0 / ln(C_A C_J)", "(bound Lemma 3)", "yes",
-                   bool(des["conditions"].get("Delta/tau_D < lemma3_bound")),
-                   _show(bool(des["conditions"].get("Delta/tau_D < lemma3_bound"))),
+        _claim_row("(bound Lemma 3) holds", "Δ/τ_D < −ln γ0 / ln(C_A C_J)", "(bound Lemma 3)",
+                   "yes (0.15 < 0.3257)",
+                   dos["delta_over_tau_D"] < des["lemma3_bound"],
+                   f"{_show(dos['delta_over_tau_D'], '0.15')} < {_show(des['lemma3_bound'], '0.3257')}: "
+                   f"{_show(dos['delta_over_tau_D'] < des['lemma3_bound'])}",
                    "the generated DoS violates the frequency bound", THEORY),
         _number_row("quantizer range Theorem 1 asks for", "(2R+1)σ ≥", "(Theorem quantizer)", "301920",
                     des["quantizer_rhs"],
@@ -274,7 +276,7 @@ def _general(example, trace, report, sweep):
         _number_row("DoS bound for consensus", "−ln γ1 / (ln γ2 − ln γ1)", "(DoS bound)", "0.3257",
                     des["theorem1_bound"]),
         _claim_row("the DoS level exceeds (DoS bound)", "Δ/τ_D + 1/T > bound", "Sec. IV", "yes (0.34 > 0.3257)",
-                   not des["conditions"].get("DoS consensus bound"),
+                   dos["level"] > des["theorem1_bound"],
                    f"{_show(dos['level'], '0.34')} vs {_show(des['theorem1_bound'], '0.3257')}",
                    "the generated DoS level is below the bound", THEORY),
         _claim_row("consensus is still achieved (Fig. 1)", "δ_i(k) → 0", "Fig. 1", "yes", out["consensus"],

@@ -319,7 +319,7 @@ def _comparison_markdown(key, rep) -> list[str]:
     lines = [f"### {rep['name']} ({_comparison_counts(rows)})", "",
              "| quantity | symbol | equation | paper | qcdos | verdict | reason |", "|---|---|---|---|---|---|---|"]
     for r in rows:
-        reason = r["reason"] + (f" ([details]({r['docs']}))" if r["docs"] else "")
+        reason = r["reason"] + (f" (see [{r['docs']}]({r['docs']}))" if r["docs"] else "")
         lines.append("| " + " | ".join(_md_cell(c) for c in (r["quantity"], r["symbol"], r["equation"], r["paper"],
                                                               r["shown"], f"**{r['verdict']}**", reason)) + " |")
     return lines + [""]
@@ -350,8 +350,8 @@ def to_markdown(reports: dict, figures: dict | None = None, title="qcdos report"
                   "Every number the paper's Section IV prints, beside what qcdos computes. A number with d "
                   "decimals is a *match* when the computed value rounds to it, *rounding* when it is within one "
                   "unit of the last printed place, *differs* otherwise; printed inputs match when the example "
-                  "uses exactly them, printed claims when the run shows them. Links go to the docs section "
-                  "with the details.", ""]
+                  "uses exactly them, printed claims when the run shows them. The docs sections named (paths "
+                  "in the qcdos repository) give the details.", ""]
         for key, rep in compared.items():
             lines += _comparison_markdown(key, rep)
     for key, rep in reports.items():
@@ -446,7 +446,7 @@ def to_html(reports: dict, figures: dict | None = None, title="qcdos report", di
                       "<th>verdict</th><th>reason</th></tr>"]
             for r in rows:
                 cls = r["verdict"].replace(" ", "-")
-                link = f' (<a href="{e(r["docs"])}">details</a>)' if r["docs"] else ""
+                link = f' (see <a href="{e(r["docs"])}">{e(r["docs"])}</a>)' if r["docs"] else ""
                 parts.append("<tr>" + "".join(f"<td>{e(str(c))}</td>" for c in (
                     r["quantity"], r["symbol"], r["equation"], r["paper"], r["shown"]))
                     + f'<td class="{cls}">{e(r["verdict"])}</td><td>{e(r["reason"])}{link}</td></tr>')

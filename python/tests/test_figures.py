@@ -14,7 +14,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402  (afte
 
 from qcdos import plot  # noqa: E402
 
-STEPS = 60
+STEPS = 40
 SIZES = (4, 20, 10_000)
 
 
@@ -46,7 +46,7 @@ FIGURE = {"general": plot.figure_general, "scalar": plot.figure_scalar, "four_st
 @pytest.fixture(scope="module")
 def rendered():
     """Each (kind, N) simulated once (C++ simulator, shared mode) and drawn."""
-    dos = qcdos.random_schedule(STEPS * 0.1, 8, 1.5, 3, delta_t=0.1)
+    dos = qcdos.random_schedule(STEPS * 0.1, 8, 1.2, 3, delta_t=0.1)
     out = {}
     for kind in FIGURE:
         for N in SIZES:

@@ -103,26 +103,20 @@ def test_report_md_and_html(reproduced):
         r["verdict"] == "differs" for k in PRINTED for r in rep[k]["paper_comparison"])
 
 
-@pytest.mark.parametrize("fmt, magic", [("svg", b"<?xml"), ("pdf", b"%PDF")])
-def test_reproduce_writes_the_chosen_format(tmp_path, fmt, magic):
-    assert cli.main(["reproduce", "scalar", "--out", str(tmp_path), "--format", fmt, "--dpi", "60"]) == 0
-    assert (tmp_path / f"paper_scalar.{fmt}").read_bytes().startswith(magic)
+def test_reproduce_writes_the_chosen_format(tmp_path):
+    assert cli.main(["reproduce", "scalar", "--out", str(tmp_path), "--format", "svg"]) == 0
+    assert (tmp_path / "paper_scalar.svg").read_bytes().startswith(b"<?xml")
     assert not (tmp_path / "paper_scalar.png").exists()
-    html = (tmp_path / "report.html").read_text()
-    assert ("data:image/svg+xml;base64," in html) if fmt == "svg" else ('type="application/pdf"' in html)
-    assert f"paper_scalar.{fmt}" in (tmp_path / "report.md").read_text()
+    assert "data:image/svg+xml;base64," in (tmp_path / "report.html").read_text()
+    assert "paper_scalar.svg" in (tmp_path / "report.md").read_text()
 
 
-def test_png_dpi_is_honoured(tmp_path):
-    assert cli.main(["reproduce", "scalar", "--out", str(tmp_path / "a"), "--dpi", "50"]) == 0
-    assert cli.main(["reproduce", "scalar", "--out", str(tmp_path / "b"), "--dpi", "100"]) == 0
+def test_png_dpi_is_honoured(reproduced):
     import struct
 
-    def width(p):
-        return struct.unpack(">I", p.read_bytes()[16:20])[0]
-
-    w50, w100 = width(tmp_path / "a" / "paper_scalar.png"), width(tmp_path / "b" / "paper_scalar.png")
-    assert w100 == pytest.approx(2 * w50, abs=2)
+    out, _ = reproduced  # written with --dpi 72; the figures are 7.5 in wide
+    width = struct.unpack(">I", (out / "paper_scalar.png").read_bytes()[16:20])[0]
+    assert width == pytest.approx(7.5 * 72, abs=2)
 
 
 @pytest.mark.parametrize("dpi", ["0", "-5", "lots", "1e9"])
@@ -164,9 +158,10 @@ def test_rows_are_computed_from_the_example():
 
 def test_run_writes_the_chosen_format_and_html(tmp_path):
     toml = Path(__file__).resolve().parents[2] / "examples" / "paper_general_strong_dos.toml"
-    assert cli.main(["run", str(toml), "--out", str(tmp_path), "--format", "svg"]) == 0
-    assert (tmp_path / "paper_general_strong_dos.svg").read_bytes().startswith(b"<?xml")
+    assert cli.main(["run", str(toml), "--out", str(tmp_path), "--format", "pdf"]) == 0
+    assert (tmp_path / "paper_general_strong_dos.pdf").read_bytes().startswith(b"%PDF")
     html = (tmp_path / "report.html").read_text()
-    assert "data:image/svg+xml;base64," in html and "Paper vs computed" not in html  # not a paper example
+    # a PDF cannot be inlined: the page links it; no paper table for a scenario that is not the paper's
+    assert 'type="application/pdf"' in html and "Paper vs computed" not in html
     rep = json.loads((tmp_path / "report.json").read_text())["paper_general_strong_dos"]
     assert "paper_comparison" not in rep and rep["explanation"].startswith("The DoS jammed ")
