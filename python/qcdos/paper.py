@@ -272,7 +272,8 @@ def _general(example, trace, report, sweep):
         _number_row("quantizer range Theorem 1 asks for", "(2R+1)σ ≥", "(Theorem quantizer)", "301920",
                     des["quantizer_rhs"],
                     f"depends on C_x0, θ0, σ, η, which the paper does not print; with the example's "
-                    f"C_x0 = {example.C_x0:g}, θ0 = {sc.theta0:g}, σ = {sc.sigma:g}, η = {des['eta']:.4g}"),
+                    f"C_x0 = {example.C_x0:g}, θ0 = {sc.theta0:g}, σ = {sc.sigma:g}, η = {des['eta']:.4g} it asks "
+                    f"for R ≥ {des['R_required']} ({des['bits_required']} bits), against the R = {sc.R} used"),
         _number_row("DoS bound for consensus", "−ln γ1 / (ln γ2 − ln γ1)", "(DoS bound)", "0.3257",
                     des["theorem1_bound"]),
         _claim_row("the DoS level exceeds (DoS bound)", "Δ/τ_D + 1/T > bound", "Sec. IV", "yes (0.34 > 0.3257)",
