@@ -168,6 +168,14 @@ def _bands(ax, t, values, color, log=False, label_prefix=""):
     ax.plot(t, med, color=color, lw=1.0, label=f"{label_prefix}median")
 
 
+def _draw_order(N, regime):
+    """Agents in index order for a legend; for a colorbar a scrambled (golden-ratio) order, so
+    that no end of the colormap lies on top everywhere just because its agents come last."""
+    if regime == "legend":
+        return range(N)
+    return np.argsort((np.arange(N) * 0.6180339887498949) % 1.0, kind="stable")
+
+
 def _agent_lines(ax, t, values, colors, regime, log=False):
     """One line per agent (legend/colorbar regimes) or bands (many agents)."""
     N = values.shape[1]
@@ -175,7 +183,7 @@ def _agent_lines(ax, t, values, colors, regime, log=False):
         _bands(ax, t, values, "C0", log=log)
         return
     lw = 1.1 if regime == "legend" else 0.6
-    for i in range(N):
+    for i in _draw_order(N, regime):
         y = values[:, i]
         if log:
             y = np.where(y > 0, y, np.nan)
@@ -214,7 +222,7 @@ def _qhat_panel(ax, trace, q, R, sigma, colors, regime, ylabel):
         # may touch, but each agent keeps its own horizontal place.
         room_pt = 6.0 * 72.0 * width / max(N, 1) / max(t[-1] + trace.delta_t, trace.delta_t)
         ms = float(np.clip(room_pt * 3.0, 1.8, 4.0))
-        for i in range(N):
+        for i in _draw_order(N, regime):
             marker = _MARKERS[i % len(_MARKERS)] if regime == "legend" else "o"
             ti = t + offsets[i]
             ax.plot(ti[~jam], q[~jam, i], ls="none", marker=marker, ms=ms, mew=0, color=colors[i])
