@@ -474,6 +474,14 @@ _HUMAN_NAMES = {"paper_general": "General example of the paper (Sec. IV)",
                 "paper_scalar": "Scalar example of the paper (Sec. IV)"}
 
 
+def _short_description(example, limit: int = 70) -> str:
+    """The head of the example's description (before its first ': ' or ', '), if short enough."""
+    text = " ".join(str(getattr(example, "description", "") or "").split())
+    for sep in (": ", ", "):
+        text = text.split(sep, 1)[0]
+    return text if 0 < len(text) <= limit else ""
+
+
 def figure_title(example, rep) -> str:
     """A human title for a run's figure: what was run, the DoS and the outcome.
 
@@ -490,7 +498,8 @@ def figure_title(example, rep) -> str:
         One sentence; the figure functions wrap it to the figure's width.
     """
     o, d = rep["outcome"], rep["dos"]
-    name = _HUMAN_NAMES.get(example.name, example.name.replace("_", " ").strip().capitalize())
+    name = _HUMAN_NAMES.get(example.name) or _short_description(example) or \
+        example.name.replace("_", " ").strip().capitalize()
     sc = example.scenario
     dos = (f"DoS: {d['n']} bursts, {_g3(d['jammed_time'])} s of {_g3(rep['choices']['horizon'])} s "
            f"(level {_g3(d['level'])}, {d['jammed_instants']} of {d['steps']} instants jammed)")

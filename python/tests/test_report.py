@@ -165,3 +165,17 @@ def test_run_writes_the_chosen_format_and_html(tmp_path):
     assert 'type="application/pdf"' in html and "Paper vs computed" not in html
     rep = json.loads((tmp_path / "report.json").read_text())["paper_general_strong_dos"]
     assert "paper_comparison" not in rep and rep["explanation"].startswith("The DoS jammed ")
+
+
+def test_figure_titles_are_sentences_for_people():
+    from qcdos.config import load_config
+    from qcdos.report import figure_title, run_example
+
+    ex = examples.paper_scalar()
+    _, rep, _ = run_example(ex)
+    title = figure_title(ex, rep)
+    assert title.startswith("Scalar example of the paper (Sec. IV): 4 agents, 1 state each; DoS: 28 bursts")
+    assert "consensus fails" in title and "_" not in title
+    toml = load_config(Path(__file__).resolve().parents[2] / "examples" / "paper_general_strong_dos.toml")
+    _, rep, _ = run_example(toml)
+    assert figure_title(toml, rep).startswith("The general example under stronger DoS: 4 agents")
