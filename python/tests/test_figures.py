@@ -184,6 +184,9 @@ def test_labels_use_the_paper_style(rendered):
     tick = fig.axes[0].get_yticklabels()[0]
     assert tick.get_fontfamily() == ["serif"]
     assert tick.get_fontproperties().get_math_fontfamily() == "cm"
+    # the style is the figure's own: the global settings are as matplotlib's defaults left them
+    assert matplotlib.rcParams["mathtext.fontset"] == matplotlib.rcParamsDefault["mathtext.fontset"]
+    assert matplotlib.rcParams["font.family"] == matplotlib.rcParamsDefault["font.family"]
 
 
 def test_bad_arguments_raise_config_errors():
