@@ -34,14 +34,15 @@ from .trace import Trace
 __version__ = "0.1.0"
 
 # Submodules not imported above (they pull in tomllib, argparse or, for plot,
-# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli`` and
-# ``qcdos.report`` still work after a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "plot", "report", "dos_families", "study")
+# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli``,
+# ``qcdos.paper``, ``qcdos.report``, ``qcdos.dos_families`` and ``qcdos.study``
+# still work after a plain ``import qcdos``.
+_LAZY_SUBMODULES = ("cli", "config", "paper", "plot", "report", "dos_families", "study")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, dos_families, plot, report, study
+    from . import cli, config, dos_families, paper, plot, report, study
 
 
 def __getattr__(name: str) -> ModuleType:
