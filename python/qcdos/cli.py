@@ -1,7 +1,14 @@
 """The ``qcdos`` command line: reproduce the paper, run or design a TOML scenario.
 
-Exit codes: 0 success, 1 a configuration error (the message names the file,
-the key and what was expected), 2 matplotlib missing (``pip install "qcdos[plot]"``).
+Exit codes: 0 success, 1 an error (a configuration error names the file, the
+key and what was expected; an unreadable file or an unusable output directory
+names the path), 2 matplotlib missing (``pip install "qcdos[plot]"``). Errors
+are one ``qcdos: error: ...`` line on stderr, never a traceback.
+
+Output files are confined to ``--out``: the scenario's ``name`` must be a
+plain file name (the loader refuses ``/``, ``\\``, ``..``, control
+characters), and ``--out`` is created and checked to be a writable directory
+before anything is simulated.
 """
 
 from __future__ import annotations
@@ -61,6 +68,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Dynamic quantized consensus of multi-agent systems under DoS: reproduce the paper's "
                     "Section IV, simulate a TOML scenario, or print its design report.",
         epilog=_MAIN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -85,6 +93,49 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("config", type=Path, help="scenario file (TOML)")
     d.add_argument("--json", action="store_true", help="print JSON instead of the table")
     return p
+
+
+def package_version() -> str:
+    """The installed distribution's version (``importlib.metadata``), else ``qcdos.__version__``."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("qcdos")
+    except metadata.PackageNotFoundError:  # run from a source tree (PYTHONPATH=python)
+        from . import __version__
+
+        return __version__
+
+
+class OutputError(QcdosError):
+    """The output directory cannot be used (exists as a file, not writable...)."""
+
+
+def _prepare_out(out: Path) -> Path:
+    """Create ``out`` and check that files can be written in it, before any work is done.
+
+    A write probe (not ``os.access``) decides, so that read-only file systems and
+    ACLs are caught as they would be at the end of a long run.
+    """
+    import tempfile
+
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"--out {out}: exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        raise OutputError(f"--out {out}: not a writable directory ({getattr(exc, 'strerror', None) or exc})") from None
+    return out
+
+
+def _inside(out: Path, filename: str) -> Path:
+    """``out / filename``, refusing anything that would resolve outside ``out``."""
+    path = out / filename
+    if Path(filename).name != filename or not path.resolve().is_relative_to(out.resolve()):
+        raise OutputError(f"output file {filename!r} would be written outside --out {out}")
+    return path
 
 
 def _progress(items, desc):
@@ -112,8 +163,7 @@ def _cmd_reproduce(args) -> int:
               "scalar": (examples.paper_scalar, plot.figure_scalar)}
     keys = ["general", "scalar"] if args.which == "all" else [args.which]
     plot._figure_class()  # fail early (exit 2) when matplotlib is missing
-    out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    out = _prepare_out(args.out)
     reports, figures = {}, {}
     for key in _progress(keys, "examples"):
         make, fig_fn = makers[key]
@@ -149,8 +199,8 @@ def _cmd_run(args) -> int:
         from . import plot
 
         plot._figure_class()
-    out = args.out or Path(ex.name)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _prepare_out(args.out or Path(ex.name))
+    npz_path, png_path = _inside(out, f"{ex.name}.npz"), _inside(out, f"{ex.name}.png")
     stages = ["simulate", "trace"] + ([] if args.no_figure else ["figure"]) + ["report"]
     figures = []
     trace = rep = None
@@ -158,11 +208,11 @@ def _cmd_run(args) -> int:
         if stage == "simulate":
             trace, rep, _ = run_example(ex)
         elif stage == "trace":
-            trace.to_npz(out / f"{ex.name}.npz")
+            trace.to_npz(npz_path)
         elif stage == "figure":
             from . import plot
 
-            _save(plot.figure_run(trace, ex.scenario, ex.dos, title=_title(ex, rep)), out / f"{ex.name}.png")
+            _save(plot.figure_run(trace, ex.scenario, ex.dos, title=_title(ex, rep)), png_path)
             figures.append(f"{ex.name}.png")
         else:
             _write_reports(out, {ex.name: rep}, {ex.name: figures}, f"qcdos run: {args.config}")
@@ -202,6 +252,15 @@ def main(argv=None) -> int:
         # `qcdos design x.toml | head`: the reader left; exit quietly like other Unix tools.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # writing an output file failed (disk full, removed directory...)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"qcdos: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        # The sizes are estimated and refused before allocating (qcdos.limits);
+        # this is the last resort when the machine has less free memory than the limit.
+        print("qcdos: error: out of memory (lower the size of the run, or QCDOS_MAX_MEMORY)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

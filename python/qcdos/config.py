@@ -60,9 +60,10 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from .dos import DosSchedule, periodic, random_schedule
+from .dos import _MASK_BYTES_PER_INSTANT, DosSchedule, periodic, random_schedule
 from .errors import ConfigError
 from .examples import Example
+from .limits import check_memory
 from .scenario import Scenario
 
 try:  # Python >= 3.11
@@ -292,6 +293,29 @@ def _dos(ctx: _Ctx, d: dict, horizon: float, steps: int, dt: float) -> tuple[Dos
         raise ctx.err(key, str(exc).split(": ", 1)[-1]) from exc
 
 
+#: Longest ``name`` in UTF-8 bytes: ``<name>.npz`` must fit a file name (255 bytes).
+MAX_NAME_BYTES = 200
+
+
+def _check_name(ctx: _Ctx, name: str) -> None:
+    """``name`` becomes file and directory names (``<out>/<name>.npz``, ``./<name>``):
+    it must be one plain path component, so that no file lands outside ``--out``."""
+    why = None
+    if name in (".", ".."):
+        why = "is a relative directory"
+    elif any(c in name for c in "/\\"):
+        why = "contains a path separator"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+        why = "contains a control character (NUL, newline...)"
+    elif name != name.strip():
+        why = "has leading or trailing white space"
+    elif len(name.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
+        why = f"is longer than {MAX_NAME_BYTES} bytes"
+    if why:
+        raise ctx.err("name", f"{name!r} {why}; it names the output files, so it must be a plain file name "
+                              "(no '/', '\\', '..', control characters)")
+
+
 def parse_config(data: dict, source: str = "<config>") -> Example:
     """Build an :class:`~qcdos.examples.Example` from an already-parsed TOML dict."""
     ctx = _Ctx(source)
@@ -301,6 +325,7 @@ def parse_config(data: dict, source: str = "<config>") -> Example:
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise ctx.err("name", f"expected a non-empty string, got {name!r}")
+    _check_name(ctx, name)
     desc = data.get("description", "")
     if not isinstance(desc, str):
         raise ctx.err("description", f"expected a string, got {desc!r}")
@@ -357,6 +382,16 @@ def parse_config(data: dict, source: str = "<config>") -> Example:
         if abs(steps * dt - horizon) > 1e-9 * max(horizon, dt):
             raise ctx.err("simulation.horizon", f"expected a multiple of system.delta_t = {dt:g} s, got {horizon:g} "
                                                 f"(nearest: {steps * dt:g}; or give simulation.steps)")
+    sim_key = "simulation.steps" if "steps" in sim else "simulation.horizon"
+    # Both `qcdos run` and `qcdos design` turn the DoS into a mask of steps+1
+    # instants; the firmware's instant counter is 32-bit. Refused here, with the
+    # key of the file, before any generator or mask allocates.
+    if steps >= 2**32 - 1:
+        raise ctx.err(sim_key, f"{steps} instants: must be < 2^32 - 1 (the packet's instant counter is 32-bit)")
+    try:
+        check_memory(_MASK_BYTES_PER_INSTANT * (steps + 1), sim_key, f"the DoS mask of {steps} instants")
+    except ConfigError as exc:
+        raise ctx.err(sim_key, str(exc).split(": ", 1)[-1]) from None
     dos, spec = _dos(ctx, dos_t, horizon, steps, dt)
     return Example(name, sc, dos, steps, horizon, C_x0, desc, spec)
 
@@ -369,12 +404,26 @@ def load_config(path) -> Example:
     ConfigError
         With ``source`` = ``path``, naming the key and what was expected.
     """
-    source = os.fspath(path)
+    try:
+        source = os.fspath(path)
+    except TypeError:
+        raise ConfigError("file", f"expected a path, got {type(path).__name__}") from None
     try:
         with open(source, "rb") as fh:
             data = _toml.load(fh)
     except FileNotFoundError:
         raise ConfigError("file", "not found", source=source) from None
+    except IsADirectoryError:
+        raise ConfigError("file", "is a directory, expected a TOML file", source=source) from None
+    except OSError as exc:  # permission denied, I/O error, a path component that is a file...
+        raise ConfigError("file", f"cannot be read: {exc.strerror or exc}", source=source) from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError("toml", f"not UTF-8 text (byte {exc.start}: {exc.reason})", source=source) from None
     except _toml.TOMLDecodeError as exc:
         raise ConfigError("toml", f"not valid TOML: {exc}", source=source) from None
+    except ValueError as exc:  # an embedded NUL byte in the path
+        raise ConfigError("file", f"not a usable path: {exc}", source=source) from None
+    except RecursionError:
+        raise ConfigError("toml", "nested too deeply to parse", source=source) from None
     return parse_config(data, source)
+

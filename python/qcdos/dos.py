@@ -45,6 +45,7 @@ from typing import Iterable, Mapping
 import numpy as np
 
 from .errors import ConfigError
+from .limits import check_memory
 
 __all__ = [
     "DosSchedule",
@@ -58,6 +59,15 @@ __all__ = [
 GRID_TOL = 1e-9
 #: Relative tolerance for deciding that two intervals touch (back-to-back).
 TOUCH_RTOL = 1e-12
+
+# Memory estimates checked against qcdos.limits before allocating (measured
+# peaks with tracemalloc, rounded up): a schedule keeps starts and lengths and
+# builds a few same-sized temporaries (sorting, validity masks); jammed() builds
+# the bool mask plus an int64 difference array and its cumulative sum; the
+# random generator also holds its Dirichlet draws.
+_BYTES_PER_INTERVAL = 80
+_GENERATOR_BYTES_PER_INTERVAL = 120
+_MASK_BYTES_PER_INSTANT = 24
 
 
 # --------------------------------------------------------------------------- helpers
@@ -230,11 +240,12 @@ class DosSchedule:
             arr = arr.reshape(0, 2)
         if arr.ndim != 2 or arr.shape[1] != 2:
             raise ConfigError("intervals", f"expected shape (Q, 2) of (start, length) pairs, got {arr.shape}")
-        for q, (s, l) in enumerate(arr):
-            if not (math.isfinite(s) and s >= 0.0):
-                raise ConfigError("intervals", f"interval {q}: start must be finite and >= 0, got {float(s)!r}")
-            if not (math.isfinite(l) and l >= 0.0):
-                raise ConfigError("intervals", f"interval {q}: length must be finite and >= 0, got {float(l)!r}")
+        # Vectorised (a generated schedule has millions of rows); the first bad pair is named.
+        bad = ~(np.isfinite(arr) & (arr >= 0.0))
+        if bad.any():
+            q, col = divmod(int(np.flatnonzero(bad)[0]), 2)
+            raise ConfigError("intervals", f"interval {q}: {('start', 'length')[col]} must be finite and >= 0, "
+                                           f"got {float(arr[q, col])!r}")
         # Sort by (start, length): a stable, documented order; overlaps are checked after.
         order = np.lexsort((arr[:, 1], arr[:, 0]))
         arr = arr[order]
@@ -421,7 +432,7 @@ class DosSchedule:
         stop = np.maximum(stop, first)
         return first, stop
 
-    def jammed(self, steps: int, delta_t: float) -> np.ndarray:
+    def jammed(self, steps: int, delta_t: float, *, max_memory=None) -> np.ndarray:
         """Boolean array ``j`` of length ``steps + 1``: ``j[k]`` iff ``k * Delta`` is in some ``H_q``.
 
         Parameters
@@ -430,14 +441,26 @@ class DosSchedule:
             Last instant (>= 0).
         delta_t : float
             Sampling period Delta > 0.
+        max_memory : int, float or None, keyword-only
+            Bytes the mask and its scratch arrays may take (about
+            ``24 * (steps + 1) + 40 * Q``); None: ``QCDOS_MAX_MEMORY`` or the
+            default of 4 GiB (:mod:`qcdos.limits`).
 
         Returns
         -------
         numpy.ndarray of bool
             ``j[0]`` is always False (no attempt at instant 0).
+
+        Raises
+        ------
+        ConfigError
+            ``"steps"`` for a negative or non-integer count or a mask above the
+            memory limit, ``"delta_t"`` for a bad period.
         """
         steps = _int("steps", steps)
         dt = _delta(delta_t)
+        check_memory(_MASK_BYTES_PER_INSTANT * (steps + 1) + _BYTES_PER_INTERVAL * len(self), "steps",
+                     f"the DoS mask of {steps} instants", max_memory)
         out = np.zeros(steps + 1, dtype=bool)
         if len(self) == 0 or steps == 0:
             return out
@@ -586,7 +609,8 @@ class DosSchedule:
 # --------------------------------------------------------------------------- generators
 
 
-def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.0) -> DosSchedule:
+def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.0, *,
+             max_memory=None) -> DosSchedule:
     """Periodic DoS: intervals ``[phase + j*period, phase + j*period + duty_cycle*period)``.
 
     Parameters
@@ -601,6 +625,15 @@ def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.
         its full length (measurements clip it).
     phase : float
         First start, >= 0.
+    max_memory : int, float or None, keyword-only
+        Bytes the schedule may take (about 80 per period); None:
+        ``QCDOS_MAX_MEMORY`` or the default of 4 GiB (:mod:`qcdos.limits`).
+
+    Raises
+    ------
+    ConfigError
+        Naming the bad argument; ``"period"`` also when ``horizon / period``
+        periods would exceed the memory limit.
     """
     p = _real("period", period, minimum=0.0, strict=True)
     d = _real("duty_cycle", duty_cycle, minimum=0.0)
@@ -609,6 +642,8 @@ def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.
     h = _real("horizon", horizon, minimum=0.0, strict=True)
     ph = _real("phase", phase, minimum=0.0)
     count = max(0, math.ceil((h - ph) / p))
+    check_memory(_BYTES_PER_INTERVAL * count, "period",
+                 f"{count} periods of {p!r} s in a horizon of {h!r} s", max_memory)
     starts = ph + p * np.arange(count, dtype=np.float64)
     starts = starts[starts < h]
     return DosSchedule(np.column_stack((starts, np.full(starts.size, d * p))), horizon=h)
@@ -617,7 +652,7 @@ def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.
 def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
                     delta_t: float | None = None, *, placement: str = "continuous",
                     quantize_lengths: bool = False, min_length: float = 0.0,
-                    min_gap: float = 0.0, concentration: float = 1.0) -> DosSchedule:
+                    min_gap: float = 0.0, concentration: float = 1.0, max_memory=None) -> DosSchedule:
     """Random DoS with variable period and duty cycle hitting exact targets (paper Section IV).
 
     The result has ``n(0, horizon) == n_intervals`` and ``|Xi(0, horizon)| ==
@@ -669,15 +704,20 @@ def random_schedule(horizon: float, n_intervals: int, jammed_time: float, rng,
     concentration : float
         Dirichlet parameter (> 0): large values give near-equal lengths/gaps,
         small values very uneven ones.
+    max_memory : int, float or None, keyword-only
+        Bytes the generator may take (about 120 per burst); None:
+        ``QCDOS_MAX_MEMORY`` or the default of 4 GiB (:mod:`qcdos.limits`).
 
     Raises
     ------
     ConfigError
         On invalid arguments or infeasible targets (too much DoS time or too
-        many bursts to fit with the requested gaps).
+        many bursts to fit with the requested gaps); ``"n_intervals"`` also
+        when the bursts would exceed the memory limit.
     """
     h = _real("horizon", horizon, minimum=0.0, strict=True)
     q = _int("n_intervals", n_intervals)
+    check_memory(_GENERATOR_BYTES_PER_INTERVAL * q, "n_intervals", f"{q} random bursts", max_memory)
     J = _real("jammed_time", jammed_time, minimum=0.0)
     gen = _rng(rng)
     dt = None if delta_t is None else _delta(delta_t)

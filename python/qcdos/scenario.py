@@ -22,10 +22,15 @@ __all__ = ["Scenario", "theta_upper_clamp"]
 
 
 def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
-    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns."""
+    """Float64 2-D copy of ``value``; scalars become 1x1, 1-D arrays columns.
+
+    Only real numbers are taken: bools, complex numbers (whose imaginary part a
+    cast would drop), strings and None are refused rather than converted.
+    """
+    _check_real_entries(name, value)
     try:
         arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
@@ -40,6 +45,20 @@ def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarra
     if not np.all(np.isfinite(arr)):
         raise ConfigError(name, "contains NaN or Inf")
     return arr
+
+
+def _check_real_entries(name: str, value) -> None:
+    """ConfigError unless ``value`` holds integers or floats only (no bool, complex, text, None)."""
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ConfigError(name, f"expected a real matrix, got {value!r}")
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged rows, ints beyond any dtype
+        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
+    if kind not in "iuf":
+        what = {"b": "booleans", "c": "complex numbers", "O": "objects (None, mixed or huge integers?)",
+                "U": "strings", "S": "bytes"}.get(kind, f"dtype kind {kind!r}")
+        raise ConfigError(name, f"expected a real matrix, got {what}")
 
 
 def _positive_real(name: str, value) -> float:
@@ -132,10 +151,17 @@ class Scenario:
         if A.shape[0] != A.shape[1]:
             raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
         n = A.shape[0]
+        # Empty sizes would reach every consumer as a different error (or none): refused once here.
+        if n < 1:
+            raise ConfigError("A", "expected a state size n >= 1, got an empty matrix")
         B = _matrix("B", self.B, (n, None))
         w = B.shape[1]
+        if w < 1:
+            raise ConfigError("B", f"expected an input size w >= 1, got shape {B.shape}")
         C = _matrix("C", self.C, (None, n))
         v = C.shape[0]
+        if v < 1:
+            raise ConfigError("C", f"expected an output size v >= 1, got shape {C.shape}")
         K = _matrix("K", self.K, (w, n))
         if self.F is None:
             if v != n or not np.array_equal(C, np.eye(n)):
@@ -147,6 +173,8 @@ class Scenario:
 
         lap = self.laplacian
         if sp.issparse(lap):
+            if lap.dtype.kind not in "iuf":
+                raise ConfigError("laplacian", f"expected real weights, got a sparse matrix of dtype {lap.dtype}")
             lap = sp.csr_matrix(lap, dtype=np.float64)
             if lap.shape[0] != lap.shape[1]:
                 raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
@@ -181,6 +209,7 @@ class Scenario:
             raise ConfigError("laplacian", f"the graph must be connected, it has {ncomp} components")
         set_("laplacian", lap)
 
+        _check_real_entries("x0", self.x0)
         x0 = np.array(self.x0, dtype=np.float64)
         if n == 1 and x0.ndim == 1:
             x0 = x0.reshape(-1, 1)

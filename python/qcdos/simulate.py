@@ -26,6 +26,7 @@ import os
 import numpy as np
 
 from .errors import ConfigError
+from .limits import check_memory, trace_bytes
 from .scenario import Scenario
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolution_lost
 
@@ -76,7 +77,7 @@ def _choice(field: str, value, allowed) -> str:
 
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
              link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
-             storage: str = "auto", threads: int | None = None, record="all") -> Trace:
+             storage: str = "auto", threads: int | None = None, record="all", max_memory=None) -> Trace:
     """Simulate a network of agents running the paper's scheme.
 
     Parameters
@@ -128,6 +129,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         ``record=("x",)`` keeps the plant states only (a full trace of N = 10^4
         agents, n = 2 and 10^3 instants is 730 MB, the states alone 160 MB).
         Both backends; the recorded arrays are the same bits either way.
+    max_memory : int, float or None, keyword-only
+        Bytes the trace may take (:func:`qcdos.limits.trace_bytes`); None: the
+        environment variable ``QCDOS_MAX_MEMORY`` or the default of 4 GiB
+        (:mod:`qcdos.limits`). Larger runs are refused before anything is
+        allocated.
 
     Returns
     -------
@@ -156,7 +162,8 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     ConfigError
         Naming the offending argument: ``scenario``, ``dos``, ``steps``,
         ``backend``, ``mode``, ``link_loss``, ``seed``, ``dtype``, ``wire``,
-        ``storage``, ``record``.
+        ``storage``, ``record``; ``steps`` also when the trace would exceed
+        the memory limit (the message gives the estimate and the limit).
 
     Notes
     -----
@@ -181,6 +188,10 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     scenario.check_precision(dt_)
     threads = _threads(threads)
     record = record_fields(record)
+    # Before the DoS mask and the trace are allocated: a typo in steps or N must
+    # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
+    check_memory(trace_bytes(scenario.N, scenario.n, scenario.w, steps, dt_.itemsize, record), "steps",
+                 f"the trace of {scenario.N} agents over {steps} instants", max_memory)
     mask, intervals = _dos(dos, steps, scenario.delta_t)
 
     if backend == "reference":
