@@ -174,7 +174,7 @@ class Scenario:
         lap = self.laplacian
         if sp.issparse(lap):
             if lap.dtype.kind not in "iuf":
-                raise ConfigError("laplacian", f"expected real weights, got a sparse matrix of dtype {lap.dtype}")
+                raise ConfigError("laplacian", f"expected a real matrix, got a sparse matrix of dtype {lap.dtype}")
             lap = sp.csr_matrix(lap, dtype=np.float64)
             if lap.shape[0] != lap.shape[1]:
                 raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
