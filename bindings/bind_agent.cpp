@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "common.hpp"
+#include "strict_args.hpp"
 #include "qcdos/agent.hpp"
 #include "qcdos/linear_plant.hpp"
 #include "qcdos/state_coder.hpp"
@@ -18,7 +19,13 @@ namespace py = pybind11;
 using namespace qcdos;
 using qcdos::bindings::raise_config;
 using qcdos::bindings::raise_error;
-using qcdos::bindings::to_matrix;
+using qcdos::bindings::strict_integer;
+using qcdos::bindings::strict_items;
+using qcdos::bindings::strict_real;
+// Every matrix argument: real entries only (complex, bool, text refused), then shape-checked.
+inline Eigen::MatrixXd to_matrix(py::handle obj, const char* name, Eigen::Index rows, Eigen::Index cols) {
+  return qcdos::bindings::real_matrix<double>(obj, name, rows, cols);
+}
 using qcdos::bindings::to_numpy;
 
 namespace {
@@ -52,8 +59,13 @@ struct Family {
 
   static Eigen::Index fixed_or(Eigen::Index fixed, Eigen::Index runtime) { return fixed == Eigen::Dynamic ? runtime : fixed; }
 
-  static PyModel make_model(py::object A_o, py::object B_o, py::object C_o, py::object K_o, py::object F_o, double gamma1,
-                            double gamma2, double theta0, double sigma, long long R) {
+  static PyModel make_model(py::object A_o, py::object B_o, py::object C_o, py::object K_o, py::object F_o,
+                            py::object gamma1_o, py::object gamma2_o, py::object theta0_o, py::object sigma_o,
+                            py::object R_o) {
+    const double gamma1 = strict_real(gamma1_o, "gamma1"), gamma2 = strict_real(gamma2_o, "gamma2");
+    const double theta0 = strict_real(theta0_o, "theta0"), sigma = strict_real(sigma_o, "sigma");
+    const long long R = strict_integer(R_o, "R", 1, kMaxQuantizerR,
+                                       "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]");
     auto A = to_matrix(A_o, "A", fixed_or(N, -1), fixed_or(N, -1));
     if (A.rows() != A.cols()) raise_config("A", "expected a square matrix, got " + bindings::shape_text(A.rows(), A.cols()));
     const Eigen::Index n = A.rows();
@@ -107,14 +119,15 @@ struct Family {
 
     py::class_<AgentT>(m, ("Agent" + suffix).c_str(),
                        "One network node: observer, encoder, neighbour decoders, zoom scale and controller.")
-        .def(py::init([](const PyModel& pm, long long id, std::vector<long long> neighbours, std::vector<double> weights) {
-               if (id < 0 || id > 0xFFFF) raise_config("id", "expected an id in [0, 65535]");
-               if (neighbours.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
+        .def(py::init([](const PyModel& pm, py::object id_o, py::object neighbours_o, py::object weights_o) {
+               const long long id = strict_integer(id_o, "id", 0, 0xFFFF, "expected an id in [0, 65535]");
                std::vector<std::uint16_t> ids;
-               for (long long j : neighbours) {
-                 if (j < 0 || j > 0xFFFF) raise_config("neighbours", "expected ids in [0, 65535]");
-                 ids.push_back(static_cast<std::uint16_t>(j));
-               }
+               for (const py::object& j : strict_items(neighbours_o, "neighbours"))
+                 ids.push_back(static_cast<std::uint16_t>(
+                     strict_integer(j, "neighbours", 0, 0xFFFF, "expected ids in [0, 65535]")));
+               std::vector<double> weights;
+               for (const py::object& a : strict_items(weights_o, "weights")) weights.push_back(strict_real(a, "weights"));
+               if (ids.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
                AgentT a;
                const Status s = a.configure(&pm.model, static_cast<std::uint16_t>(id), ids.data(), weights.data(), ids.size());
                if (s == Status::too_many_neighbours)

@@ -5,12 +5,15 @@
 #include <vector>
 
 #include "common.hpp"
+#include "strict_args.hpp"
 #include "qcdos/packet.hpp"
 
 namespace py = pybind11;
 using namespace qcdos;
 using qcdos::bindings::raise_config;
 using qcdos::bindings::raise_error;
+using qcdos::bindings::strict_bytes;
+using qcdos::bindings::strict_integer;
 
 namespace {
 
@@ -26,10 +29,13 @@ struct PyPacket {
   py::array_t<std::int32_t> indices;
 };
 
-void check_R(long long R) {
-  if (R < 1 || R > kMaxQuantizerR)
-    raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
+// Integer arguments: Python ints or NumPy integers in range; bools (True would
+// be 1), floats, None and ints beyond 64 bits are ConfigErrors naming the argument.
+long long check_R(py::handle R) {
+  return strict_integer(R, "R", 1, kMaxQuantizerR, "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]");
 }
+
+long long check_n(py::handle n) { return strict_integer(n, "n", 0, kMaxPacketStateSize, kStateSizeRange); }
 
 }  // namespace
 
@@ -46,11 +52,12 @@ void bind_packet(py::module_& m) {
 
   m.def(
       "encode_packet",
-      [](long long sender, long long step, py::object indices_obj, long long R, long long sync) {
-        check_R(R);
-        if (sender < 0 || sender > 0xFFFF) raise_config("sender", "expected an id in [0, 65535]");
-        if (step < 0 || step > 0xFFFFFFFFLL) raise_config("step", "expected an instant number in [0, 2^32 - 1]");
-        if (sync < 0 || sync > 255) raise_config("sync", "expected a byte in [0, 255]");
+      [](py::object sender_obj, py::object step_obj, py::object indices_obj, py::object R_obj, py::object sync_obj) {
+        const long long R = check_R(R_obj);
+        const long long sender = strict_integer(sender_obj, "sender", 0, 0xFFFF, "expected an id in [0, 65535]");
+        const long long step =
+            strict_integer(step_obj, "step", 0, 0xFFFFFFFFLL, "expected an instant number in [0, 2^32 - 1]");
+        const long long sync = strict_integer(sync_obj, "sync", 0, 255, "expected a byte in [0, 255]");
         // No forcecast: 1.7 must not silently become 1 (to_integer_array refuses
         // non-integer values, bools and non-numeric input with ConfigError("indices")).
         const auto idx = qcdos::bindings::to_integer_array(indices_obj, "indices");
@@ -73,15 +80,15 @@ void bind_packet(py::module_& m) {
         if (s != Status::ok) raise_error("PacketError", std::string("encode failed: ") + to_string(s), s);
         return py::bytes(reinterpret_cast<const char*>(buffer.data()), written);
       },
-      py::arg("sender"), py::arg("step"), py::arg("indices"), py::arg("R"), py::arg("sync") = 0,
+      py::arg("sender"), py::arg("step"), py::arg("indices"), py::arg("R"), py::arg("sync") = py::int_(0),
       "Serialise one packet (header, bit-packed indices, CRC-16) to bytes.");
 
   m.def(
       "decode_packet",
-      [](py::bytes data, long long n, long long R) {
-        check_R(R);
-        if (n < 0 || n > kMaxPacketStateSize) raise_config("n", kStateSizeRange);
-        const std::string raw = data;
+      [](py::object data, py::object n_obj, py::object R_obj) {
+        const long long R = check_R(R_obj);
+        const long long n = check_n(n_obj);
+        const std::string raw = strict_bytes(data, "data");
         std::vector<std::int32_t> z(static_cast<std::size_t>(n));
         PacketHeader header;
         const Status s = decode_packet(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size(),
@@ -100,13 +107,13 @@ void bind_packet(py::module_& m) {
       py::arg("data"), py::arg("n"), py::arg("R"),
       "Parse bytes into a Packet; raises PacketError naming the failed check.");
 
-  m.def("packet_size", [](long long n, long long R) {
-    if (n < 0 || n > kMaxPacketStateSize) raise_config("n", kStateSizeRange);  // as decode_packet
-    check_R(R);
+  m.def("packet_size", [](py::object n_obj, py::object R_obj) {
+    const long long n = check_n(n_obj);  // as decode_packet
+    const long long R = check_R(R_obj);
     return packet_size(static_cast<std::size_t>(n), static_cast<std::int32_t>(R));
   }, py::arg("n"), py::arg("R"), "Length in bytes of a packet with n indices.");
-  m.def("crc16", [](py::bytes data) {
-    const std::string raw = data;
+  m.def("crc16", [](py::object data) {
+    const std::string raw = strict_bytes(data, "data");
     return crc16_ccitt(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size());
   }, py::arg("data"), "CRC-16/CCITT-FALSE of bytes.");
   m.attr("PACKET_VERSION") = kPacketVersion;

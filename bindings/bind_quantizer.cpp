@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>  // std::optional argument (upper)
 
 #include "common.hpp"
+#include "strict_args.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 #include "qcdos/zoom_parameter.hpp"
 
@@ -13,18 +14,19 @@ namespace py = pybind11;
 using namespace qcdos;
 using qcdos::bindings::number_text;
 using qcdos::bindings::raise_config;
+using qcdos::bindings::strict_integer;
+using qcdos::bindings::strict_real;
 using qcdos::bindings::to_config_scalar;
 using qcdos::bindings::to_scalar_saturating;
 
 namespace {
 
+std::string R_range_text() { return "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]"; }
+
 template <class Scalar>
-UniformQuantizer<Scalar> make_quantizer(py::object R_obj, double sigma) {
-  if (py::isinstance<py::bool_>(R_obj) || !py::isinstance<py::int_>(R_obj))
-    raise_config("R", "expected an integer >= 1, got " + std::string(py::repr(R_obj)));
-  const long long R = R_obj.cast<long long>();
-  if (R < 1 || R > kMaxQuantizerR)
-    raise_config("R", "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "], got " + std::to_string(R));
+UniformQuantizer<Scalar> make_quantizer(py::object R_obj, py::object sigma_obj) {
+  const long long R = strict_integer(R_obj, "R", 1, kMaxQuantizerR, R_range_text());
+  const double sigma = strict_real(sigma_obj, "sigma");
   if (!(sigma >= std::numeric_limits<double>::min()) || !std::isfinite(sigma))
     raise_config("sigma", "expected a finite normal value > 0 (not subnormal), got " + number_text(sigma));
   const Scalar s = to_config_scalar<Scalar>(sigma, "sigma");  // float: finite normal, else ConfigError
@@ -38,11 +40,19 @@ UniformQuantizer<Scalar> make_quantizer(py::object R_obj, double sigma) {
 /// then to_scalar_saturating (float: |chi| > FLT_MAX becomes +-inf, never UB).
 template <class Scalar>
 Scalar chi_scalar(py::handle chi) {
-  return to_scalar_saturating<Scalar>(chi.cast<double>());
+  return to_scalar_saturating<Scalar>(strict_real(chi, "chi"));  // 10**400: ConfigError, not RuntimeError
+}
+
+/// Python floats and ints (not bools) take the scalar path and give a Python
+/// int/bool; everything else goes through NumPy and must hold real numbers.
+bool is_python_number(py::handle chi) {
+  return PyFloat_Check(chi.ptr()) || (PyLong_Check(chi.ptr()) && !PyBool_Check(chi.ptr()));
 }
 
 template <class Scalar>
 std::vector<Scalar> chi_values(py::handle chi, std::vector<py::ssize_t>& shape) {
+  // None, "0.5", True, complex: refused (a forcecast would read them as NaN, 0.5, 1, the real part).
+  qcdos::bindings::require_real_array(chi, "chi");
   auto arr = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(chi);
   if (!arr) {
     PyErr_Clear();
@@ -71,8 +81,7 @@ void bind_quantizer_type(py::module_& m, const char* name) {
       .def(
           "index",
           [](const Q& q, py::object chi) -> py::object {
-            if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi))
-              return py::int_(q.index(chi_scalar<Scalar>(chi)));
+            if (is_python_number(chi)) return py::int_(q.index(chi_scalar<Scalar>(chi)));
             std::vector<py::ssize_t> shape;
             const std::vector<Scalar> in = chi_values<Scalar>(chi, shape);
             py::array_t<std::int32_t> out(static_cast<py::ssize_t>(in.size()));
@@ -85,7 +94,7 @@ void bind_quantizer_type(py::module_& m, const char* name) {
           "saturates",
           [](const Q& q, py::object chi) -> py::object {
             bool overflow = false;
-            if (py::isinstance<py::float_>(chi) || py::isinstance<py::int_>(chi)) {
+            if (is_python_number(chi)) {
               q.index(chi_scalar<Scalar>(chi), overflow);
               return py::bool_(overflow);
             }
@@ -135,7 +144,12 @@ template <class Scalar>
 void bind_zoom_type(py::module_& m, const char* name) {
   using Z = ZoomParameter<Scalar>;
   py::class_<Z>(m, name, "Zoom scale theta(k): gamma1 after success, gamma2 after a jammed instant, with guards.")
-      .def(py::init([](double theta0, double gamma1, double gamma2, std::optional<double> upper_o) {
+      .def(py::init([](py::object theta0_o, py::object gamma1_o, py::object gamma2_o, py::object upper_obj) {
+             const double theta0 = strict_real(theta0_o, "theta0");
+             const double gamma1 = strict_real(gamma1_o, "gamma1");
+             const double gamma2 = strict_real(gamma2_o, "gamma2");
+             const std::optional<double> upper_o =
+                 upper_obj.is_none() ? std::nullopt : std::optional<double>(strict_real(upper_obj, "upper"));
              Z z;
              if (!(gamma1 > 0 && gamma1 < 1)) raise_config("gamma1", "must satisfy 0 < gamma1 < 1");
              if (!(gamma2 > 0) || !std::isfinite(gamma2)) raise_config("gamma2", "must be finite and > 0");
@@ -155,14 +169,19 @@ void bind_zoom_type(py::module_& m, const char* name) {
              return z;
            }),
            py::arg("theta0"), py::arg("gamma1"), py::arg("gamma2"), py::arg("upper") = py::none())
-      .def_static("upper_clamp_for", [](long long R, double sigma) {
-             if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("R", "must be in [1, 2^23 - 1]");
-             const Scalar s = to_config_scalar<Scalar>(sigma, "sigma");
+      .def_static("upper_clamp_for", [](py::object R_obj, py::object sigma_obj) {
+             const long long R = strict_integer(R_obj, "R", 1, qcdos::kMaxQuantizerR, "must be in [1, 2^23 - 1]");
+             const Scalar s = to_config_scalar<Scalar>(strict_real(sigma_obj, "sigma"), "sigma");
              return Z::upper_clamp_for(static_cast<std::int32_t>(R), s);
            }, py::arg("R"), py::arg("sigma"),
            "The upper clamp AgentModel gives theta: min(1/min normal, max / (2R+1) / (2 sigma)).")
       .def_property_readonly("upper_clamp", &Z::upper_clamp)
-      .def("update", [](Z& z, bool success) { return z.update(success) == Status::zoom_guard; }, py::arg("success"),
+      .def("update", [](Z& z, py::object success_obj) {
+             if (!qcdos::bindings::is_boolean(success_obj))
+               raise_config("success", "expected True or False, got " + qcdos::bindings::repr_text(success_obj));
+             const bool success = py::cast<bool>(success_obj);
+             return z.update(success) == Status::zoom_guard;
+           }, py::arg("success"),
            "Advance after an instant; returns True if a guard clamped theta.")
       .def("reset", &Z::reset)
       .def_property_readonly("theta", &Z::theta)
@@ -180,8 +199,8 @@ void bind_quantizer(py::module_& m) {
   bind_quantizer_type<float>(m, "QuantizerF32");
   bind_zoom_type<double>(m, "ZoomParameter");
   bind_zoom_type<float>(m, "ZoomParameterF32");
-  m.def("index_bits", [](long long R) {
-    if (R < 1 || R > kMaxQuantizerR) raise_config("R", "must be an integer in [1, 2^23 - 1], got " + std::to_string(R));
+  m.def("index_bits", [](py::object R_obj) {
+    const long long R = strict_integer(R_obj, "R", 1, kMaxQuantizerR, "must be an integer in [1, 2^23 - 1]");
     return index_bits(static_cast<std::int32_t>(R));
   }, py::arg("R"), "ceil(log2(2R + 1)) for R in [1, 2^23 - 1].");
   m.attr("MAX_R") = kMaxQuantizerR;

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from . import _core, design, dos, examples, reference
+from . import _core, dos, examples, reference
 from ._core import (
     Observer,
     Packet,
@@ -33,15 +33,16 @@ from .trace import Trace
 
 __version__ = "0.1.0"
 
-# Submodules not imported above (they pull in tomllib, argparse or, for plot,
-# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli`` and
+# Submodules not imported above (they pull in tomllib, argparse, scipy.linalg
+# and scipy.signal (design) or, for plot, matplotlib on first use):
+# ``qcdos.config``, ``qcdos.design``, ``qcdos.plot``, ``qcdos.cli`` and
 # ``qcdos.report`` still work after a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "plot", "report")
+_LAZY_SUBMODULES = ("cli", "config", "design", "limits", "plot", "report")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, plot, report
+    from . import cli, config, design, limits, plot, report
 
 
 def __getattr__(name: str) -> ModuleType:

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import _core
 from .errors import ConfigError
+from .scenario import _check_real_entries
 
 __all__ = ["AgentModel", "Agent", "LinearPlant", "FIXED_SIZES"]
 
@@ -20,6 +21,8 @@ FIXED_SIZES = {(1, 1, 1): "_1_1_1", (2, 2, 1): "_2_2_1"}
 
 
 def _sizes(A, B, C):
+    for name, value in (("A", A), ("B", B), ("C", C)):
+        _check_real_entries(name, value)  # complex/bool/text: ConfigError here, as in Scenario
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float)
     C = np.atleast_2d(np.asarray(C, dtype=float))
@@ -72,14 +75,25 @@ def Agent(model, id, neighbours, weights):
     ----------
     model : object from :func:`AgentModel`
     id : int
-        This agent's id (sender field of its packets), 0..65535.
+        This agent's id (sender field of its packets), 0..65535 (a Python or
+        NumPy integer; bools and floats are refused).
     neighbours : sequence of int
         Neighbour ids j.
     weights : sequence of float
-        Weights a_ij > 0, one per neighbour.
+        Weights a_ij > 0, one per neighbour (real numbers).
+
+    Raises
+    ------
+    ConfigError
+        ``"model"`` if ``model`` is not from :func:`AgentModel`; ``"id"``,
+        ``"neighbours"`` or ``"weights"`` naming a refused value.
     """
-    suffix = type(model).__name__.removeprefix("AgentModel")
-    return getattr(_core, "Agent" + suffix)(model, id, list(neighbours), list(weights))
+    name = type(model).__name__
+    if not (name.startswith("AgentModel") and type(model) is getattr(_core, name, None)):
+        raise ConfigError("model", f"expected a model made by qcdos.AgentModel, got {type(model).__name__}")
+    # The compiled constructor checks every id and weight (bools, floats as ids,
+    # complex or text weights are refused there, naming the argument).
+    return getattr(_core, "Agent" + name.removeprefix("AgentModel"))(model, id, neighbours, weights)
 
 
 def LinearPlant(A, B, C, x0, storage="auto"):

@@ -10,13 +10,30 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 
 from .errors import ConfigError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
+
+# scipy.sparse costs about half a second to import; `import qcdos` must not pay
+# it, so it is imported on the first Scenario instead.
+def _sparse():
+    import scipy.sparse
+
+    return scipy.sparse
+
+
+def _issparse(value) -> bool:
+    """scipy.sparse.issparse without importing scipy: no sparse matrix exists before scipy.sparse is loaded."""
+    module = sys.modules.get("scipy.sparse")
+    return module is not None and module.issparse(value)
 
 __all__ = ["Scenario", "theta_upper_clamp"]
 
@@ -171,6 +188,9 @@ class Scenario:
             F = _matrix("F", self.F, (n, v))
         set_("A", A), set_("B", B), set_("C", C), set_("K", K), set_("F", F)
 
+        sp = _sparse()
+        from scipy.sparse import csgraph
+
         lap = self.laplacian
         if sp.issparse(lap):
             if lap.dtype.kind not in "iuf":
@@ -283,7 +303,7 @@ class Scenario:
         if not (g2 > t(0) and np.isfinite(g2)):
             raise ConfigError("gamma2", f"{self.gamma2!r} is {g(g2)} in {dt_.name}; a finite gamma2 > 0 is needed")
         lap = self.laplacian
-        weights = lap.data if sp.issparse(lap) else np.asarray(lap)
+        weights = lap.data if _issparse(lap) else np.asarray(lap)
         with np.errstate(over="ignore"):
             if not np.all(np.isfinite(weights.astype(dt_))):
                 raise ConfigError("laplacian", f"has entries beyond the range of {dt_.name}")
@@ -316,7 +336,7 @@ class Scenario:
 
     def laplacian_csr(self) -> sp.csr_matrix:
         """The Laplacian as a CSR matrix (a view-free copy for dense input)."""
-        return sp.csr_matrix(self.laplacian)
+        return _sparse().csr_matrix(self.laplacian)
 
     def adjacency_lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Neighbour lists in CSR form: (indptr, indices, weights a_ij), sorted by j.
@@ -326,6 +346,7 @@ class Scenario:
         """
         cached = self.__dict__.get("_adjacency")
         if cached is None:
+            sp = _sparse()
             lap = self.laplacian_csr()
             adj = -(lap - sp.diags(lap.diagonal()))
             adj = sp.csr_matrix(adj)

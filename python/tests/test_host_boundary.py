@@ -18,7 +18,7 @@ import pytest
 import scipy.sparse as sp
 
 import qcdos
-from qcdos import cli, limits
+from qcdos import cli
 from qcdos.config import load_config
 from qcdos.errors import ConfigError
 from qcdos.examples import paper_general, paper_scalar
@@ -54,6 +54,12 @@ def _without(text: str, table: str, key: str) -> str:
         if not (current == table and stripped.split("=")[0].strip() == key):
             out.append(line)
     return "\n".join(out) + "\n"
+
+
+def repr_id(value) -> str:
+    """Short test ids (10**400 would otherwise name the test with 401 digits)."""
+    text = repr(value)
+    return text if len(text) <= 24 else text[:12] + "..." + text[-6:]
 
 
 def _cli(capsys, *argv) -> tuple[int, str]:
@@ -242,13 +248,15 @@ def test_simulate_a_million_agents_refused_before_allocating():
     N = 10**6
     big = sc.replace(laplacian=_ring(N), x0=np.linspace(-1, 1, N))
     with pytest.raises(ConfigError, match=r"^steps: the trace of 1000000 agents over 1000 instants needs about "
-                                          r"1[0-9.]+ GiB, above the memory limit"):
+                                          r"42 GiB, above the memory limit"):
         qcdos.simulate(big, None, 1000)
     # Both backends refuse it, as does the reference model's entry point through simulate.
     with pytest.raises(ConfigError, match="memory limit"):
         qcdos.simulate(big, None, 1000, backend="reference")
     # Recording only the states makes it fit a larger explicit limit, and the
     # estimate shrinks accordingly (x + scratch + overflow: 17 bytes per agent-instant).
+    from qcdos import limits
+
     assert limits.trace_bytes(N, 1, 1, 1000, 8, ()) == 1001 * (N * 17 + 35)
 
 
@@ -276,6 +284,8 @@ def test_jammed_mask_refused_above_the_limit():
 
 
 def test_memory_limit_overrides(monkeypatch):
+    from qcdos import limits
+
     ex = paper_scalar()
     need = limits.trace_bytes(4, 1, 1, 250, 8, ("xhat", "xtilde", "u", "z"))
     assert need == 251 * (4 * (16 + 1 + 16 + 8 + 4) + 35)
@@ -303,7 +313,8 @@ def test_memory_limit_overrides(monkeypatch):
 
 
 @pytest.mark.parametrize("chi", [None, "0.5", b"0.5", 1 + 2j, np.array([1 + 2j]), np.complex128(1),
-                                 True, np.bool_(True), np.array([True]), 10**400, -(10**400), [None], object()])
+                                 True, np.bool_(True), np.array([True]), 10**400, -(10**400), [None], object()],
+                         ids=repr_id)
 def test_quantizer_index_refuses_non_real_input(chi):
     q = qcdos.Quantizer(5, 0.5)
     with pytest.raises(ConfigError, match="^chi:"):
@@ -373,7 +384,7 @@ def _model(**over):
 
 
 @pytest.mark.parametrize("field", ["gamma1", "gamma2", "theta0", "sigma", "R"])
-@pytest.mark.parametrize("bad", [True, "1", None, 1j, 10**400])
+@pytest.mark.parametrize("bad", [True, "1", None, 1j, 10**400], ids=repr_id)
 def test_agent_model_parameters_strict(field, bad):
     with pytest.raises(ConfigError, match=f"^{field}:"):
         _model(**{field: bad})
@@ -444,8 +455,7 @@ def test_version_flag(capsys):
     with pytest.raises(SystemExit) as stop:
         cli.main(["--version"])
     assert stop.value.code == 0
-    assert capsys.readouterr().out.strip() == f"qcdos {cli.package_version()}"
-    assert cli.package_version() == qcdos.__version__
+    assert capsys.readouterr().out.strip() == f"qcdos {qcdos.__version__}"
 
 
 def test_import_pulls_in_no_test_or_plot_dependency():
