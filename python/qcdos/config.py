@@ -2,7 +2,8 @@
 
 Layout (every key is checked; unknown keys are errors, so typos are caught)::
 
-    name = "paper_general"            # optional, default: the file's stem
+    name = "paper_general"            # optional, default: the file's stem; a plain file name
+                                      # (no '/', '\\', '..', control characters; <= 200 bytes)
     description = "..."               # optional
 
     [system]
@@ -48,6 +49,11 @@ Scalars may be written as plain numbers (``A = 1.1``); a flat list is a column
 (``x0 = [1.0, -0.6, 0.3, -0.9]`` for scalar agents). Errors are
 :class:`~qcdos.errors.ConfigError` with ``source`` = the file and ``field`` =
 the dotted key, e.g. ``examples/x.toml: quantizer.R: expected an integer >= 1, got -3``.
+A file that cannot be read, is not UTF-8 or not TOML is a ConfigError too
+(fields ``file`` and ``toml``). ``simulation.steps`` (or ``horizon / delta_t``)
+must be below 2^32 - 1 and its DoS mask within the memory limit
+(:mod:`qcdos.limits`), so that neither ``qcdos run`` nor ``qcdos design``
+starts allocating for a typo.
 """
 
 from __future__ import annotations
