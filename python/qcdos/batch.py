@@ -23,7 +23,9 @@ import sys
 
 import numpy as np
 
+from .dos import _MASK_BYTES_PER_INSTANT
 from .errors import ConfigError
+from .limits import check_memory, trace_bytes
 from .scenario import Scenario
 from .simulate import MODES, _choice, _dos, _steps, _STORAGES, _threads, _WIRES
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
@@ -98,7 +100,8 @@ def _as_list(value, is_single) -> list | None:
 def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
                   link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
                   summary: bool = True, threads: int | None = None,
-                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None, record="all"):
+                  threshold: float = CONSENSUS_THRESHOLD, progress: bool | None = None, record="all",
+                  max_memory=None):
     """Run many simulations in C++, in parallel, and return summaries or traces.
 
     Parameters
@@ -135,6 +138,9 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         Show a tqdm progress bar over completed runs. ``None`` (default): only
         when stderr is a terminal and there are more runs than threads. The
         runs are then handed to C++ in chunks (results are the same).
+    max_memory : int, float or None
+        Bytes the DoS masks and (``summary=False``) the traces of all runs may
+        take; None: ``QCDOS_MAX_MEMORY`` or 4 GiB (:mod:`qcdos.limits`).
 
     The number of runs is the common length of the list-valued arguments among
     ``scenarios``, ``dos`` and ``seeds``; single values are broadcast.
@@ -144,7 +150,8 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     ConfigError
         Naming the argument: ``scenarios``, ``dos``, ``steps``, ``seeds``,
         ``mode``, ``link_loss``, ``dtype``, ``wire``, ``storage``, ``summary``,
-        ``threads``, ``threshold``, ``record``.
+        ``threads``, ``threshold``, ``record``; ``steps`` also when the runs
+        would exceed the memory limit.
     """
     steps = _steps(steps)
     mode = _choice("mode", mode, MODES)
@@ -189,6 +196,12 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     for r, s in enumerate(seed_list):
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not 0 <= s < 2**64:
             raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")
+    # Before any mask or trace exists: with summary=False every run's trace is
+    # kept; either way each distinct DoS becomes a mask of steps+1 instants.
+    masks = len({id(d) for d in dos_list}) * _MASK_BYTES_PER_INSTANT * (steps + 1)
+    traces = 0 if summary else sum(trace_bytes(s.N, s.n, s.w, steps, dt_.itemsize, record) for s in scen_list)
+    check_memory(masks + traces, "steps", f"{runs} run(s) of {steps} instants"
+                 + ("" if summary else " keeping their traces"), max_memory)
 
     # Scenario arrays are converted once per distinct scenario object.
     cache: dict[int, dict] = {}

@@ -464,3 +464,13 @@ def test_import_pulls_in_no_test_or_plot_dependency():
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_simulate_many_refused_above_the_limit():
+    ex = paper_scalar()
+    with pytest.raises(ConfigError, match=r"^steps: 100 run\(s\) of 10000 instants keeping their traces needs about "
+                                          r"[0-9.]+ MiB, above the memory limit of 1 MiB"):
+        qcdos.simulate_many(ex.scenario, [ex.dos] * 100, 10000, summary=False, max_memory=2**20)
+    # summaries keep no traces: only the one mask counts, and it fits
+    out = qcdos.simulate_many(ex.scenario, [ex.dos] * 3, 250, max_memory=2**20, threads=1)
+    assert len(out["ratio"]) == 3
