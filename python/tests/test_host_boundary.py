@@ -459,7 +459,11 @@ def test_version_flag(capsys):
 
 
 def test_import_pulls_in_no_test_or_plot_dependency():
-    code = ("import sys, qcdos; bad = [m for m in ('networkx', 'matplotlib', 'tqdm') if m in sys.modules];"
+    # networkx is a test dependency; matplotlib, tqdm and scipy (0.5 s of sparse,
+    # 1.3 s of signal) are imported by the functions that use them, so that
+    # `import qcdos` stays fast (what is imported is checked here, not the time).
+    heavy = ("networkx", "matplotlib", "tqdm", "scipy", "qcdos.design", "qcdos.config")
+    code = (f"import sys, qcdos; bad = [m for m in {heavy!r} if m in sys.modules];"
             "print(','.join(bad))")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
