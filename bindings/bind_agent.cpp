@@ -181,7 +181,8 @@ struct Family {
                for (std::size_t s = 0; s < a.neighbour_count(); ++s) ids.push_back(a.neighbour(s).id);
                return ids;
              })
-        .def("decoded", [](const AgentT& a, long long id) {
+        .def("decoded", [](const AgentT& a, py::object id_o) {
+               const long long id = strict_integer(id_o, "id", 0, 0xFFFF, "expected an id in [0, 65535]");
                for (std::size_t s = 0; s < a.neighbour_count(); ++s)
                  if (a.neighbour(s).id == id) return to_numpy(a.neighbour(s).decoder.value());
                raise_config("id", "not a neighbour of this agent");
@@ -232,45 +233,55 @@ void bind_parts(py::module_& m) {
   using DynModel = PyObserver::Fam::PyModel;
   auto square = [](py::object A, Eigen::Index n) { return Eigen::MatrixXd(to_matrix(A, "A", n, n)); };
   auto indices = [](py::object z, Eigen::Index n) {
-    auto arr = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(z);
-    if (!arr || arr.ndim() != 1 || arr.size() != n) raise_config("z", "expected " + std::to_string(n) + " integer indices");
+    // Integer values only (1.7 and True are refused, not truncated), within the int32 wire range.
+    const auto idx = qcdos::bindings::to_integer_array(z, "z");
+    if (idx.shape.size() != 1 || static_cast<Eigen::Index>(idx.values.size()) != n)
+      raise_config("z", "expected " + std::to_string(n) + " integer indices");
     Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1> out(n);
-    for (Eigen::Index c = 0; c < n; ++c) out(c) = static_cast<std::int32_t>(arr.data()[c]);
+    for (Eigen::Index c = 0; c < n; ++c) {
+      const long long v = idx.values[static_cast<std::size_t>(c)];
+      if (v < -kMaxQuantizerR || v > kMaxQuantizerR)
+        raise_config("z", "index " + std::to_string(v) + " is outside [-2^23 + 1, 2^23 - 1]");
+      out(c) = static_cast<std::int32_t>(v);
+    }
     return out;
   };
-  auto sized = [](long long n) {
-    if (n < 1) raise_config("n", "expected a state size >= 1");
-    return static_cast<Eigen::Index>(n);
+  auto sized = [](py::object n) {
+    return static_cast<Eigen::Index>(strict_integer(n, "n", 1, 1 << 20, "expected a state size in [1, 2^20]"));
   };
 
   py::class_<Decoder>(m, "StateDecoder", "Decoder of one state stream: x~(k) = A x~(k-1) [+ theta(k-1) 2 sigma z(k)].")
-      .def(py::init([sized](long long n) {
+      .def(py::init([sized](py::object n) {
              Decoder d;
              d.resize(sized(n));
              return d;
            }), py::arg("n"))
-      .def("update", [square, indices](Decoder& d, py::object A, double step, py::object z) {
+      .def("update", [square, indices](Decoder& d, py::object A, py::object step, py::object z) {
              const Eigen::Index n = d.value().size();
-             d.update(square(A, n), step, indices(z, n));
+             d.update(square(A, n), strict_real(step, "step"), indices(z, n));
            }, py::arg("A"), py::arg("step"), py::arg("z"), "Successful instant; step = theta(k-1) * 2 sigma.")
       .def("predict", [square](Decoder& d, py::object A) { d.predict(square(A, d.value().size())); }, py::arg("A"),
            "Jammed instant: open-loop prediction.")
       .def_property_readonly("value", [](const Decoder& d) { return to_numpy(d.value()); });
 
   py::class_<Encoder>(m, "StateEncoder", "Encoder = decoder + quantization of (x^(k) - A x~(k-1)) / theta(k-1).")
-      .def(py::init([sized](long long n) {
+      .def(py::init([sized](py::object n) {
              Encoder e;
              e.resize(sized(n));
              return e;
            }), py::arg("n"))
-      .def("encode", [square](Encoder& e, py::object A, py::object xhat, double theta_prev, const UniformQuantizer<double>& q) {
+      .def("encode", [square](Encoder& e, py::object A, py::object xhat, py::object theta_prev_o,
+                              const UniformQuantizer<double>& q) {
              const Eigen::Index n = e.value().size();
+             const double theta_prev = strict_real(theta_prev_o, "theta_prev");
              if (!(theta_prev > 0) || !std::isfinite(theta_prev)) raise_config("theta_prev", "must be finite and > 0");
              const Eigen::VectorXd x = to_matrix(xhat, "xhat", n, 1).col(0);
              return e.encode(square(A, n), x, theta_prev, q);
            }, py::arg("A"), py::arg("xhat"), py::arg("theta_prev"), py::arg("quantizer"),
            "Compute z(k) into .indices; returns True on quantizer overflow.")
-      .def("update", [square](Encoder& e, py::object A, double step) { e.update(square(A, e.value().size()), step); },
+      .def("update", [square](Encoder& e, py::object A, py::object step) {
+             e.update(square(A, e.value().size()), strict_real(step, "step"));
+           },
            py::arg("A"), py::arg("step"), "Successful instant: advance the encoder's own decoder copy with z(k).")
       .def("predict", [square](Encoder& e, py::object A) { e.predict(square(A, e.value().size())); }, py::arg("A"))
       .def_property_readonly("indices", [](const Encoder& e) { return to_numpy(e.indices()); })

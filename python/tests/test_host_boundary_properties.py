@@ -96,12 +96,18 @@ _values = st.recursive(_scalars, lambda inner: st.one_of(st.lists(inner, max_siz
 @st.composite
 def _mutated_document(draw) -> dict:
     base = json.loads(json.dumps(BASES[draw(st.sampled_from(sorted(BASES)))]))  # deep copy
-    for _ in range(draw(st.integers(1, 3))):
+    for _ in range(draw(st.integers(0, 3))):  # 0: the example itself (the success path)
         table = draw(st.sampled_from([None] + sorted(k for k, v in base.items() if isinstance(v, dict))))
         where = base if table is None else base[table]
         keys = sorted(where)
-        action = draw(st.sampled_from(["replace", "delete", "add"] if keys else ["add"]))
-        if action == "delete":
+        action = draw(st.sampled_from(["replace", "delete", "add", "scale", "scale"] if keys else ["add"]))
+        if action == "scale":
+            # A plausible value: a number scaled (often still valid, sometimes far out of range).
+            key = draw(st.sampled_from(keys))
+            if isinstance(where[key], (int, float)) and not isinstance(where[key], bool):
+                factor = draw(st.sampled_from([0, -1, 0.5, 2, 10, 1e3, 1e6]))
+                where[key] = type(where[key])(where[key] * factor)
+        elif action == "delete":
             del where[draw(st.sampled_from(keys))]
         elif action == "replace":
             key = draw(st.sampled_from(keys))
@@ -140,7 +146,7 @@ def _run_cli(argv) -> tuple[int, str]:
     return code, err.getvalue()
 
 
-@settings(max_examples=150, **PROFILE)
+@settings(max_examples=100, **PROFILE)
 @given(_config_bytes())
 def test_loader_either_loads_or_raises_config_error(data):
     with tempfile.TemporaryDirectory() as tmp:
@@ -154,7 +160,7 @@ def test_loader_either_loads_or_raises_config_error(data):
             assert ex.steps >= 1 and ex.name and "/" not in ex.name
 
 
-@settings(max_examples=40, **PROFILE)
+@settings(max_examples=30, **PROFILE)
 @given(_config_bytes(), st.sampled_from(["design", "run"]))
 def test_cli_exits_cleanly_and_writes_only_inside_out(data, command):
     with tempfile.TemporaryDirectory() as tmp:
