@@ -478,3 +478,24 @@ def test_simulate_many_refused_above_the_limit():
     # summaries keep no traces: only the one mask counts, and it fits
     out = qcdos.simulate_many(ex.scenario, [ex.dos] * 3, 250, max_memory=2**20, threads=1)
     assert len(out["ratio"]) == 3
+
+
+def test_equation_parts_strict():
+    from qcdos import _core
+
+    for bad in (True, 2.0, "2", None):
+        with pytest.raises(ConfigError, match="^n:"):
+            _core.StateDecoder(bad)
+    dec, enc = _core.StateDecoder(1), _core.StateEncoder(1)
+    with pytest.raises(ConfigError, match="^z:"):
+        dec.update([[1.0]], 0.5, [1.7])  # was truncated to 1
+    with pytest.raises(ConfigError, match="^z:"):
+        dec.update([[1.0]], 0.5, [True])
+    with pytest.raises(ConfigError, match="^step:"):
+        dec.update([[1.0]], True, [1])
+    with pytest.raises(ConfigError, match="^theta_prev:"):
+        enc.encode([[1.0]], [0.5], "1", qcdos.Quantizer(3, 0.5))
+    with pytest.raises(ConfigError, match="^A:"):
+        dec.predict([[1j]])
+    dec.update([[1.0]], 0.5, np.array([2], dtype=np.int16))
+    assert dec.value.tolist() == [1.0]
