@@ -16,8 +16,9 @@ estimate is above the limit:
   ``QCDOS_MAX_MEMORY=16G``; ``unlimited`` turns the check off);
 * a ``max_memory=`` argument (bytes, or None for the environment/default)
   overrides both for one call, where a function takes it
-  (:func:`qcdos.simulate`, :func:`qcdos.periodic`,
-  :func:`qcdos.random_schedule`, :meth:`qcdos.DosSchedule.jammed`).
+  (:func:`qcdos.simulate`, :func:`qcdos.simulate_many`, :func:`qcdos.periodic`,
+  :func:`qcdos.random_schedule`, :meth:`qcdos.DosSchedule.jammed`); the TOML
+  loader and the ``qcdos`` command line use the environment variable.
 
 The estimates count the arrays a call returns or keeps (plus the scratch
 arrays of the same size it is known to build); they are lower bounds of the
