@@ -107,34 +107,42 @@ def package_version() -> str:
         return __version__
 
 
-class OutputError(QcdosError):
-    """The output directory cannot be used (exists as a file, not writable...)."""
-
-
 def _prepare_out(out: Path) -> Path:
     """Create ``out`` and check that files can be written in it, before any work is done.
 
     A write probe (not ``os.access``) decides, so that read-only file systems and
     ACLs are caught as they would be at the end of a long run.
+
+    Raises
+    ------
+    ConfigError
+        ``"--out"``: the path exists as a file, cannot be created or is not writable.
     """
     import tempfile
 
-    if out.exists() and not out.is_dir():
-        raise OutputError(f"--out {out}: exists and is not a directory")
     try:
+        if out.exists() and not out.is_dir():
+            raise ConfigError("--out", f"{out}: exists and is not a directory")
         out.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=out):
             pass
     except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
-        raise OutputError(f"--out {out}: not a writable directory ({getattr(exc, 'strerror', None) or exc})") from None
+        if isinstance(exc, ConfigError):
+            raise
+        reason = getattr(exc, "strerror", None) or exc
+        raise ConfigError("--out", f"{out}: not a writable directory ({reason})") from None
     return out
 
 
 def _inside(out: Path, filename: str) -> Path:
-    """``out / filename``, refusing anything that would resolve outside ``out``."""
+    """``out / filename``, refusing anything that would resolve outside ``out``.
+
+    The loader already refuses names with separators or ``..``; this is the
+    check at the point of writing, whatever built the name.
+    """
     path = out / filename
     if Path(filename).name != filename or not path.resolve().is_relative_to(out.resolve()):
-        raise OutputError(f"output file {filename!r} would be written outside --out {out}")
+        raise ConfigError("name", f"output file {filename!r} would be written outside --out {out}")
     return path
 
 

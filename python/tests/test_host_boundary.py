@@ -499,3 +499,8 @@ def test_equation_parts_strict():
         dec.predict([[1j]])
     dec.update([[1.0]], 0.5, np.array([2], dtype=np.int16))
     assert dec.value.tolist() == [1.0]
+
+
+def test_out_with_nul_byte(capsys, no_simulation):
+    code, err = _cli(capsys, "run", EXAMPLES / "paper_scalar.toml", "--out", "out\0dir", "--no-figure")
+    assert code == 1 and err.startswith("qcdos: error: --out: ") and "not a writable directory" in err
