@@ -21,6 +21,8 @@ from .errors import ConfigError
 if TYPE_CHECKING:
     import scipy.sparse as sp
 
+__all__ = ["Scenario", "theta_upper_clamp"]
+
 
 # scipy.sparse costs about half a second to import; `import qcdos` must not pay
 # it, so it is imported on the first Scenario instead.
@@ -34,8 +36,6 @@ def _issparse(value) -> bool:
     """scipy.sparse.issparse without importing scipy: no sparse matrix exists before scipy.sparse is loaded."""
     module = sys.modules.get("scipy.sparse")
     return module is not None and module.issparse(value)
-
-__all__ = ["Scenario", "theta_upper_clamp"]
 
 
 def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarray:
