@@ -124,7 +124,10 @@ def _rng(rng) -> np.random.Generator:
 
 def _steps_for(horizon: float, delta_t: float) -> int:
     """Number of instants k >= 1 with k*Delta <= horizon (same tolerance as jammed())."""
-    return int(math.floor(horizon / delta_t + GRID_TOL))
+    ratio = horizon / delta_t
+    if not math.isfinite(ratio):  # horizon = 1e300, delta_t = 1e-300: not an OverflowError
+        raise ConfigError("horizon", f"{horizon!r} s holds more instants of {delta_t!r} s than can be counted")
+    return int(math.floor(ratio + GRID_TOL))
 
 
 # --------------------------------------------------------------------------- results
@@ -641,7 +644,10 @@ def periodic(period: float, duty_cycle: float, horizon: float, phase: float = 0.
         raise ConfigError("duty_cycle", f"must be in [0, 1], got {duty_cycle!r}")
     h = _real("horizon", horizon, minimum=0.0, strict=True)
     ph = _real("phase", phase, minimum=0.0)
-    count = max(0, math.ceil((h - ph) / p))
+    periods = (h - ph) / p
+    if not math.isfinite(periods):  # period = 5e-324: the count itself overflows
+        raise ConfigError("period", f"{period!r} s gives more periods than can be counted in a horizon of {h!r} s")
+    count = max(0, math.ceil(periods))
     check_memory(_BYTES_PER_INTERVAL * count, "period",
                  f"{count} periods of {p!r} s in a horizon of {h!r} s", max_memory)
     starts = ph + p * np.arange(count, dtype=np.float64)

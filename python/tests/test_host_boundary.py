@@ -263,6 +263,8 @@ def test_simulate_a_million_agents_refused_before_allocating():
 def test_periodic_with_a_tiny_period_refused():
     with pytest.raises(ConfigError, match=r"^period: 1000000000000 periods .* needs about 72.8 TiB"):
         qcdos.periodic(1e-9, 0.5, 1e3)
+    with pytest.raises(ConfigError, match=r"^period: 5e-324 s gives more periods than can be counted"):
+        qcdos.periodic(5e-324, 0.5, 1e3)  # was an OverflowError
 
 
 def test_random_schedule_with_1e8_bursts_refused_at_once():
@@ -281,6 +283,11 @@ def test_toml_n_intervals_1e8_refused(tmp_path, capsys):
 def test_jammed_mask_refused_above_the_limit():
     with pytest.raises(ConfigError, match=r"^steps: the DoS mask of 1000000000000 instants needs about 21.8 TiB"):
         qcdos.DosSchedule.none().jammed(10**12, 0.1)
+    schedule = qcdos.DosSchedule([(1.0, 0.5)])
+    with pytest.raises(ConfigError, match=r"^steps: the DoS mask of 10000000000000 instants"):
+        schedule.statistics(1e12, 0.1)  # the design calculator's path
+    with pytest.raises(ConfigError, match=r"^horizon: 1e\+300 s holds more instants"):
+        schedule.statistics(1e300, 1e-300)  # was an OverflowError
 
 
 def test_memory_limit_overrides(monkeypatch):
