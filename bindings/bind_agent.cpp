@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "common.hpp"
+#include "strict_args.hpp"
 #include "qcdos/agent.hpp"
 #include "qcdos/linear_plant.hpp"
 #include "qcdos/state_coder.hpp"
@@ -18,7 +19,13 @@ namespace py = pybind11;
 using namespace qcdos;
 using qcdos::bindings::raise_config;
 using qcdos::bindings::raise_error;
-using qcdos::bindings::to_matrix;
+using qcdos::bindings::strict_integer;
+using qcdos::bindings::strict_items;
+using qcdos::bindings::strict_real;
+// Every matrix argument: real entries only (complex, bool, text refused), then shape-checked.
+inline Eigen::MatrixXd to_matrix(py::handle obj, const char* name, Eigen::Index rows, Eigen::Index cols) {
+  return qcdos::bindings::real_matrix<double>(obj, name, rows, cols);
+}
 using qcdos::bindings::to_numpy;
 
 namespace {
@@ -52,8 +59,13 @@ struct Family {
 
   static Eigen::Index fixed_or(Eigen::Index fixed, Eigen::Index runtime) { return fixed == Eigen::Dynamic ? runtime : fixed; }
 
-  static PyModel make_model(py::object A_o, py::object B_o, py::object C_o, py::object K_o, py::object F_o, double gamma1,
-                            double gamma2, double theta0, double sigma, long long R) {
+  static PyModel make_model(py::object A_o, py::object B_o, py::object C_o, py::object K_o, py::object F_o,
+                            py::object gamma1_o, py::object gamma2_o, py::object theta0_o, py::object sigma_o,
+                            py::object R_o) {
+    const double gamma1 = strict_real(gamma1_o, "gamma1"), gamma2 = strict_real(gamma2_o, "gamma2");
+    const double theta0 = strict_real(theta0_o, "theta0"), sigma = strict_real(sigma_o, "sigma");
+    const long long R = strict_integer(R_o, "R", 1, kMaxQuantizerR,
+                                       "expected an integer in [1, " + std::to_string(kMaxQuantizerR) + "]");
     auto A = to_matrix(A_o, "A", fixed_or(N, -1), fixed_or(N, -1));
     if (A.rows() != A.cols()) raise_config("A", "expected a square matrix, got " + bindings::shape_text(A.rows(), A.cols()));
     const Eigen::Index n = A.rows();
@@ -107,14 +119,15 @@ struct Family {
 
     py::class_<AgentT>(m, ("Agent" + suffix).c_str(),
                        "One network node: observer, encoder, neighbour decoders, zoom scale and controller.")
-        .def(py::init([](const PyModel& pm, long long id, std::vector<long long> neighbours, std::vector<double> weights) {
-               if (id < 0 || id > 0xFFFF) raise_config("id", "expected an id in [0, 65535]");
-               if (neighbours.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
+        .def(py::init([](const PyModel& pm, py::object id_o, py::object neighbours_o, py::object weights_o) {
+               const long long id = strict_integer(id_o, "id", 0, 0xFFFF, "expected an id in [0, 65535]");
                std::vector<std::uint16_t> ids;
-               for (long long j : neighbours) {
-                 if (j < 0 || j > 0xFFFF) raise_config("neighbours", "expected ids in [0, 65535]");
-                 ids.push_back(static_cast<std::uint16_t>(j));
-               }
+               for (const py::object& j : strict_items(neighbours_o, "neighbours"))
+                 ids.push_back(static_cast<std::uint16_t>(
+                     strict_integer(j, "neighbours", 0, 0xFFFF, "expected ids in [0, 65535]")));
+               std::vector<double> weights;
+               for (const py::object& a : strict_items(weights_o, "weights")) weights.push_back(strict_real(a, "weights"));
+               if (ids.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
                AgentT a;
                const Status s = a.configure(&pm.model, static_cast<std::uint16_t>(id), ids.data(), weights.data(), ids.size());
                if (s == Status::too_many_neighbours)
@@ -168,7 +181,8 @@ struct Family {
                for (std::size_t s = 0; s < a.neighbour_count(); ++s) ids.push_back(a.neighbour(s).id);
                return ids;
              })
-        .def("decoded", [](const AgentT& a, long long id) {
+        .def("decoded", [](const AgentT& a, py::object id_o) {
+               const long long id = strict_integer(id_o, "id", 0, 0xFFFF, "expected an id in [0, 65535]");
                for (std::size_t s = 0; s < a.neighbour_count(); ++s)
                  if (a.neighbour(s).id == id) return to_numpy(a.neighbour(s).decoder.value());
                raise_config("id", "not a neighbour of this agent");
@@ -219,45 +233,55 @@ void bind_parts(py::module_& m) {
   using DynModel = PyObserver::Fam::PyModel;
   auto square = [](py::object A, Eigen::Index n) { return Eigen::MatrixXd(to_matrix(A, "A", n, n)); };
   auto indices = [](py::object z, Eigen::Index n) {
-    auto arr = py::array_t<long long, py::array::c_style | py::array::forcecast>::ensure(z);
-    if (!arr || arr.ndim() != 1 || arr.size() != n) raise_config("z", "expected " + std::to_string(n) + " integer indices");
+    // Integer values only (1.7 and True are refused, not truncated), within the int32 wire range.
+    const auto idx = qcdos::bindings::to_integer_array(z, "z");
+    if (idx.shape.size() != 1 || static_cast<Eigen::Index>(idx.values.size()) != n)
+      raise_config("z", "expected " + std::to_string(n) + " integer indices");
     Eigen::Matrix<std::int32_t, Eigen::Dynamic, 1> out(n);
-    for (Eigen::Index c = 0; c < n; ++c) out(c) = static_cast<std::int32_t>(arr.data()[c]);
+    for (Eigen::Index c = 0; c < n; ++c) {
+      const long long v = idx.values[static_cast<std::size_t>(c)];
+      if (v < -kMaxQuantizerR || v > kMaxQuantizerR)
+        raise_config("z", "index " + std::to_string(v) + " is outside [-2^23 + 1, 2^23 - 1]");
+      out(c) = static_cast<std::int32_t>(v);
+    }
     return out;
   };
-  auto sized = [](long long n) {
-    if (n < 1) raise_config("n", "expected a state size >= 1");
-    return static_cast<Eigen::Index>(n);
+  auto sized = [](py::object n) {
+    return static_cast<Eigen::Index>(strict_integer(n, "n", 1, 1 << 20, "expected a state size in [1, 2^20]"));
   };
 
   py::class_<Decoder>(m, "StateDecoder", "Decoder of one state stream: x~(k) = A x~(k-1) [+ theta(k-1) 2 sigma z(k)].")
-      .def(py::init([sized](long long n) {
+      .def(py::init([sized](py::object n) {
              Decoder d;
              d.resize(sized(n));
              return d;
            }), py::arg("n"))
-      .def("update", [square, indices](Decoder& d, py::object A, double step, py::object z) {
+      .def("update", [square, indices](Decoder& d, py::object A, py::object step, py::object z) {
              const Eigen::Index n = d.value().size();
-             d.update(square(A, n), step, indices(z, n));
+             d.update(square(A, n), strict_real(step, "step"), indices(z, n));
            }, py::arg("A"), py::arg("step"), py::arg("z"), "Successful instant; step = theta(k-1) * 2 sigma.")
       .def("predict", [square](Decoder& d, py::object A) { d.predict(square(A, d.value().size())); }, py::arg("A"),
            "Jammed instant: open-loop prediction.")
       .def_property_readonly("value", [](const Decoder& d) { return to_numpy(d.value()); });
 
   py::class_<Encoder>(m, "StateEncoder", "Encoder = decoder + quantization of (x^(k) - A x~(k-1)) / theta(k-1).")
-      .def(py::init([sized](long long n) {
+      .def(py::init([sized](py::object n) {
              Encoder e;
              e.resize(sized(n));
              return e;
            }), py::arg("n"))
-      .def("encode", [square](Encoder& e, py::object A, py::object xhat, double theta_prev, const UniformQuantizer<double>& q) {
+      .def("encode", [square](Encoder& e, py::object A, py::object xhat, py::object theta_prev_o,
+                              const UniformQuantizer<double>& q) {
              const Eigen::Index n = e.value().size();
+             const double theta_prev = strict_real(theta_prev_o, "theta_prev");
              if (!(theta_prev > 0) || !std::isfinite(theta_prev)) raise_config("theta_prev", "must be finite and > 0");
              const Eigen::VectorXd x = to_matrix(xhat, "xhat", n, 1).col(0);
              return e.encode(square(A, n), x, theta_prev, q);
            }, py::arg("A"), py::arg("xhat"), py::arg("theta_prev"), py::arg("quantizer"),
            "Compute z(k) into .indices; returns True on quantizer overflow.")
-      .def("update", [square](Encoder& e, py::object A, double step) { e.update(square(A, e.value().size()), step); },
+      .def("update", [square](Encoder& e, py::object A, py::object step) {
+             e.update(square(A, e.value().size()), strict_real(step, "step"));
+           },
            py::arg("A"), py::arg("step"), "Successful instant: advance the encoder's own decoder copy with z(k).")
       .def("predict", [square](Encoder& e, py::object A) { e.predict(square(A, e.value().size())); }, py::arg("A"))
       .def_property_readonly("indices", [](const Encoder& e) { return to_numpy(e.indices()); })

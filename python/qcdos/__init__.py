@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from . import _core, design, dos, examples, reference
+from . import _core, dos, examples, reference
 from ._core import (
     Observer,
     Packet,
@@ -33,16 +33,17 @@ from .trace import Trace
 
 __version__ = "0.1.0"
 
-# Submodules not imported above (they pull in tomllib, argparse or, for plot,
-# matplotlib on first use): ``qcdos.config``, ``qcdos.plot``, ``qcdos.cli``,
-# ``qcdos.paper``, ``qcdos.report``, ``qcdos.dos_families`` and ``qcdos.study``
-# still work after a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "paper", "plot", "report", "dos_families", "study")
+# Submodules not imported above (they pull in tomllib, argparse, SciPy or, for
+# plot, matplotlib on first use): ``qcdos.config``, ``qcdos.design``,
+# ``qcdos.plot``, ``qcdos.cli``, ``qcdos.paper``, ``qcdos.report``,
+# ``qcdos.dos_families``, ``qcdos.limits`` and ``qcdos.study`` still work after
+# a plain ``import qcdos``.
+_LAZY_SUBMODULES = ("cli", "config", "design", "dos_families", "limits", "paper", "plot", "report", "study")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, dos_families, paper, plot, report, study
+    from . import cli, config, design, dos_families, limits, paper, plot, report, study
 
 
 def __getattr__(name: str) -> ModuleType:

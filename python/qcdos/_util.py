@@ -52,10 +52,14 @@ def real_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.nd
     ------
     ConfigError
         If ``value`` is not a real 2-D array of that shape or holds NaN/Inf.
+        Only real numbers are taken: bools, complex numbers (whose imaginary
+        part a cast would drop), strings and None are refused rather than
+        converted.
     """
+    check_real_entries(name, value)
     try:
         arr = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
@@ -70,6 +74,20 @@ def real_matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.nd
     if not np.all(np.isfinite(arr)):
         raise ConfigError(name, "contains NaN or Inf")
     return arr
+
+
+def check_real_entries(name: str, value) -> None:
+    """ConfigError unless ``value`` holds integers or floats only (no bool, complex, text, None)."""
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise ConfigError(name, f"expected a real matrix, got {value!r}")
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError, OverflowError) as exc:  # ragged rows, ints beyond any dtype
+        raise ConfigError(name, f"expected a real matrix, got {type(value).__name__}") from exc
+    if kind not in "iuf":
+        what = {"b": "booleans", "c": "complex numbers", "O": "objects (None, mixed or huge integers?)",
+                "U": "strings", "S": "bytes"}.get(kind, f"dtype kind {kind!r}")
+        raise ConfigError(name, f"expected a real matrix, got {what}")
 
 
 # --------------------------------------------------------------------------- JSON

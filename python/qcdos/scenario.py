@@ -10,16 +10,34 @@ from __future__ import annotations
 
 import math
 import numbers
+import sys
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.csgraph as csgraph
 
+from ._util import check_real_entries as _check_real_entries
 from ._util import real_matrix as _matrix  # the one converter, shared with qcdos.design
 from .errors import ConfigError
 
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+
 __all__ = ["Scenario", "theta_upper_clamp"]
+
+
+# scipy.sparse costs about half a second to import; `import qcdos` must not pay
+# it, so it is imported on the first Scenario instead.
+def _sparse():
+    import scipy.sparse
+
+    return scipy.sparse
+
+
+def _issparse(value) -> bool:
+    """scipy.sparse.issparse without importing scipy: no sparse matrix exists before scipy.sparse is loaded."""
+    module = sys.modules.get("scipy.sparse")
+    return module is not None and module.issparse(value)
 
 
 def _positive_real(name: str, value) -> float:
@@ -112,10 +130,17 @@ class Scenario:
         if A.shape[0] != A.shape[1]:
             raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")
         n = A.shape[0]
+        # Empty sizes would reach every consumer as a different error (or none): refused once here.
+        if n < 1:
+            raise ConfigError("A", "expected a state size n >= 1, got an empty matrix")
         B = _matrix("B", self.B, (n, None))
         w = B.shape[1]
+        if w < 1:
+            raise ConfigError("B", f"expected an input size w >= 1, got shape {B.shape}")
         C = _matrix("C", self.C, (None, n))
         v = C.shape[0]
+        if v < 1:
+            raise ConfigError("C", f"expected an output size v >= 1, got shape {C.shape}")
         K = _matrix("K", self.K, (w, n))
         if self.F is None:
             if v != n or not np.array_equal(C, np.eye(n)):
@@ -125,8 +150,13 @@ class Scenario:
             F = _matrix("F", self.F, (n, v))
         set_("A", A), set_("B", B), set_("C", C), set_("K", K), set_("F", F)
 
+        sp = _sparse()
+        from scipy.sparse import csgraph
+
         lap = self.laplacian
         if sp.issparse(lap):
+            if lap.dtype.kind not in "iuf":
+                raise ConfigError("laplacian", f"expected a real matrix, got a sparse matrix of dtype {lap.dtype}")
             lap = sp.csr_matrix(lap, dtype=np.float64)
             if lap.shape[0] != lap.shape[1]:
                 raise ConfigError("laplacian", f"expected a square matrix, got shape {lap.shape}")
@@ -161,6 +191,7 @@ class Scenario:
             raise ConfigError("laplacian", f"the graph must be connected, it has {ncomp} components")
         set_("laplacian", lap)
 
+        _check_real_entries("x0", self.x0)
         x0 = np.array(self.x0, dtype=np.float64)
         if n == 1 and x0.ndim == 1:
             x0 = x0.reshape(-1, 1)
@@ -234,7 +265,7 @@ class Scenario:
         if not (g2 > t(0) and np.isfinite(g2)):
             raise ConfigError("gamma2", f"{self.gamma2!r} is {g(g2)} in {dt_.name}; a finite gamma2 > 0 is needed")
         lap = self.laplacian
-        weights = lap.data if sp.issparse(lap) else np.asarray(lap)
+        weights = lap.data if _issparse(lap) else np.asarray(lap)
         with np.errstate(over="ignore"):
             if not np.all(np.isfinite(weights.astype(dt_))):
                 raise ConfigError("laplacian", f"has entries beyond the range of {dt_.name}")
@@ -267,7 +298,7 @@ class Scenario:
 
     def laplacian_csr(self) -> sp.csr_matrix:
         """The Laplacian as a CSR matrix (a view-free copy for dense input)."""
-        return sp.csr_matrix(self.laplacian)
+        return _sparse().csr_matrix(self.laplacian)
 
     def adjacency_lists(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Neighbour lists in CSR form: (indptr, indices, weights a_ij), sorted by j.
@@ -277,6 +308,7 @@ class Scenario:
         """
         cached = self.__dict__.get("_adjacency")
         if cached is None:
+            sp = _sparse()
             lap = self.laplacian_csr()
             adj = -(lap - sp.diags(lap.diagonal()))
             adj = sp.csr_matrix(adj)
