@@ -73,7 +73,7 @@ def _disagreement_at(x: np.ndarray) -> float:
     return float(np.abs(x - mean).max())
 
 
-def _check_verdict(threshold, divergence, allow_overflow) -> tuple[float, float, bool]:
+def check_verdict(threshold, divergence, allow_overflow) -> tuple[float, float, bool]:
     if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real) or not float(threshold) > 0:
         raise ConfigError("threshold", f"expected a real number > 0, got {threshold!r}")
     if isinstance(divergence, bool) or not isinstance(divergence, numbers.Real) \
@@ -123,7 +123,7 @@ def classify(measured: dict, threshold: float = CONSENSUS_THRESHOLD, divergence:
         ``"not_converged"`` (within the horizon); and
         ``consensus = converged and (allow_overflow or not saturated)``.
     """
-    threshold, divergence, allow_overflow = _check_verdict(threshold, divergence, allow_overflow)
+    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
     scalar = np.ndim(measured["disagreement0"]) == 0
     get = lambda k: np.atleast_1d(np.asarray(measured[k]))  # noqa: E731
     d0 = get("disagreement0").astype(np.float64)
@@ -175,7 +175,7 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD, divergence: 
        (``allow_overflow=False`` restores that rule).
     """
     trace.require("z")
-    _check_verdict(threshold, divergence, allow_overflow)
+    check_verdict(threshold, divergence, allow_overflow)
     d0 = _disagreement_at(trace.x[0])
     df = _disagreement_at(trace.x[-1])
     if d0 == 0.0:
@@ -319,7 +319,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     record = record_fields(record)
     if summary and record != OPTIONAL_FIELDS:
         raise ConfigError("record", "summaries keep no per-agent arrays; record applies with summary=False")
-    threshold, divergence, allow_overflow = _check_verdict(threshold, divergence, allow_overflow)
+    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
     if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
         raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
     link_loss = float(link_loss)

@@ -196,7 +196,7 @@ def _cmd_reproduce(args) -> int:
     makers = {"general": (examples.paper_general, plot.figure_general),
               "scalar": (examples.paper_scalar, plot.figure_scalar)}
     keys = ["general", "scalar"] if args.which == "all" else [args.which]
-    plot._figure_class()  # fail early (exit 2) when matplotlib is missing
+    plot.figure_class()  # fail early (exit 2) when matplotlib is missing
     out = _prepare_out(args.out)
     reports, figures = {}, {}
     for key in _progress(keys, "examples"):
@@ -226,7 +226,7 @@ def _cmd_run(args) -> int:
     if not args.no_figure:
         from . import plot
 
-        plot._figure_class()
+        plot.figure_class()
     out = _prepare_out(args.out or Path(ex.name))
     npz_path = _inside(out, f"{ex.name}.npz")
     stages = ["simulate", "trace"] + ([] if args.no_figure else ["figure"]) + ["report"]

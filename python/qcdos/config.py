@@ -78,7 +78,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python < 3.11
     import tomli as _toml  # type: ignore[no-redef]
 
-__all__ = ["load_config", "parse_config", "SCHEMA"]
+__all__ = ["load_config", "parse_config", "read_toml", "SCHEMA"]
 
 #: Allowed keys per table ("" = top level).
 SCHEMA: dict[str, set[str]] = {
@@ -403,13 +403,15 @@ def parse_config(data: dict, source: str = "<config>") -> Example:
     return Example(name, sc, dos, steps, horizon, C_x0, desc, spec)
 
 
-def load_config(path) -> Example:
-    """Read a TOML scenario file (see the module docstring for the layout).
+def read_toml(path) -> tuple[dict, str]:
+    """Read a TOML file: its data and its path as text, every failure a ``ConfigError``.
 
     Raises
     ------
     ConfigError
-        With ``source`` = ``path``, naming the key and what was expected.
+        ``"file"`` (not a path, missing, a directory, unreadable, a NUL in the
+        path) or ``"toml"`` (not UTF-8, not valid TOML, nested too deeply),
+        with ``source`` = ``path``.
     """
     try:
         source = os.fspath(path)
@@ -432,5 +434,18 @@ def load_config(path) -> Example:
         raise ConfigError("file", f"not a usable path: {exc}", source=source) from None
     except RecursionError:
         raise ConfigError("toml", "nested too deeply to parse", source=source) from None
+    return data, source
+
+
+def load_config(path) -> Example:
+    """Read a TOML scenario file (see the module docstring for the layout).
+
+    Raises
+    ------
+    ConfigError
+        With ``source`` = ``path``, naming the key and what was expected
+        (file and TOML errors as :func:`read_toml` gives them).
+    """
+    data, source = read_toml(path)
     return parse_config(data, source)
 

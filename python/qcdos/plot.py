@@ -91,7 +91,7 @@ def _matplotlib():
     return matplotlib, Figure
 
 
-def _figure_class():
+def figure_class():
     return _matplotlib()[1]
 
 

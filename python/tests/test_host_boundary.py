@@ -118,7 +118,8 @@ def test_run_writes_only_inside_out(tmp_path, capsys):
     code, _ = _cli(capsys, "run", tmp_path / "x.toml", "--out", out, "--no-figure")
     assert code == 0
     written = _files_under(tmp_path) - {tmp_path / "x.toml"}
-    assert written == {tmp_path / "deep", out, out / "paper_scalar.npz", out / "report.md", out / "report.json"}
+    assert written == {tmp_path / "deep", out, out / "paper_scalar.npz", out / "report.md", out / "report.json",
+                       out / "report.html"}
 
 
 # --------------------------------------------------------------------------- unusable files and directories

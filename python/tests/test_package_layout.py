@@ -30,7 +30,8 @@ def _imports_of_private_names(path: Path):
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.level > 0:
             for alias in node.names:
-                if alias.name.startswith("_") and alias.name != "_core" and node.module != "_core":
+                dunder = alias.name.startswith("__") and alias.name.endswith("__")  # __version__
+                if alias.name.startswith("_") and not dunder and alias.name != "_core" and node.module != "_core":
                     yield node.lineno, node.module, alias.name
 
 
@@ -87,8 +88,9 @@ def test_design_modules_import_scipy_only_inside_functions():
 
 
 #: The order of docs/architecture.md ("Parts and what each may import"), bottom up.
-LAYERS = ["errors", "_util", "_core", "agent", "dos", "scenario", "trace", "reference", "simulate", "batch",
-          "design", "examples", "config", "report", "plot", "cli", "__main__", "__init__"]
+LAYERS = ["errors", "limits", "_util", "_core", "agent", "dos", "dos_families", "scenario", "trace", "reference",
+          "simulate", "batch", "design", "examples", "config", "report", "paper", "plot", "study", "cli", "__main__",
+          "__init__"]
 
 
 def _top_level_imports(path: Path) -> set[str]:

@@ -146,9 +146,9 @@ def command(args) -> int:
 
     spec = load_study(args.config)
     if not args.no_figure:
-        from ..plot import _figure_class
+        from ..plot import figure_class
 
-        _figure_class()  # fail early (exit 2) when matplotlib is missing
+        figure_class()  # fail early (exit 2) when matplotlib is missing
     out = args.out or Path(spec.name)
     try:
         result = run_study(spec, out, scheduler=args.scheduler, threads=args.threads,

@@ -16,9 +16,9 @@ __all__ = ["heatmap", "curves", "threshold_figure", "design_conditions"]
 
 
 def _figure():
-    from ..plot import _figure_class
+    from ..plot import figure_class
 
-    return _figure_class()()
+    return figure_class()()
 
 
 def _label(v) -> str:

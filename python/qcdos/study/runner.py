@@ -44,7 +44,7 @@ import numpy as np
 from ..batch import SUMMARY_FIELDS, simulate_many
 from ..dos_families import family_masks, mask_statistics
 from ..errors import ConfigError
-from .spec import Cell, StudySpec, _canonical
+from .spec import Cell, StudySpec, canonical
 
 __all__ = ["read_table", "StudyStore", "StudyInterrupted", "compute_cell", "run_study", "run_cells", "STORE_FORMAT",
            "DOS_COLUMNS"]
@@ -77,7 +77,7 @@ def read_table(path):
 
 def _cell_value(v):
     """A parameter value as a table entry: scalars as they are, matrices/edge lists as JSON."""
-    v = _canonical(v)
+    v = canonical(v)
     return json.dumps(v) if isinstance(v, (list, dict)) else v
 
 

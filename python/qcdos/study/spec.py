@@ -21,7 +21,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..batch import CONSENSUS_THRESHOLD, DIVERGENCE_RATIO, _check_verdict
+from ..batch import CONSENSUS_THRESHOLD, DIVERGENCE_RATIO, check_verdict
 from ..dos_families import FAMILIES
 from ..errors import ConfigError
 
@@ -38,19 +38,19 @@ _THRESHOLD_KINDS = ("fraction", "level", "R", "gamma2")
 _THRESHOLD_KEYS = {"target", "confidence", "seeds"} | set(_THRESHOLD_KINDS)
 
 
-def _canonical(value):
+def canonical(value):
     """JSON-ready, order-independent form of a parameter value (for hashing and CSV)."""
     if isinstance(value, (np.generic,)):
         value = value.item()
     if isinstance(value, Mapping):
-        return {str(k): _canonical(v) for k, v in sorted(value.items())}
+        return {str(k): canonical(v) for k, v in sorted(value.items())}
     if isinstance(value, (list, tuple, np.ndarray)):
-        return [_canonical(v) for v in value]
+        return [canonical(v) for v in value]
     return value
 
 
 def _digest(obj) -> str:
-    return hashlib.sha256(json.dumps(_canonical(obj), sort_keys=True, allow_nan=True).encode()).hexdigest()
+    return hashlib.sha256(json.dumps(canonical(obj), sort_keys=True, allow_nan=True).encode()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -274,7 +274,7 @@ def parse_study(data: Mapping, source: str = "<study>", base_dir: str | os.PathL
         threads = integer("study.threads", threads, 1)
     x0_seed = integer("study.x0_seed", study.get("x0_seed", 0), 0)
     try:
-        thr_, div_, allow_ = _check_verdict(verdict.get("threshold", CONSENSUS_THRESHOLD),
+        thr_, div_, allow_ = check_verdict(verdict.get("threshold", CONSENSUS_THRESHOLD),
                                             verdict.get("divergence", DIVERGENCE_RATIO),
                                             verdict.get("allow_overflow", True))
     except ConfigError as exc:
@@ -339,14 +339,7 @@ def parse_study(data: Mapping, source: str = "<study>", base_dir: str | os.PathL
 
 def load_study(path) -> StudySpec:
     """Read a study TOML file; the scenario path inside is relative to the file."""
-    from ..config import _toml
+    from ..config import read_toml
 
-    source = os.fspath(path)
-    try:
-        with open(source, "rb") as fh:
-            data = _toml.load(fh)
-    except FileNotFoundError:
-        raise ConfigError("file", "not found", source=source) from None
-    except _toml.TOMLDecodeError as exc:
-        raise ConfigError("toml", f"not valid TOML: {exc}", source=source) from None
+    data, source = read_toml(path)
     return parse_study(data, source, base_dir=Path(source).parent)
