@@ -14,20 +14,30 @@ namespace qcdos_test {
 inline std::atomic<long> allocations{0};
 }
 
-void* operator new(std::size_t size) {
+// Out of line: once GCC inlines these into a caller at -O2 (with the
+// sanitizers), it sees a pointer from operator new reach free() and reports
+// -Wmismatched-new-delete, although the pairing is right (every replaced new
+// mallocs, every replaced delete frees).
+#if defined(__GNUC__)
+#define QCDOS_TEST_OUT_OF_LINE __attribute__((noinline))
+#else
+#define QCDOS_TEST_OUT_OF_LINE
+#endif
+
+QCDOS_TEST_OUT_OF_LINE void* operator new(std::size_t size) {
   ++qcdos_test::allocations;
   if (void* p = std::malloc(size ? size : 1)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](std::size_t size) { return operator new(size); }
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+QCDOS_TEST_OUT_OF_LINE void* operator new[](std::size_t size) { return operator new(size); }
+QCDOS_TEST_OUT_OF_LINE void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
   ++qcdos_test::allocations;
   return std::malloc(size ? size : 1);
 }
-void* operator new[](std::size_t size, const std::nothrow_t& tag) noexcept { return operator new(size, tag); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
-void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
-void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void* operator new[](std::size_t size, const std::nothrow_t& tag) noexcept { return operator new(size, tag); }
+QCDOS_TEST_OUT_OF_LINE void operator delete(void* p) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void operator delete[](void* p) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void operator delete(void* p, const std::nothrow_t&) noexcept { std::free(p); }
+QCDOS_TEST_OUT_OF_LINE void operator delete[](void* p, const std::nothrow_t&) noexcept { std::free(p); }

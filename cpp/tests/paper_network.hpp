@@ -48,8 +48,8 @@ struct PaperNetwork {
     for (int i = 0; i < kAgents; ++i) {
       typename Plant::State x;
       x << x0[i][0], x0[i][1];
-      plants[i].configure(A, B, C, x);
-      agents[i].start(plants[i].output());
+      if ((s = plants[i].configure(A, B, C, x)) != qcdos::Status::ok) return s;
+      if ((s = agents[i].start(plants[i].output())) != qcdos::Status::ok) return s;
       u[i].setZero();
     }
     return qcdos::Status::ok;

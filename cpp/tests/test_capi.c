@@ -1,7 +1,10 @@
-/* The C API (cpp/capi/qcdos_agent_c.h), from C: zero-initialised storage
- * (static objects never configured) answers QCDOS_NOT_CONFIGURED on every call
- * that returns a status and neutral values from the getters; a failed model
+/* The C API (generated qcdos_agent_c.h, cpp/capi/qcdos_c_api.h.in), from C:
+ * storage that was never initialised (zeroed static objects, garbage, a byte
+ * copy at another address) answers QCDOS_NOT_CONFIGURED on every call that
+ * returns a status and neutral values from the getters; init with a wrong size
+ * is refused; an initialised but unconfigured agent refuses too; a failed model
  * configuration keeps the previous one; a configured agent runs an instant. */
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -47,7 +50,45 @@ int main(void) {
   qcdos_agent_estimate(&agent, xhat);
   CHECK(xhat[0] == 7.0f && xhat[1] == 7.0f);
 
-  /* A model never configured is refused, and the agent stays unconfigured. */
+  /* Neither zeroed nor never-initialised storage is taken for a live object. */
+  CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 5) ==
+        QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_NOT_CONFIGURED);
+  /* Garbage (seeded xorshift bytes, 2000 patterns, and every constant byte):
+   * no call accepts it. */
+  {
+    uint32_t x = 20261217u;
+    int pattern;
+    for (pattern = 0; pattern < 2000 + 256; ++pattern) {
+      size_t i;
+      qcdos_agent junk;
+      for (i = 0; i < sizeof junk.storage; ++i) {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        junk.storage[i] = pattern < 2000 ? (unsigned char)(x & 0xFFu) : (unsigned char)(pattern - 2000);
+      }
+      CHECK(qcdos_agent_start(&junk, y) == QCDOS_NOT_CONFIGURED);
+      CHECK(qcdos_agent_prepare(&junk) == QCDOS_NOT_CONFIGURED);
+      CHECK(qcdos_agent_receive_packet(&junk, packet, 11) == QCDOS_NOT_CONFIGURED);
+      CHECK(qcdos_agent_step(&junk) == 0u);
+    }
+  }
+
+  /* init: NULL and a size from another header are refused. */
+  CHECK(qcdos_model_init(NULL, sizeof model) == QCDOS_INVALID_ARGUMENT);
+  CHECK(qcdos_model_init(&model, sizeof model - 1) == QCDOS_DIMENSION_MISMATCH);
+  CHECK(qcdos_agent_init(&agent, sizeof agent + 16) == QCDOS_DIMENSION_MISMATCH);
+  CHECK(qcdos_agent_start(&agent, y) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_model_init(&model, sizeof model) == QCDOS_OK);
+  CHECK(qcdos_agent_init(&agent, sizeof agent) == QCDOS_OK);
+  /* Initialised but not configured: still refused, getters still neutral. */
+  CHECK(qcdos_agent_start(&agent, y) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_prepare(&agent) == QCDOS_NOT_CONFIGURED);
+  CHECK(qcdos_agent_finish(&agent, u) == QCDOS_NOT_CONFIGURED);
+  CHECK(u[0] == 7.0f && u[1] == 7.0f);
+  CHECK(qcdos_agent_packet_size(&agent) == 0u && qcdos_agent_theta(&agent) == 0.0f);
+  /* A model initialised but never configured is refused, and the agent stays unconfigured. */
   CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_NOT_CONFIGURED);
   CHECK(qcdos_agent_start(&agent, y) == QCDOS_NOT_CONFIGURED);
 
@@ -85,6 +126,19 @@ int main(void) {
   CHECK(qcdos_agent_write_packet(&agent, packet, sizeof packet, &written) == QCDOS_OK);
   CHECK(qcdos_agent_receive_packet(&agent, packet, written) == QCDOS_PACKET_UNKNOWN_SENDER);
   CHECK(qcdos_agent_rejected_count(&agent) == 1u);
+
+  /* A byte copy of the live agent at another address is not live (the tag
+   * depends on the address): objects must stay where init put them. */
+  {
+    qcdos_agent moved;
+    memcpy(&moved, &agent, sizeof moved);
+    CHECK(qcdos_agent_step(&moved) == 0u);
+    CHECK(qcdos_agent_finish(&moved, u) == QCDOS_NOT_CONFIGURED);
+  }
+  /* Re-init resets the agent to unconfigured. */
+  CHECK(qcdos_agent_init(&agent, sizeof agent) == QCDOS_OK);
+  CHECK(qcdos_agent_step(&agent) == 0u && qcdos_agent_rejected_count(&agent) == 0u);
+  CHECK(qcdos_agent_prepare(&agent) == QCDOS_NOT_CONFIGURED);
   CHECK(strcmp(qcdos_status_string(QCDOS_NOT_CONFIGURED), "not_configured") == 0);
 
   if (failures == 0) printf("all checks passed\n");

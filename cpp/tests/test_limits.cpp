@@ -28,10 +28,22 @@ void zoom_upper_clamp() {
   QCDOS_CHECK(upper == std::numeric_limits<S>::max() / S(2 * R + 1) / (S(2) * sigma));
   QCDOS_CHECK(std::isfinite(upper * (S(2) * sigma) * S(R)));  // the largest decoder step times the largest index
   QCDOS_CHECK(Z::upper_clamp_for(1, S(0.5)) == Z::max_theta());  // a small range keeps the type's bound
+  // R beyond what a quantizer accepts: 2R+1 is formed in 64 bits (in int32 it
+  // overflowed for R = INT32_MAX, undefined behaviour that UBSan reports); the
+  // bound is then tiny but finite, and a negative R gives a negative bound that
+  // configure refuses.
+  const S huge_r_bound = Z::upper_clamp_for(std::numeric_limits<std::int32_t>::max(), S(1));
+  QCDOS_CHECK(std::isfinite(huge_r_bound) && huge_r_bound > S(0));
+  QCDOS_CHECK(huge_r_bound <= std::numeric_limits<S>::max() / S(4294967295.0) / S(2) * S(1.001));
+  QCDOS_CHECK(Z::upper_clamp_for(std::numeric_limits<std::int32_t>::min(), S(1)) < S(0));
+  QCDOS_CHECK(Z().configure(S(1), S(0.5), S(2), Z::upper_clamp_for(std::numeric_limits<std::int32_t>::min(), S(1))) ==
+              Status::invalid_argument);
   Z z;
   QCDOS_CHECK(z.configure(S(1), S(0.5), S(2), upper) == Status::ok);
   QCDOS_CHECK(z.upper_clamp() == upper);
-  for (int k = 0; k < 2200; ++k) z.update(false);
+  Status last = Status::ok;
+  for (int k = 0; k < 2200; ++k) last = z.update(false);
+  QCDOS_CHECK(last == Status::zoom_guard);
   QCDOS_CHECK(z.theta() == upper);
   QCDOS_CHECK(z.guard_engaged());
   // θ0 above the clamp, and clamps outside [min normal, 1/min normal], are refused; nothing changes.
@@ -86,12 +98,13 @@ void long_dos_stays_finite(int jammed_instants) {
     for (int i = 0; i < 2; ++i) {
       plants[i].step(agents[i].input());
       QCDOS_CHECK(agents[i].measure(plants[i].output()) == Status::ok);
-      agents[i].prepare();  // ok or quantizer_overflow (a saturated index) — both fine here
+      QCDOS_CHECK(!qcdos::is_error(agents[i].prepare()));  // ok or quantizer_overflow (a saturated index)
     }
     if (!jammed)
       for (int i = 0; i < 2; ++i)
-        agents[i].receive(agents[1 - i].outgoing_header(), agents[1 - i].outgoing_indices().data());
-    for (int i = 0; i < 2; ++i) agents[i].finish(u[i]);
+        QCDOS_CHECK(agents[i].receive(agents[1 - i].outgoing_header(), agents[1 - i].outgoing_indices().data()) ==
+                    Status::ok);
+    for (int i = 0; i < 2; ++i) QCDOS_CHECK(agents[i].finish(u[i]) == (jammed ? Status::jammed : Status::ok));
     clamped = clamped || agents[0].zoom().guard_engaged();
     for (int i = 0; i < 2; ++i)
       finite = finite && std::isfinite(agents[i].own_decoded()(0)) && std::isfinite(agents[i].input()(0)) &&

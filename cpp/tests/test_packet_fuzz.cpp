@@ -2,8 +2,8 @@
 // bytes of random and of the right length, random payloads with a valid CRC
 // (so that the version, padding and index-range checks are reached), every
 // single-bit and random double-bit corruption of valid packets. decode_packet
-// must give the verdict of an independent parser written here (checks in the
-// documented order: length, CRC, version, padding, index range), leave its
+// must give the verdict of the independent parser of packet_oracle.hpp (checks
+// in the documented order: length, CRC, version, padding, index range), leave its
 // outputs untouched on every refusal, and re-encode what it accepts to the
 // same bytes; an Agent fed the same bytes changes nothing but its counters.
 #include <array>
@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "check.hpp"
+#include "packet_oracle.hpp"
 #include "paper_network.hpp"
 #include "qcdos/packet.hpp"
 
@@ -19,49 +20,11 @@ using qcdos::Status;
 
 namespace {
 
-// CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) one message bit at a time,
-// compared with the register's top bit, where crc16.hpp XORs a whole byte into
-// the register first: a second implementation of the same definition.
-std::uint16_t crc_bitwise(const std::uint8_t* data, std::size_t n) {
-  std::uint16_t crc = 0xFFFF;
-  for (std::size_t i = 0; i < n; ++i)
-    for (int b = 7; b >= 0; --b) {
-      const bool top = ((crc >> 15) & 1u) != (((data[i] >> b) & 1u) != 0);
-      crc = static_cast<std::uint16_t>(crc << 1);
-      if (top) crc ^= 0x1021;
-    }
-  return crc;
-}
+using qcdos_test::crc_bitwise;
+using Expected = qcdos_test::ExpectedPacket;
 
-struct Expected {
-  Status status;
-  qcdos::PacketHeader header;
-  std::vector<std::int32_t> indices;
-};
-
-// The format of packet.hpp's header comment, read field by field.
 Expected parse(const std::vector<std::uint8_t>& d, std::size_t n, std::int32_t R) {
-  Expected e{Status::ok, {}, {}};
-  int bits = 1;
-  while ((std::int64_t{1} << bits) < 2 * std::int64_t{R} + 1) ++bits;
-  const std::size_t payload = (n * static_cast<std::size_t>(bits) + 7) / 8;
-  if (d.size() != 8 + payload + 2) return {Status::packet_wrong_length, {}, {}};
-  const std::uint16_t sent = static_cast<std::uint16_t>(d[d.size() - 2] << 8 | d[d.size() - 1]);
-  if (crc_bitwise(d.data(), d.size() - 2) != sent) return {Status::packet_bad_crc, {}, {}};
-  if (d[0] != 1) return {Status::packet_unknown_version, {}, {}};
-  auto bit = [&](std::size_t k) { return (d[8 + k / 8] >> (k % 8)) & 1; };
-  for (std::size_t k = n * bits; k < payload * 8; ++k)
-    if (bit(k)) return {Status::packet_bad_padding, {}, {}};
-  for (std::size_t c = 0; c < n; ++c) {
-    std::int64_t code = 0;
-    for (int b = bits - 1; b >= 0; --b) code = code * 2 + bit(c * bits + b);
-    if (code > 2 * std::int64_t{R}) return {Status::packet_index_out_of_range, {}, {}};
-    e.indices.push_back(static_cast<std::int32_t>(code - R));
-  }
-  e.header.sender = static_cast<std::uint16_t>(d[1] | d[2] << 8);
-  e.header.step = std::uint32_t{d[3]} | std::uint32_t{d[4]} << 8 | std::uint32_t{d[5]} << 16 | std::uint32_t{d[6]} << 24;
-  e.header.sync = d[7];
-  return e;
+  return qcdos_test::parse_packet(d, n, R);
 }
 
 std::mt19937_64 rng(20261214);
@@ -100,11 +63,7 @@ std::vector<std::uint8_t> random_bytes(std::size_t length) {
   return d;
 }
 
-void seal(std::vector<std::uint8_t>& d) {  // a valid CRC over whatever precedes it
-  const std::uint16_t crc = crc_bitwise(d.data(), d.size() - 2);
-  d[d.size() - 2] = static_cast<std::uint8_t>(crc >> 8);
-  d[d.size() - 1] = static_cast<std::uint8_t>(crc & 0xFF);
-}
+void seal(std::vector<std::uint8_t>& d) { qcdos_test::seal_crc(d.data(), d.size()); }
 
 std::vector<std::uint8_t> valid_packet(std::size_t n, std::int32_t R) {
   std::vector<std::int32_t> z(n);

@@ -129,7 +129,9 @@ void zoom_cases() {
   QCDOS_CHECK(std::isnormal(z.theta()));
   QCDOS_CHECK(z.guard_engaged());
   z.reset();
-  for (int k = 0; k < 2200; ++k) z.update(false);
+  Status last = Status::ok;
+  for (int k = 0; k < 2200; ++k) last = z.update(false);
+  QCDOS_CHECK(last == Status::zoom_guard);  // the clamp engaged and reports it
   QCDOS_CHECK(std::isfinite(z.theta()));
   QCDOS_CHECK(z.theta() == qcdos::ZoomParameter<S>::max_theta());
   QCDOS_CHECK_EQ(z.successes(), 0u);

@@ -31,11 +31,16 @@ if(NOT QCDOS_EIGEN_INCLUDE_DIR)
 endif()
 
 set(FW_DIR ${CMAKE_CURRENT_SOURCE_DIR})
-set(FW_INCLUDES ${FW_DIR} ${QCDOS_ROOT}/cpp/capi ${QCDOS_ROOT}/cpp/include ${QCDOS_EIGEN_INCLUDE_DIR})
+# The default C API (Agent<float, 2, 2, 1, 4>), generated as the package does.
+include(${QCDOS_ROOT}/cmake/QcdosCApi.cmake)
+qcdos_generate_c_api(PREFIX qcdos_ SCALAR float STATES 2 INPUTS 2 OUTPUTS 1 MAX_NEIGHBOURS 4
+  HEADER_NAME qcdos_agent_c.h MODEL_STORAGE_BYTES 128 AGENT_STORAGE_BYTES 320
+  OUTPUT_DIR ${CMAKE_CURRENT_BINARY_DIR}/capi HEADER_VAR FW_CAPI_HEADER SOURCE_VAR FW_CAPI_SOURCE)
+set(FW_INCLUDES ${FW_DIR} ${CMAKE_CURRENT_BINARY_DIR}/capi ${QCDOS_ROOT}/cpp/include ${QCDOS_EIGEN_INCLUDE_DIR})
 file(GLOB FW_QCDOS_HEADERS CONFIGURE_DEPENDS ${QCDOS_ROOT}/cpp/include/qcdos/*.hpp)
 set(FW_SCENARIO_SOURCES
   ${FW_DIR}/scenario.hpp ${FW_DIR}/scenario_params.h ${FW_DIR}/c_agent.h ${FW_DIR}/c_agent.c
-  ${QCDOS_ROOT}/cpp/capi/qcdos_agent_c.h ${QCDOS_ROOT}/cpp/capi/qcdos_agent_c.cpp ${FW_QCDOS_HEADERS})
+  ${FW_CAPI_HEADER} ${FW_CAPI_SOURCE} ${FW_QCDOS_HEADERS})
 
 # ---- golden vectors from the host ---------------------------------------------
 find_program(QCDOS_HOST_CXX NAMES c++ g++ clang++ NO_CMAKE_FIND_ROOT_PATH)
@@ -64,7 +69,7 @@ add_custom_command(
   COMMAND ${CMAKE_COMMAND} -E make_directory ${GOLDEN_DIR}
   COMMAND ${QCDOS_HOST_CC} -std=c11 ${_host_fp_flags} ${_host_includes} -c ${FW_DIR}/c_agent.c -o ${GOLDEN_DIR}/c_agent.o
   COMMAND ${QCDOS_HOST_CXX} -std=c++17 ${_host_fp_flags} -DEIGEN_NO_MALLOC ${_host_includes}
-          ${FW_DIR}/host/gen_golden.cpp ${QCDOS_ROOT}/cpp/capi/qcdos_agent_c.cpp ${GOLDEN_DIR}/c_agent.o -o ${GEN_GOLDEN}
+          ${FW_DIR}/host/gen_golden.cpp ${FW_CAPI_SOURCE} ${GOLDEN_DIR}/c_agent.o -o ${GEN_GOLDEN}
   COMMAND ${GEN_GOLDEN} ${GOLDEN_HEADER}
   DEPENDS ${FW_DIR}/host/gen_golden.cpp ${FW_SCENARIO_SOURCES}
   COMMENT "Host: building gen_golden and generating golden_packets.h"
@@ -74,7 +79,7 @@ add_custom_target(golden_vectors DEPENDS ${GOLDEN_HEADER})
 # ---- the firmware ELF -----------------------------------------------------------
 set(FW_LINKER_SCRIPT ${FW_DIR}/mps2_an386.ld)
 add_executable(qcdos_firmware
-  main.cpp startup.c semihost.c c_agent.c ${QCDOS_ROOT}/cpp/capi/qcdos_agent_c.cpp ${GOLDEN_HEADER})
+  main.cpp startup.c semihost.c c_agent.c ${FW_CAPI_SOURCE} ${GOLDEN_HEADER})
 set_target_properties(qcdos_firmware PROPERTIES SUFFIX ".elf" LINK_DEPENDS ${FW_LINKER_SCRIPT})
 add_dependencies(qcdos_firmware golden_vectors)
 target_include_directories(qcdos_firmware PRIVATE ${FW_INCLUDES} ${GOLDEN_DIR})

@@ -1,4 +1,5 @@
-/* Agent 3 of the self-test, written in C against the C API (cpp/capi).
+/* Agent 3 of the self-test, written in C against the C API (qcdos_agent_c.h,
+ * generated from cpp/capi/qcdos_c_api.h.in by cmake/QcdosCApi.cmake).
  * Compiled as C11 (arm-none-eabi-gcc for the MCU, cc for the host golden run).
  * The storage is static: no heap, no constructors. */
 #include "c_agent.h"
@@ -16,8 +17,13 @@ qcdos_status fw_c_agent_init(uint16_t id, const uint16_t* neighbour_ids, const f
   static const float C[FW_V * FW_N] = FW_C_ROWMAJOR;
   static const float F[FW_N * FW_V] = FW_F_ROWMAJOR;
   static const float K[FW_W * FW_N] = FW_K_ROWMAJOR;
-  qcdos_status s = qcdos_model_configure(&g_model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, FW_GAMMA1, FW_GAMMA2,
-                                         FW_THETA0, FW_SIGMA, FW_R);
+  /* Once, before anything else: constructs both objects in their storage. */
+  qcdos_status s = qcdos_model_init(&g_model, sizeof g_model);
+  if (s != QCDOS_OK) return s;
+  s = qcdos_agent_init(&g_agent, sizeof g_agent);
+  if (s != QCDOS_OK) return s;
+  s = qcdos_model_configure(&g_model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, FW_GAMMA1, FW_GAMMA2, FW_THETA0,
+                            FW_SIGMA, FW_R);
   if (s != QCDOS_OK) return s;
   s = qcdos_agent_configure(&g_agent, &g_model, id, neighbour_ids, weights, count);
   if (s != QCDOS_OK) return s;

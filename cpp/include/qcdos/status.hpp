@@ -19,7 +19,10 @@
 
 namespace qcdos {
 
-enum class Status : std::uint8_t {
+// [[nodiscard]] on the type: every function returning a Status warns when its
+// caller drops the value (a refused configure or packet must not go unnoticed).
+// Cast to void where a status is deliberately ignored, and say why.
+enum class [[nodiscard]] Status : std::uint8_t {
   ok = 0,
   // Informational outcomes of an instant (not errors).
   jammed,             ///< no neighbour packet arrived: the instant is a DoS instant

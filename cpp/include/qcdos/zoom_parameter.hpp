@@ -27,8 +27,11 @@ class ZoomParameter {
   /// The upper clamp for a quantizer with range R and step σ: the largest θ
   /// for which θ·2σ·z stays finite for every |z| ≤ R (with a factor 2 to spare),
   /// at most max_theta(). Computed as max / (2R+1) / (2σ), which cannot overflow.
+  /// 2R+1 is formed in 64-bit integers (in int32 it overflows for R > 2^30 − 1,
+  /// undefined behaviour, before any quantizer check could refuse such an R).
   static Scalar upper_clamp_for(std::int32_t R, Scalar sigma) noexcept {
-    const Scalar bound = std::numeric_limits<Scalar>::max() / Scalar(2 * R + 1) / (Scalar(2) * sigma);
+    const Scalar levels = static_cast<Scalar>(2 * static_cast<std::int64_t>(R) + 1);
+    const Scalar bound = std::numeric_limits<Scalar>::max() / levels / (Scalar(2) * sigma);
     return bound < max_theta() ? bound : max_theta();
   }
 

@@ -1,0 +1,122 @@
+// Writes the seed corpus of the fuzz targets (cpp/fuzz/corpus/<target>/):
+//
+//   make_corpus <corpus-dir>
+//
+// (scripts/fuzz.sh --make-corpus builds and runs it). Seeds are valid inputs in
+// each target's input format, built from packets the firmware itself encodes:
+// valid packets for every (n, R) class of the decoder, the genuine packets of
+// agent_fixture.hpp's network for every receiver (delivered, repeated, from a
+// stranger, corrupted) and a C API session of a few instants. The fuzzer
+// mutates from there; it does not need them to be independent of the code.
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "agent_fixture.hpp"
+#include "qcdos/packet.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Bytes = std::vector<std::uint8_t>;
+
+void write(const fs::path& dir, int index, const Bytes& bytes) {
+  fs::create_directories(dir);
+  char name[32];
+  std::snprintf(name, sizeof name, "seed_%03d", index);
+  std::ofstream(dir / name, std::ios::binary).write(reinterpret_cast<const char*>(bytes.data()),
+                                                     static_cast<std::streamsize>(bytes.size()));
+}
+
+void decode_packet_seeds(const fs::path& dir) {
+  int index = 0;
+  // Indices of fuzz_decode_packet.cpp's R table: 1, 5, 255, 65536, kMaxQuantizerR.
+  const int r_index[] = {0, 3, 7, 10, 11};
+  const std::int32_t r_value[] = {1, 5, 255, 65536, qcdos::kMaxQuantizerR};
+  for (int n = 0; n <= 5; ++n)
+    for (int r = 0; r < 5; ++r) {
+      const std::int32_t R = r_value[r];
+      std::vector<std::int32_t> z(static_cast<std::size_t>(n));
+      for (int c = 0; c < n; ++c) z[static_cast<std::size_t>(c)] = (c % 3 == 0) ? R : (c % 3 == 1 ? -R : c - 2);
+      const qcdos::PacketHeader h{static_cast<std::uint16_t>(n + 1), static_cast<std::uint32_t>(1000 * n + r),
+                                  static_cast<std::uint8_t>(r)};
+      Bytes packet(qcdos::packet_size(static_cast<std::size_t>(n), R));
+      std::size_t written = 0;
+      if (qcdos::encode_packet(h, z.data(), static_cast<std::size_t>(n), R, packet.data(), packet.size(), written) !=
+          qcdos::Status::ok)
+        std::abort();
+      Bytes seed{static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(r_index[r])};
+      seed.insert(seed.end(), packet.begin(), packet.end());
+      write(dir, index++, seed);
+    }
+}
+
+template <class S, bool RunTime>
+void agent_seeds(const fs::path& dir) {
+  const qcdos_fuzz::AgentFixture<S, RunTime> f;
+  if (!f.ok) std::abort();
+  int index = 0;
+  for (int receiver = 0; receiver < 4; ++receiver) {
+    const auto& a = f.agents[static_cast<std::size_t>(receiver)];
+    auto genuine = [&](std::size_t slot) { return static_cast<std::uint8_t>(0x80u | (a.neighbour(slot).id << 4)); };
+    Bytes all{static_cast<std::uint8_t>(receiver | 8)};  // every neighbour's packet, then finish
+    for (std::size_t slot = 0; slot < a.neighbour_count(); ++slot) all.push_back(genuine(slot));
+    write(dir, index++, all);
+    Bytes repeated = all;  // the first one twice
+    repeated.push_back(genuine(0));
+    write(dir, index++, repeated);
+    Bytes own{static_cast<std::uint8_t>(receiver | 8), static_cast<std::uint8_t>(0x80u | (receiver << 4))};
+    write(dir, index++, own);  // its own packet: unknown sender, then a jammed close
+    Bytes corrupted{static_cast<std::uint8_t>(receiver | 4 | 8), static_cast<std::uint8_t>(genuine(0) | 9)};
+    for (int i = 0; i < 9; ++i) corrupted.push_back(i == 3 ? 1 : (i == 7 ? 1 : 0));  // instant 7 → 6, sync 4 → 5
+    write(dir, index++, corrupted);
+    const auto& p = f.packets[a.neighbour(0).id];
+    Bytes raw{static_cast<std::uint8_t>(receiver), static_cast<std::uint8_t>(p.size())};
+    raw.insert(raw.end(), p.begin(), p.end());  // the same bytes as a raw record
+    write(dir, index++, raw);
+  }
+}
+
+// The C API session: fuzz_capi.cpp's opcodes, one byte each, then arguments.
+void capi_seeds(const fs::path& dir) {
+  Bytes s(8, 0x5A);                // garbage seed
+  s.insert(s.end(), {0});          // model_init
+  s.insert(s.end(), {1, 0xFF, 0}); // model_configure: no parameter perturbed, Luenberger
+  s.insert(s.end(), {2});          // agent_init
+  s.insert(s.end(), {3, 0, 1, 1, 0});  // agent_configure: id 0, one neighbour (1), weight 1
+  s.insert(s.end(), {4, 0, 8});    // start, y0 = 8/16
+  write(dir, 0, s);
+  for (std::uint8_t k = 1; k <= 3; ++k) {
+    s.insert(s.end(), {5, 0, 8, 0});  // measure y = 0.5
+    s.insert(s.end(), {6});           // prepare
+    s.insert(s.end(), {7, 15});       // write_packet, capacity 15
+    // receive a crafted packet from agent 1 for instant k with sync = successes so far
+    s.insert(s.end(), {8, 0, 1, k, static_cast<std::uint8_t>(k - 1), 2, 0xFE});
+    s.insert(s.end(), {9});           // finish
+    write(dir, k, s);
+  }
+  Bytes refused(8, 0x11);  // every call before init
+  for (std::uint8_t op = 1; op <= 9; ++op) refused.insert(refused.end(), {op, 0, 0, 0, 0});
+  write(dir, 4, refused);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: make_corpus <corpus-dir>\n");
+    return 2;
+  }
+  const fs::path root(argv[1]);
+  decode_packet_seeds(root / "decode_packet");
+  agent_seeds<float, false>(root / "agent_fixed_float");
+  agent_seeds<double, false>(root / "agent_fixed_double");
+  agent_seeds<float, true>(root / "agent_dynamic_float");
+  agent_seeds<double, true>(root / "agent_dynamic_double");
+  capi_seeds(root / "capi");
+  std::printf("seed corpus written to %s\n", root.string().c_str());
+  return 0;
+}
