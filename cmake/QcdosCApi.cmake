@@ -24,14 +24,15 @@
 # the cross-compiled examples/firmware) and returns their paths.
 include_guard(GLOBAL)
 
-# Templates: beside this file once installed, in cpp/capi in the source tree.
-if(EXISTS "${CMAKE_CURRENT_LIST_DIR}/qcdos_c_api.h.in")
-  set(QCDOS_CAPI_TEMPLATE_DIR "${CMAKE_CURRENT_LIST_DIR}")
-else()
-  get_filename_component(QCDOS_CAPI_TEMPLATE_DIR "${CMAKE_CURRENT_LIST_DIR}/../cpp/capi" ABSOLUTE)
-endif()
-
 function(qcdos_generate_c_api)
+  # Templates: beside this file once installed, in cpp/capi in the source tree.
+  # (Looked up here, not at include time: the caller may be another directory
+  # scope, e.g. a parent project of add_subdirectory(qcdos).)
+  if(EXISTS "${CMAKE_CURRENT_FUNCTION_LIST_DIR}/qcdos_c_api.h.in")
+    set(template_dir "${CMAKE_CURRENT_FUNCTION_LIST_DIR}")
+  else()
+    get_filename_component(template_dir "${CMAKE_CURRENT_FUNCTION_LIST_DIR}/../cpp/capi" ABSOLUTE)
+  endif()
   set(one PREFIX SCALAR STATES INPUTS OUTPUTS MAX_NEIGHBOURS HEADER_NAME MODEL_STORAGE_BYTES AGENT_STORAGE_BYTES
           OUTPUT_DIR HEADER_VAR SOURCE_VAR)
   cmake_parse_arguments(PARSE_ARGV 0 arg "" "${one}" "")
@@ -103,8 +104,8 @@ function(qcdos_generate_c_api)
   get_filename_component(stem "${arg_HEADER_NAME}" NAME_WE)
   set(header "${arg_OUTPUT_DIR}/${arg_HEADER_NAME}")
   set(source "${arg_OUTPUT_DIR}/${stem}.cpp")
-  configure_file("${QCDOS_CAPI_TEMPLATE_DIR}/qcdos_c_api.h.in" "${header}" @ONLY)
-  configure_file("${QCDOS_CAPI_TEMPLATE_DIR}/qcdos_c_api.cpp.in" "${source}" @ONLY)
+  configure_file("${template_dir}/qcdos_c_api.h.in" "${header}" @ONLY)
+  configure_file("${template_dir}/qcdos_c_api.cpp.in" "${source}" @ONLY)
   if(arg_HEADER_VAR)
     set(${arg_HEADER_VAR} "${header}" PARENT_SCOPE)
   endif()

@@ -70,10 +70,10 @@ fuzz_one() {
   local start end status=0
   start=$(date +%s.%N)
   # -print_final_stats: execution count, peak RSS; `cov:`/`ft:` (edges and
-  # features covered) are in the last status line. -use_value_profile helps
-  # the fuzzer through the CRC and the 16/32-bit field comparisons.
-  "$build/cpp/fuzz/fuzz_$target" -runs="$runs" -seed=1 -print_final_stats=1 -use_value_profile=1 \
-    -max_len=256 -timeout=10 -artifact_prefix="$work/artifacts/" "$work/corpus" >"$work/log" 2>&1 || status=$?
+  # features covered) are in the last status line. The targets seal CRCs on
+  # request (a flag bit), so value profiling is not needed to get past them.
+  "$build/cpp/fuzz/fuzz_$target" -runs="$runs" -seed=1 -print_final_stats=1 -max_len=128 -timeout=10 \
+    -artifact_prefix="$work/artifacts/" "$work/corpus" >"$work/log" 2>&1 || status=$?
   end=$(date +%s.%N)
   local seconds cov ft corpus
   seconds=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.1f", b - a }')

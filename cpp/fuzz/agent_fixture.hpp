@@ -33,6 +33,8 @@ struct AgentFixture {
   std::array<AgentT, kAgents> agents;
   /// Genuine packet of each agent for the prepared instant.
   std::array<std::vector<std::uint8_t>, kAgents> packets;
+  /// The indices in each genuine packet.
+  std::array<std::array<std::int32_t, 2>, kAgents> indices{};
   /// u(7) of each agent when every genuine neighbour packet arrives.
   std::array<typename AgentT::Input, kAgents> u_all_delivered;
   bool ok = false;
@@ -91,6 +93,7 @@ struct AgentFixture {
         if (agents[i].finish(u[i]) != (jammed ? qcdos::Status::jammed : qcdos::Status::ok)) return false;
     }
     for (int i = 0; i < kAgents; ++i) {
+      indices[i] = {agents[i].outgoing_indices()(0), agents[i].outgoing_indices()(1)};
       AgentT copy = agents[i];
       for (std::size_t slot = 0; slot < copy.neighbour_count(); ++slot)
         if (copy.receive_packet(packets[copy.neighbour(slot).id].data(), packets[0].size()) != qcdos::Status::ok)

@@ -6,7 +6,7 @@
 // the centre with three neighbours, 1-3 are leaves with one), bit 2 seals the
 // CRC of every record, bit 3 closes the instant (finish) after the records.
 // Then records, each a length byte L and data:
-//   L < 0x80: L & 0x3F raw bytes;
+//   L < 0x80: L & 0x3F raw bytes;  (at most 8 records are read)
 //   L ≥ 0x80: the genuine packet of agent (L >> 4) & 3 with the next L & 0x0F
 //             bytes XORed onto its first bytes (0 bytes: the packet itself).
 // Each record is passed to receive_packet. The expected verdict comes from an
@@ -24,7 +24,6 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
-#include <vector>
 
 #include "agent_fixture.hpp"
 #include "fuzz_check.hpp"
@@ -45,76 +44,94 @@ using AgentT = typename Fixture::AgentT;
 
 // Every getter of the agent as bytes (scalars by their bits, so that −0 and
 // NaN payloads count), in a fixed order; neighbour slots separately so that
-// the expected change can be applied to them.
+// the expected change can be applied to them. Fixed-size buffers: this runs
+// twice per record, and heap traffic under ASan would dominate the run time.
+struct Bytes {
+  std::uint8_t data[256];
+  std::size_t size = 0;
+  template <class T>
+  void put(const T& value) {
+    QCDOS_FUZZ_CHECK(size + sizeof value <= sizeof data);
+    std::memcpy(data + size, &value, sizeof value);
+    size += sizeof value;
+  }
+  template <class Derived>
+  void put_matrix(const Eigen::MatrixBase<Derived>& m) {
+    put(m.size());
+    for (Eigen::Index i = 0; i < m.size(); ++i) put(m(i));
+  }
+  bool operator==(const Bytes& o) const { return size == o.size && std::memcmp(data, o.data, size) == 0; }
+};
 struct Slot {
   std::uint16_t id;
-  std::vector<std::uint8_t> weight_and_decoder;
-  std::vector<std::int32_t> z;
+  Bytes weight_and_decoder;
+  std::int32_t z[2];
   std::uint32_t last_step;
   bool operator==(const Slot& o) const {
-    return id == o.id && weight_and_decoder == o.weight_and_decoder && z == o.z && last_step == o.last_step;
+    return id == o.id && weight_and_decoder == o.weight_and_decoder && z[0] == o.z[0] && z[1] == o.z[1] &&
+           last_step == o.last_step;
   }
 };
 struct Snapshot {
-  std::vector<std::uint8_t> rest;  ///< everything but the slots and the two rejection counters
-  std::vector<Slot> slots;
+  Bytes rest;  ///< everything but the slots and the two rejection counters
+  Slot slots[3];
+  std::size_t slot_count = 0;
   std::uint32_t rejected = 0, sync_mismatches = 0;
   bool operator==(const Snapshot& o) const {
-    return rest == o.rest && slots == o.slots && rejected == o.rejected && sync_mismatches == o.sync_mismatches;
+    if (!(rest == o.rest) || slot_count != o.slot_count || rejected != o.rejected ||
+        sync_mismatches != o.sync_mismatches)
+      return false;
+    for (std::size_t i = 0; i < slot_count; ++i)
+      if (!(slots[i] == o.slots[i])) return false;
+    return true;
   }
 };
 
-template <class T>
-void put(std::vector<std::uint8_t>& out, const T& value) {
-  const auto* p = reinterpret_cast<const std::uint8_t*>(&value);
-  out.insert(out.end(), p, p + sizeof value);
-}
-template <class Derived>
-void put_matrix(std::vector<std::uint8_t>& out, const Eigen::MatrixBase<Derived>& m) {
-  put(out, m.size());
-  for (Eigen::Index i = 0; i < m.size(); ++i) put(out, m(i));
-}
-
-Snapshot snapshot(const AgentT& a) {
-  Snapshot s;
-  put(s.rest, a.id());
-  put(s.rest, a.step());
-  put(s.rest, a.phase());
-  put_matrix(s.rest, a.estimate());
-  put_matrix(s.rest, a.own_decoded());
-  put_matrix(s.rest, a.input());
-  put(s.rest, a.theta());
+void snapshot(const AgentT& a, Snapshot& s) {
+  s.rest.size = 0;
+  s.rest.put(a.id());
+  s.rest.put(a.step());
+  s.rest.put(a.phase());
+  s.rest.put_matrix(a.estimate());
+  s.rest.put_matrix(a.own_decoded());
+  s.rest.put_matrix(a.input());
+  s.rest.put(a.theta());
   const auto& zoom = a.zoom();
-  put(s.rest, zoom.theta0());
-  put(s.rest, zoom.gamma1());
-  put(s.rest, zoom.gamma2());
-  put(s.rest, zoom.upper_clamp());
-  put(s.rest, zoom.guard_engaged());
-  put(s.rest, zoom.successes());
-  put(s.rest, a.overflowed());
-  put(s.rest, a.overflow_count());
-  put(s.rest, a.partial_count());
+  s.rest.put(zoom.theta0());
+  s.rest.put(zoom.gamma1());
+  s.rest.put(zoom.gamma2());
+  s.rest.put(zoom.upper_clamp());
+  s.rest.put(zoom.guard_engaged());
+  s.rest.put(zoom.successes());
+  s.rest.put(a.overflowed());
+  s.rest.put(a.overflow_count());
+  s.rest.put(a.partial_count());
   const qcdos::PacketHeader h = a.outgoing_header();
-  put(s.rest, h.sender);
-  put(s.rest, h.step);
-  put(s.rest, h.sync);
-  put_matrix(s.rest, a.outgoing_indices());
-  put(s.rest, a.neighbour_count());
-  std::uint8_t packet[64];
+  s.rest.put(h.sender);
+  s.rest.put(h.step);
+  s.rest.put(h.sync);
+  s.rest.put_matrix(a.outgoing_indices());
+  s.rest.put(a.neighbour_count());
+  std::uint8_t packet[32];
   std::size_t written = 0;
-  put(s.rest, a.write_packet(packet, sizeof packet, written));
-  s.rest.insert(s.rest.end(), packet, packet + written);
-  for (std::size_t i = 0; i < a.neighbour_count(); ++i) {
+  s.rest.put(a.write_packet(packet, sizeof packet, written));
+  for (std::size_t i = 0; i < written; ++i) s.rest.put(packet[i]);
+  QCDOS_FUZZ_CHECK(a.neighbour_count() <= 3);
+  s.slot_count = a.neighbour_count();
+  for (std::size_t i = 0; i < s.slot_count; ++i) {
     const auto& nb = a.neighbour(i);
-    Slot slot{nb.id, {}, {}, nb.last_step};
-    put(slot.weight_and_decoder, nb.weight);
-    put_matrix(slot.weight_and_decoder, nb.decoder.value());
-    for (Eigen::Index c = 0; c < nb.z.size(); ++c) slot.z.push_back(nb.z(c));
-    s.slots.push_back(slot);
+    Slot& slot = s.slots[i];
+    slot.id = nb.id;
+    slot.weight_and_decoder.size = 0;
+    slot.weight_and_decoder.put(nb.weight);
+    slot.weight_and_decoder.put_matrix(nb.decoder.value());
+    QCDOS_FUZZ_CHECK(nb.z.size() == 2);
+    slot.z[0] = nb.z(0);
+    slot.z[1] = nb.z(1);
+    slot.last_step = nb.last_step;
   }
   s.rejected = a.rejected_count();
   s.sync_mismatches = a.sync_mismatch_count();
-  return s;
 }
 
 const Fixture& fixture() {
@@ -133,65 +150,73 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   AgentT agent = f.agents[receiver];
   const std::uint32_t step = agent.step();
   const std::uint8_t sync = static_cast<std::uint8_t>(agent.zoom().successes() & 0xFFu);
-  Snapshot expected = snapshot(agent);
-  std::vector<bool> genuine(expected.slots.size(), false);  // slot accepted with the genuine packet's indices
+  Snapshot expected, after;
+  snapshot(agent, expected);
+  bool genuine[3] = {false, false, false};  // slot accepted with the genuine packet's indices
 
-  while (!in.empty()) {
+  // At most kMaxRecords packets per input: longer inputs add run time, not states.
+  constexpr int kMaxRecords = 8;
+  for (int records = 0; records < kMaxRecords && !in.empty(); ++records) {
     const unsigned length = in.byte();
-    std::vector<std::uint8_t> record;
+    std::uint8_t record[64];
+    std::size_t record_size = 0;
     if (length < 0x80u) {
-      std::size_t n = length & 0x3Fu;
-      const unsigned char* p = in.take(n);
-      record.assign(p, p + n);
+      record_size = length & 0x3Fu;
+      const unsigned char* p = in.take(record_size);
+      std::memcpy(record, p, record_size);
     } else {
-      record = f.packets[(length >> 4) & 3u];
+      const auto& base = f.packets[(length >> 4) & 3u];
+      record_size = base.size();
+      std::memcpy(record, base.data(), record_size);
       std::size_t n = length & 0x0Fu;
       const unsigned char* p = in.take(n);
-      for (std::size_t i = 0; i < n && i < record.size(); ++i) record[i] ^= p[i];
+      for (std::size_t i = 0; i < n && i < record_size; ++i) record[i] ^= p[i];
     }
-    if (flags & 4u) qcdos_test::seal_crc(record.data(), record.size());
+    if (flags & 4u) qcdos_test::seal_crc(record, record_size);
 
     // The oracle's verdict and the state change it allows.
-    const qcdos_test::ExpectedPacket parsed = qcdos_test::parse_packet(record, 2, Fixture::kR);
+    const qcdos_test::ExpectedPacket parsed =
+        qcdos_test::parse_packet(record_size == 0 ? nullptr : record, record_size, 2, Fixture::kR);
     qcdos::Status verdict = parsed.status;
-    std::size_t accepted_slot = expected.slots.size();
+    std::size_t accepted_slot = expected.slot_count;
     if (verdict == qcdos::Status::ok) {
       std::size_t slot = 0;
-      while (slot < expected.slots.size() && expected.slots[slot].id != parsed.header.sender) ++slot;
-      if (slot == expected.slots.size()) verdict = qcdos::Status::packet_unknown_sender;
+      while (slot < expected.slot_count && expected.slots[slot].id != parsed.header.sender) ++slot;
+      if (slot == expected.slot_count) verdict = qcdos::Status::packet_unknown_sender;
       else if (parsed.header.step == expected.slots[slot].last_step && parsed.header.step != 0)
         verdict = qcdos::Status::packet_repeated;
       else if (parsed.header.step != step) verdict = qcdos::Status::packet_stale_step;
       else if (parsed.header.sync != sync) verdict = qcdos::Status::packet_sync_mismatch;
       else accepted_slot = slot;
     }
-    if (accepted_slot < expected.slots.size()) {
+    if (accepted_slot < expected.slot_count) {
       Slot& slot = expected.slots[accepted_slot];
-      slot.z = parsed.indices;
+      slot.z[0] = parsed.indices[0];
+      slot.z[1] = parsed.indices[1];
       slot.last_step = step;
-      const auto& real = f.packets[slot.id];
-      genuine[accepted_slot] = qcdos_test::parse_packet(real, 2, Fixture::kR).indices == parsed.indices;
+      genuine[accepted_slot] = f.indices[slot.id][0] == slot.z[0] && f.indices[slot.id][1] == slot.z[1];
     } else {
       ++expected.rejected;
       if (verdict == qcdos::Status::packet_sync_mismatch) ++expected.sync_mismatches;
     }
 
-    const qcdos::Status got = agent.receive_packet(record.empty() ? nullptr : record.data(), record.size());
+    const qcdos::Status got = agent.receive_packet(record_size == 0 ? nullptr : record, record_size);
     if (got != verdict)
-      std::fprintf(stderr, "receiver %d, %zu bytes: receive_packet %s, oracle %s\n", receiver, record.size(),
+      std::fprintf(stderr, "receiver %d, %zu bytes: receive_packet %s, oracle %s\n", receiver, record_size,
                    qcdos::to_string(got), qcdos::to_string(verdict));
     QCDOS_FUZZ_CHECK(got == verdict);
-    QCDOS_FUZZ_CHECK(snapshot(agent) == expected);  // nothing else changed
+    snapshot(agent, after);
+    QCDOS_FUZZ_CHECK(after == expected);  // nothing else changed
   }
 
   if (flags & 8u) {
     std::size_t arrived = 0;
     bool all_genuine = true;
-    for (std::size_t i = 0; i < expected.slots.size(); ++i) {
+    for (std::size_t i = 0; i < expected.slot_count; ++i) {
       arrived += expected.slots[i].last_step == step ? 1 : 0;
       all_genuine = all_genuine && expected.slots[i].last_step == step && genuine[i];
     }
-    const qcdos::Status want = arrived == expected.slots.size() ? qcdos::Status::ok
+    const qcdos::Status want = arrived == expected.slot_count ? qcdos::Status::ok
                                : arrived == 0                   ? qcdos::Status::jammed
                                                                 : qcdos::Status::partial_delivery;
     const S theta = agent.theta();

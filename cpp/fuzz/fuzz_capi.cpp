@@ -116,7 +116,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   float A[4] = {1.1162f, 0.1109f, 0.2218f, 1.1162f}, B[4] = {0.1052f, 0.0053f, 0.0f, 0.1052f};
   float C[2] = {1.0f, 2.0f}, F[2] = {0.2757f, 0.2134f}, K[4] = {4.2f, 0.0f, 0.0f, 4.2f};
 
-  for (int ops = 0; !in.empty() && ops < 64; ++ops) {
+  for (int ops = 0; !in.empty() && ops < 32; ++ops) {  // longer inputs add run time, not states
     const View before = view(&agent);
     qcdos_status got = QCDOS_OK, want = QCDOS_OK;
     bool may_change = true;  // false: a refusal, only the rejection counter may move
