@@ -9,7 +9,7 @@
 #
 # --runs N    executions per target (default 1000000, QCDOS_FUZZ_RUNS)
 # --jobs J    targets fuzzed at once (default 2, QCDOS_JOBS)
-# --stats F   append "target runs seconds cov ft corpus" lines to F
+# --stats F   append "target runs wall-seconds cpu-seconds cov ft corpus" lines to F
 # --coverage  afterwards, replay each target's final corpus through a
 #             coverage-instrumented build and print llvm-cov's line/branch
 #             report for the firmware files it exercises (needs llvm-cov and
@@ -67,16 +67,15 @@ fuzz_one() {
   rm -rf "$work"
   mkdir -p "$work/corpus" "$work/artifacts"
   cp cpp/fuzz/corpus/"$target"/* "$work/corpus/"
-  local start end status=0
-  start=$(date +%s.%N)
+  local status=0 TIMEFORMAT='%R %U %S'
   # -print_final_stats: execution count, peak RSS; `cov:`/`ft:` (edges and
   # features covered) are in the last status line. The targets seal CRCs on
   # request (a flag bit), so value profiling is not needed to get past them.
-  "$build/cpp/fuzz/fuzz_$target" -runs="$runs" -seed=1 -print_final_stats=1 -max_len=128 -timeout=10 \
-    -artifact_prefix="$work/artifacts/" "$work/corpus" >"$work/log" 2>&1 || status=$?
-  end=$(date +%s.%N)
-  local seconds cov ft corpus
-  seconds=$(awk -v a="$start" -v b="$end" 'BEGIN { printf "%.1f", b - a }')
+  { time "$build/cpp/fuzz/fuzz_$target" -runs="$runs" -seed=1 -print_final_stats=1 -max_len=128 -timeout=10 \
+      -artifact_prefix="$work/artifacts/" "$work/corpus" >"$work/log" 2>&1; } 2>"$work/time" || status=$?
+  local seconds cpu cov ft corpus
+  seconds=$(awk '{ printf "%.1f", $1 }' "$work/time")
+  cpu=$(awk '{ printf "%.1f", $2 + $3 }' "$work/time")
   cov=$(grep -o 'cov: [0-9]*' "$work/log" | tail -1 | cut -d' ' -f2)
   ft=$(grep -o 'ft: [0-9]*' "$work/log" | tail -1 | cut -d' ' -f2)
   corpus=$(grep -o 'corp: [0-9]*' "$work/log" | tail -1 | cut -d' ' -f2)
@@ -91,8 +90,8 @@ fuzz_one() {
     tail -30 "$work/log"
     return 1
   fi
-  echo "ok      $target: $done_runs runs in ${seconds}s, cov $cov, ft $ft, corpus $corpus"
-  if [[ -n $stats ]]; then echo "$target $done_runs $seconds $cov $ft $corpus" >>"$stats"; fi
+  echo "ok      $target: $done_runs runs in ${seconds}s (CPU ${cpu}s), cov $cov, ft $ft, corpus $corpus"
+  if [[ -n $stats ]]; then echo "$target $done_runs $seconds $cpu $cov $ft $corpus" >>"$stats"; fi
 }
 
 failed=0

@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <new>
 #include <vector>
 
 #include <Eigen/Core>
@@ -123,7 +124,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     switch (in.byte() % 10) {
       case 0: {  // model_init (after garbage, or again)
         got = qcdos_model_init(&model, sizeof model);
-        o.model = Model();
+        new (&o.model) Model();  // as model_init does (a copy would read the unset matrices)
         o.model_live = true;
         o.model_R = 0;
         want = QCDOS_OK;
@@ -131,7 +132,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         // keep the test to a model that is re-initialised before any agent uses it.
         if (o.agent_live && o.agent.phase() != AgentT::Phase::unconfigured) {
           QCDOS_FUZZ_CHECK(qcdos_agent_init(&agent, sizeof agent) == QCDOS_OK);
-          o.agent = AgentT();
+          new (&o.agent) AgentT();
           o.R = 0;
         }
         break;
@@ -170,7 +171,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       }
       case 2: {  // agent_init
         got = qcdos_agent_init(&agent, sizeof agent);
-        o.agent = AgentT();
+        new (&o.agent) AgentT();
         o.agent_live = true;
         o.R = 0;
         want = QCDOS_OK;
