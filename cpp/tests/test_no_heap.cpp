@@ -13,7 +13,10 @@ int main() {
   QCDOS_CHECK(net.setup() == qcdos::Status::ok);
   // Sanity: the counter really counts.
   const long before_probe = qcdos_test::allocations.load();
-  delete new int(1);
+  // Through a volatile pointer: at -O2 GCC may elide a `delete new int` pair
+  // (new-expression elision), and the probe would count nothing.
+  int* volatile probe_pointer = new int(1);
+  delete probe_pointer;
   QCDOS_CHECK_EQ(qcdos_test::allocations.load() - before_probe, 1);
 
   const long before = qcdos_test::allocations.load();

@@ -37,7 +37,10 @@ long allocations(const Variant& v, long N, long steps, std::string& kernel) {
 
 int main() {
   const long probe = qcdos_test::allocations.load();
-  delete new int(1);
+  // Through a volatile pointer: at -O2 GCC may elide a `delete new int` pair
+  // (new-expression elision), and the probe would count nothing.
+  int* volatile probe_pointer = new int(1);
+  delete probe_pointer;
   QCDOS_CHECK_EQ(qcdos_test::allocations.load() - probe, 1);  // the counter really counts
 
   const Variant variants[] = {
