@@ -1,0 +1,235 @@
+// Fuzz target: Agent::receive_packet in the prepared phase of an instant,
+// compiled four times: QCDOS_FUZZ_SCALAR float/double × QCDOS_FUZZ_RUNTIME_SIZES
+// 0 (Agent<S, 2, 2, 1, 4>) / 1 (Agent<S, Dynamic, Dynamic, Dynamic, kDynamic>).
+//
+// Input: byte 0: bits 0-1 pick the receiving agent of agent_fixture.hpp (0 is
+// the centre with three neighbours, 1-3 are leaves with one), bit 2 seals the
+// CRC of every record, bit 3 closes the instant (finish) after the records.
+// Then records, each a length byte L and data:
+//   L < 0x80: L & 0x3F raw bytes;  (at most 8 records are read)
+//   L ≥ 0x80: the genuine packet of agent (L >> 4) & 3 with the next L & 0x0F
+//             bytes XORed onto its first bytes (0 bytes: the packet itself).
+// Each record is passed to receive_packet. The expected verdict comes from an
+// oracle independent of agent.hpp: the documented wire format
+// (packet_oracle.hpp), then admission in the documented order — unknown sender,
+// repeated (the instant of this sender's last accepted packet), stale instant,
+// sync byte — with its own copy of each slot's last accepted instant. After
+// every call the agent's whole observable state (every getter, every neighbour
+// slot) must equal the state before the call with only what the verdict
+// allows changed: on a refusal the rejection counter (and the sync-mismatch
+// counter for that verdict), on acceptance that slot's indices and last
+// instant. finish must report ok / partial_delivery / jammed from the oracle's
+// count of accepted packets, and with the genuine packets u equals u(7) of the
+// fixture bit for bit.
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+
+#include "agent_fixture.hpp"
+#include "fuzz_check.hpp"
+#include "packet_oracle.hpp"
+
+#ifndef QCDOS_FUZZ_SCALAR
+#define QCDOS_FUZZ_SCALAR double
+#endif
+#ifndef QCDOS_FUZZ_RUNTIME_SIZES
+#define QCDOS_FUZZ_RUNTIME_SIZES 0
+#endif
+
+namespace {
+
+using S = QCDOS_FUZZ_SCALAR;
+using Fixture = qcdos_fuzz::AgentFixture<S, QCDOS_FUZZ_RUNTIME_SIZES != 0>;
+using AgentT = typename Fixture::AgentT;
+
+// Every getter of the agent as bytes (scalars by their bits, so that −0 and
+// NaN payloads count), in a fixed order; neighbour slots separately so that
+// the expected change can be applied to them. Fixed-size buffers: this runs
+// twice per record, and heap traffic under ASan would dominate the run time.
+struct Bytes {
+  std::uint8_t data[256];
+  std::size_t size = 0;
+  template <class T>
+  void put(const T& value) {
+    QCDOS_FUZZ_CHECK(size + sizeof value <= sizeof data);
+    std::memcpy(data + size, &value, sizeof value);
+    size += sizeof value;
+  }
+  template <class Derived>
+  void put_matrix(const Eigen::MatrixBase<Derived>& m) {
+    put(m.size());
+    for (Eigen::Index i = 0; i < m.size(); ++i) put(m(i));
+  }
+  bool operator==(const Bytes& o) const { return size == o.size && std::memcmp(data, o.data, size) == 0; }
+};
+struct Slot {
+  std::uint16_t id;
+  Bytes weight_and_decoder;
+  std::int32_t z[2];
+  std::uint32_t last_step;
+  bool operator==(const Slot& o) const {
+    return id == o.id && weight_and_decoder == o.weight_and_decoder && z[0] == o.z[0] && z[1] == o.z[1] &&
+           last_step == o.last_step;
+  }
+};
+struct Snapshot {
+  Bytes rest;  ///< everything but the slots and the two rejection counters
+  Slot slots[3];
+  std::size_t slot_count = 0;
+  std::uint32_t rejected = 0, sync_mismatches = 0;
+  bool operator==(const Snapshot& o) const {
+    if (!(rest == o.rest) || slot_count != o.slot_count || rejected != o.rejected ||
+        sync_mismatches != o.sync_mismatches)
+      return false;
+    for (std::size_t i = 0; i < slot_count; ++i)
+      if (!(slots[i] == o.slots[i])) return false;
+    return true;
+  }
+};
+
+void snapshot(const AgentT& a, Snapshot& s) {
+  s.rest.size = 0;
+  s.rest.put(a.id());
+  s.rest.put(a.step());
+  s.rest.put(a.phase());
+  s.rest.put_matrix(a.estimate());
+  s.rest.put_matrix(a.own_decoded());
+  s.rest.put_matrix(a.input());
+  s.rest.put(a.theta());
+  const auto& zoom = a.zoom();
+  s.rest.put(zoom.theta0());
+  s.rest.put(zoom.gamma1());
+  s.rest.put(zoom.gamma2());
+  s.rest.put(zoom.upper_clamp());
+  s.rest.put(zoom.guard_engaged());
+  s.rest.put(zoom.successes());
+  s.rest.put(a.overflowed());
+  s.rest.put(a.overflow_count());
+  s.rest.put(a.partial_count());
+  const qcdos::PacketHeader h = a.outgoing_header();
+  s.rest.put(h.sender);
+  s.rest.put(h.step);
+  s.rest.put(h.sync);
+  s.rest.put_matrix(a.outgoing_indices());
+  s.rest.put(a.neighbour_count());
+  std::uint8_t packet[32];
+  std::size_t written = 0;
+  s.rest.put(a.write_packet(packet, sizeof packet, written));
+  for (std::size_t i = 0; i < written; ++i) s.rest.put(packet[i]);
+  QCDOS_FUZZ_CHECK(a.neighbour_count() <= 3);
+  s.slot_count = a.neighbour_count();
+  for (std::size_t i = 0; i < s.slot_count; ++i) {
+    const auto& nb = a.neighbour(i);
+    Slot& slot = s.slots[i];
+    slot.id = nb.id;
+    slot.weight_and_decoder.size = 0;
+    slot.weight_and_decoder.put(nb.weight);
+    slot.weight_and_decoder.put_matrix(nb.decoder.value());
+    QCDOS_FUZZ_CHECK(nb.z.size() == 2);
+    slot.z[0] = nb.z(0);
+    slot.z[1] = nb.z(1);
+    slot.last_step = nb.last_step;
+  }
+  s.rejected = a.rejected_count();
+  s.sync_mismatches = a.sync_mismatch_count();
+}
+
+const Fixture& fixture() {
+  static const Fixture f;
+  QCDOS_FUZZ_CHECK(f.ok);
+  return f;
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const Fixture& f = fixture();
+  qcdos_fuzz::Input in(data, size);
+  const unsigned flags = in.byte();
+  const int receiver = static_cast<int>(flags & 3u);
+  AgentT agent = f.agents[receiver];
+  const std::uint32_t step = agent.step();
+  const std::uint8_t sync = static_cast<std::uint8_t>(agent.zoom().successes() & 0xFFu);
+  Snapshot expected, after;
+  snapshot(agent, expected);
+  bool genuine[3] = {false, false, false};  // slot accepted with the genuine packet's indices
+
+  // At most kMaxRecords packets per input: longer inputs add run time, not states.
+  constexpr int kMaxRecords = 8;
+  for (int records = 0; records < kMaxRecords && !in.empty(); ++records) {
+    const unsigned length = in.byte();
+    std::uint8_t record[64];
+    std::size_t record_size = 0;
+    if (length < 0x80u) {
+      record_size = length & 0x3Fu;
+      const unsigned char* p = in.take(record_size);
+      std::memcpy(record, p, record_size);
+    } else {
+      const auto& base = f.packets[(length >> 4) & 3u];
+      record_size = base.size();
+      std::memcpy(record, base.data(), record_size);
+      std::size_t n = length & 0x0Fu;
+      const unsigned char* p = in.take(n);
+      for (std::size_t i = 0; i < n && i < record_size; ++i) record[i] ^= p[i];
+    }
+    if (flags & 4u) qcdos_test::seal_crc(record, record_size);
+
+    // The oracle's verdict and the state change it allows.
+    const qcdos_test::ExpectedPacket parsed =
+        qcdos_test::parse_packet(record_size == 0 ? nullptr : record, record_size, 2, Fixture::kR);
+    qcdos::Status verdict = parsed.status;
+    std::size_t accepted_slot = expected.slot_count;
+    if (verdict == qcdos::Status::ok) {
+      std::size_t slot = 0;
+      while (slot < expected.slot_count && expected.slots[slot].id != parsed.header.sender) ++slot;
+      if (slot == expected.slot_count) verdict = qcdos::Status::packet_unknown_sender;
+      else if (parsed.header.step == expected.slots[slot].last_step && parsed.header.step != 0)
+        verdict = qcdos::Status::packet_repeated;
+      else if (parsed.header.step != step) verdict = qcdos::Status::packet_stale_step;
+      else if (parsed.header.sync != sync) verdict = qcdos::Status::packet_sync_mismatch;
+      else accepted_slot = slot;
+    }
+    if (accepted_slot < expected.slot_count) {
+      Slot& slot = expected.slots[accepted_slot];
+      slot.z[0] = parsed.indices[0];
+      slot.z[1] = parsed.indices[1];
+      slot.last_step = step;
+      genuine[accepted_slot] = f.indices[slot.id][0] == slot.z[0] && f.indices[slot.id][1] == slot.z[1];
+    } else {
+      ++expected.rejected;
+      if (verdict == qcdos::Status::packet_sync_mismatch) ++expected.sync_mismatches;
+    }
+
+    const qcdos::Status got = agent.receive_packet(record_size == 0 ? nullptr : record, record_size);
+    if (got != verdict)
+      std::fprintf(stderr, "receiver %d, %zu bytes: receive_packet %s, oracle %s\n", receiver, record_size,
+                   qcdos::to_string(got), qcdos::to_string(verdict));
+    QCDOS_FUZZ_CHECK(got == verdict);
+    snapshot(agent, after);
+    QCDOS_FUZZ_CHECK(after == expected);  // nothing else changed
+  }
+
+  if (flags & 8u) {
+    std::size_t arrived = 0;
+    bool all_genuine = true;
+    for (std::size_t i = 0; i < expected.slot_count; ++i) {
+      arrived += expected.slots[i].last_step == step ? 1 : 0;
+      all_genuine = all_genuine && expected.slots[i].last_step == step && genuine[i];
+    }
+    const qcdos::Status want = arrived == expected.slot_count ? qcdos::Status::ok
+                               : arrived == 0                   ? qcdos::Status::jammed
+                                                                : qcdos::Status::partial_delivery;
+    const S theta = agent.theta();
+    const S gamma = want == qcdos::Status::ok ? agent.zoom().gamma1() : agent.zoom().gamma2();
+    typename AgentT::Input u = AgentT::Input::Constant(2, S(7));
+    QCDOS_FUZZ_CHECK(agent.finish(u) == want);
+    QCDOS_FUZZ_CHECK(agent.phase() == AgentT::Phase::idle);
+    QCDOS_FUZZ_CHECK(agent.theta() == theta * gamma);  // no clamp this close to θ0
+    if (want != qcdos::Status::ok) QCDOS_FUZZ_CHECK(u.isZero(0));
+    if (all_genuine) {
+      const auto& ref = f.u_all_delivered[receiver];
+      QCDOS_FUZZ_CHECK(std::memcmp(u.data(), ref.data(), sizeof(S) * 2) == 0);
+    }
+  }
+  return 0;
+}
