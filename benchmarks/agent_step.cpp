@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
     if (!jammed) {
       for (int i = 0; i < N; ++i)
         for (std::size_t s = 0; s < 4; ++s) {
-          const int j = agents[i].neighbour(s).id;
+          const int j = agents[i].neighbour(s)->id;
           if (bytes) {
             agents[i].receive_packet(wire[j].data(), len[j]);
           } else {

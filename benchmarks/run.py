@@ -1,6 +1,7 @@
 """qcdos benchmark suite (not part of the test suite).
 
     python benchmarks/run.py [--quick] [--json out.json]
+    python benchmarks/run.py --instructions-only   # the six simulator counts only
 
 Measures, in one run: wall time of the C++ simulator (faithful, shared) and the
 NumPy reference on three cases; instructions per agent-instant (callgrind) of
@@ -87,11 +88,19 @@ def wall_times(sc, dos, steps, repeats, with_ref=True, record="all"):
     return out
 
 
-def compile_tools():
+def simulator_sources():
+    """Every .cpp of the host simulator library (cpp/src) except the batch runner."""
+    src_dir = os.path.join(ROOT, "cpp/src")
+    return sorted(os.path.join(src_dir, f) for f in os.listdir(src_dir) if f.endswith(".cpp") and f != "batch.cpp")
+
+
+def compile_tools(sim_loop_only=False):
     os.makedirs(BUILD, exist_ok=True)
-    src = [os.path.join(ROOT, "cpp/src", f) for f in ("simulator.cpp", "dos_timeline.cpp")]
+    src = simulator_sources()
     subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/sim_loop.cpp"), *src, "-o",
                     os.path.join(BUILD, "sim_loop")], check=True)
+    if sim_loop_only:
+        return
     subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/agent_step.cpp"), "-o",
                     os.path.join(BUILD, "agent_step")], check=True)
     subprocess.run(["g++", *FLAGS, os.path.join(ROOT, "benchmarks/first_touch.cpp"), *src, "-o",
@@ -145,13 +154,14 @@ def callgrind_ir(exe, *args, env=None):
     return int(m.group(1))
 
 
-def instructions(N, s1, s2, dos=True):
+def instructions(N, s1, s2, dos=True, sim_loop_only=False):
     """Instructions per agent-instant on the ring problem (benchmarks/ring_problem.hpp):
     every fifth instant jammed (dos=True) or none (jammed instants skip the
-    deliveries and the control, so no DoS is the costlier case)."""
+    deliveries and the control, so no DoS is the costlier case). sim_loop_only:
+    the simulator's three counts (faithful, shared, shared SSE2 copy) only."""
     extra = () if dos else ("nodos",)
     runs = [("sim_faithful", "sim_loop", ("faithful", *extra)), ("sim_shared", "sim_loop", ("shared", *extra))]
-    if dos:  # agent_step.cpp has its own schedule: counted once
+    if dos and not sim_loop_only:  # agent_step.cpp has its own schedule: counted once
         runs.insert(0, ("agent_step", "agent_step", ("direct",)))
     res = {}
     for name, exe, args in runs:
@@ -161,6 +171,8 @@ def instructions(N, s1, s2, dos=True):
     env = dict(os.environ, QCDOS_SIMD="baseline")
     a, b = (callgrind_ir("sim_loop", N, s, "shared", *extra, env=env) for s in (s1, s2))
     res["sim_shared_baseline"] = (b - a) / (N * (s2 - s1))
+    if sim_loop_only:
+        return res
     # The hand-written faithful loop (benchmarks/faithful_floor.cpp); each run
     # exits with 1 unless its trace equals run_network's faithful trace bit for bit.
     for name in ("faithful_floor", "faithful_floor_avx2"):
@@ -245,7 +257,21 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--instructions-only", action="store_true",
+                    help="compile sim_loop and print only the simulator's instructions per agent-instant")
     a = ap.parse_args(argv)
+    if a.instructions_only:
+        compile_tools(sim_loop_only=True)
+        Ni = 1000
+        res = {"instructions": instructions(Ni, 10, 30, sim_loop_only=True),
+               "instructions_nodos": instructions(Ni, 10, 30, dos=False, sim_loop_only=True)}
+        for key, label in (("sim_faithful", "faithful"), ("sim_shared", "shared (best copy)"),
+                           ("sim_shared_baseline", "shared (SSE2 copy)")):
+            print(f"{label:20s} DoS {res['instructions'][key]:8.2f}   no DoS {res['instructions_nodos'][key]:8.2f}")
+        if a.json:
+            with open(a.json, "w") as f:
+                json.dump(res, f, indent=1)
+        return
     import qcdos
     from qcdos import examples
 

@@ -100,9 +100,9 @@ struct Family {
         .def_property_readonly("n", [](const PyModel& p) { return p.model.state_size(); })
         .def_property_readonly("w", [](const PyModel& p) { return p.model.input_size(); })
         .def_property_readonly("v", [](const PyModel& p) { return p.model.output_size(); })
-        .def_property_readonly("R", [](const PyModel& p) { return p.model.quantizer.R(); })
-        .def_property_readonly("sigma", [](const PyModel& p) { return p.model.quantizer.sigma(); })
-        .def_property_readonly("measured_state", [](const PyModel& p) { return p.model.observer_kind == ObserverKind::measured_state; })
+        .def_property_readonly("R", [](const PyModel& p) { return p.model.quantizer().R(); })
+        .def_property_readonly("sigma", [](const PyModel& p) { return p.model.quantizer().sigma(); })
+        .def_property_readonly("measured_state", [](const PyModel& p) { return p.model.observer_kind() == ObserverKind::measured_state; })
         .def_property_readonly_static("fixed_size", [](py::object) { return N != Eigen::Dynamic; });
 
     py::class_<AgentT>(m, ("Agent" + suffix).c_str(),
@@ -138,7 +138,7 @@ struct Family {
                return std::string(to_string(s));
              }, "Advance observer and encoder to the next instant; returns 'ok' or 'quantizer_overflow'.")
         .def("packet", [](const AgentT& a) {
-               std::vector<std::uint8_t> buf(packet_size(static_cast<std::size_t>(a.model().state_size()), a.model().quantizer.R()));
+               std::vector<std::uint8_t> buf(packet_size(static_cast<std::size_t>(a.model().state_size()), a.model().quantizer().R()));
                std::size_t written = 0;
                const Status s = a.write_packet(buf.data(), buf.size(), written);
                if (s != Status::ok) raise_state(s, "packet");
@@ -165,12 +165,12 @@ struct Family {
         .def_property_readonly("own_decoded", [](const AgentT& a) { return to_numpy(a.own_decoded()); })
         .def_property_readonly("neighbour_ids", [](const AgentT& a) {
                std::vector<int> ids;
-               for (std::size_t s = 0; s < a.neighbour_count(); ++s) ids.push_back(a.neighbour(s).id);
+               for (std::size_t s = 0; s < a.neighbour_count(); ++s) ids.push_back(a.neighbour(s)->id);
                return ids;
              })
         .def("decoded", [](const AgentT& a, long long id) {
                for (std::size_t s = 0; s < a.neighbour_count(); ++s)
-                 if (a.neighbour(s).id == id) return to_numpy(a.neighbour(s).decoder.value());
+                 if (a.neighbour(s)->id == id) return to_numpy(a.neighbour(s)->decoder.value());
                raise_config("id", "not a neighbour of this agent");
              }, py::arg("id"), "This agent's decoded copy x~_j of neighbour j's state.")
         .def_property_readonly("zoom_guard_engaged", [](const AgentT& a) { return a.zoom().guard_engaged(); })

@@ -179,7 +179,7 @@ uint32_t qcdos_agent_rejected_count(const qcdos_agent* agent) {
 }
 size_t qcdos_agent_packet_size(const qcdos_agent* agent) {
   const Agent* a = agent_of(agent);
-  return a == nullptr ? 0u : qcdos::packet_size(QCDOS_C_STATE_SIZE, a->model().quantizer.R());
+  return a == nullptr ? 0u : qcdos::packet_size(QCDOS_C_STATE_SIZE, a->model().quantizer().R());
 }
 
 }  // extern "C"

@@ -1,9 +1,19 @@
 # Host-only C++ (may allocate during setup): the network simulator and the DoS
 # timeline. A static library so that the Python extension, benchmarks and C++
 # tests share one build of the kernels.
+# The simulator's sources (docs/architecture.md); the ThreadSanitizer test
+# (cpp/tests) compiles the same list into itself.
+set(QCDOS_SIMULATOR_SOURCES
+  ${CMAKE_CURRENT_SOURCE_DIR}/dos_timeline.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/problem.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/faithful_mode.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/shared_mode.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/moments.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/recorder.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/simulator.cpp)
+set(QCDOS_SIMULATOR_SOURCES ${QCDOS_SIMULATOR_SOURCES} PARENT_SCOPE)
 add_library(qcdos_host STATIC
-  dos_timeline.cpp
-  simulator.cpp
+  ${QCDOS_SIMULATOR_SOURCES}
   batch.cpp)
 target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 find_package(Threads REQUIRED)  # std::thread: batch workers, threaded instant loops

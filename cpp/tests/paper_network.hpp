@@ -68,7 +68,7 @@ struct PaperNetwork {
     if (!jammed) {
       for (int i = 0; i < kAgents; ++i)
         for (std::size_t slot = 0; slot < agents[i].neighbour_count(); ++slot) {
-          const int j = agents[i].neighbour(slot).id;
+          const int j = agents[i].neighbour(slot)->id;
           if (qcdos::Status s = agents[i].receive_packet(packets[j].data(), packet_length[j]); s != qcdos::Status::ok)
             return s;
         }
@@ -80,7 +80,7 @@ struct PaperNetwork {
     // Every decoder copy of x~_j must equal j's own encoder copy, bit for bit.
     for (int i = 0; i < kAgents; ++i)
       for (std::size_t slot = 0; slot < agents[i].neighbour_count(); ++slot) {
-        const auto& nb = agents[i].neighbour(slot);
+        const auto& nb = *agents[i].neighbour(slot);
         if (!(nb.decoder.value().array() == agents[nb.id].own_decoded().array()).all()) ++copy_mismatches;
       }
     return qcdos::Status::ok;

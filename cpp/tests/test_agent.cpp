@@ -78,9 +78,9 @@ void rejections() {
   auto& leaf = net.agents[2];
   const auto phase = leaf.phase();
   const std::size_t count = leaf.neighbour_count();
-  const std::uint16_t nb_id = leaf.neighbour(0).id;
-  const double nb_weight = leaf.neighbour(0).weight, theta2 = leaf.theta();
-  const auto nb_copy = leaf.neighbour(0).decoder.value();
+  const std::uint16_t nb_id = leaf.neighbour(0)->id;
+  const double nb_weight = leaf.neighbour(0)->weight, theta2 = leaf.theta();
+  const auto nb_copy = leaf.neighbour(0)->decoder.value();
   const auto own = leaf.own_decoded();
   const auto estimate = leaf.estimate();
   const std::uint16_t self[1] = {2};
@@ -96,9 +96,12 @@ void rejections() {
   QCDOS_CHECK(leaf.phase() == phase);
   QCDOS_CHECK_EQ(leaf.id(), 2u);
   QCDOS_CHECK_EQ(leaf.neighbour_count(), count);
-  QCDOS_CHECK_EQ(leaf.neighbour(0).id, nb_id);
-  QCDOS_CHECK(leaf.neighbour(0).weight == nb_weight && leaf.theta() == theta2);
-  QCDOS_CHECK(leaf.neighbour(0).decoder.value() == nb_copy && leaf.own_decoded() == own && leaf.estimate() == estimate);
+  QCDOS_CHECK_EQ(leaf.neighbour(0)->id, nb_id);
+  QCDOS_CHECK(leaf.neighbour(0)->weight == nb_weight && leaf.theta() == theta2);
+  QCDOS_CHECK(leaf.neighbour(0)->decoder.value() == nb_copy && leaf.own_decoded() == own && leaf.estimate() == estimate);
+  // A slot past the last neighbour (and far past the capacity) is nullptr, not a read out of range.
+  QCDOS_CHECK(leaf.neighbour(count) == nullptr && leaf.neighbour(1000) == nullptr);
+  QCDOS_CHECK(leaf.neighbours_end() - leaf.neighbours_begin() == static_cast<std::ptrdiff_t>(count));
   // …and it still closes the instant normally with its centre's packet.
   QCDOS_CHECK(leaf.receive_packet(net.packets[0].data(), net.packet_length[0]) == Status::ok);
   QCDOS_CHECK(leaf.finish(u) == Status::ok);

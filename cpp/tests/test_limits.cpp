@@ -62,11 +62,24 @@ void long_dos_stays_finite(int jammed_instants) {
   K << S(0.44);
   QCDOS_CHECK(m.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4), S(1), S(4), 19) ==
               Status::ok);
-  QCDOS_CHECK(m.zoom.upper_clamp() == qcdos::ZoomParameter<S>::upper_clamp_for(19, S(4)));
+  QCDOS_CHECK(m.zoom().upper_clamp() == qcdos::ZoomParameter<S>::upper_clamp_for(19, S(4)));
+  // The derived values follow every successful configure() (the members are
+  // private: no assignment can leave them stale), and a refused one changes nothing.
+  QCDOS_CHECK(m.two_sigma() == S(8) && m.quantizer().range() == S(39) * S(4) && m.configured());
+  {
+    Model other = m;
+    QCDOS_CHECK(other.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4), S(1), S(0.5),
+                                7) == Status::ok);
+    QCDOS_CHECK(other.two_sigma() == S(1) && other.quantizer().R() == 7 &&
+                other.zoom().upper_clamp() == qcdos::ZoomParameter<S>::upper_clamp_for(7, S(0.5)));
+    QCDOS_CHECK(other.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4), S(1), S(-1),
+                                7) == Status::invalid_argument);
+    QCDOS_CHECK(other.two_sigma() == S(1) && other.quantizer().sigma() == S(0.5));
+  }
   // θ0 above the clamp is refused by the model (the reviewer's θ0 = 4e307 for double).
   Model refused;
   QCDOS_CHECK(refused.configure(A, B, C, F, K, qcdos::ObserverKind::measured_state, S(0.67), S(1.4),
-                                m.zoom.upper_clamp() * S(1.5), S(4), 19) == Status::invalid_argument);
+                                m.zoom().upper_clamp() * S(1.5), S(4), 19) == Status::invalid_argument);
   AgentT agents[2];
   Plant plants[2];
   const std::uint16_t nb0[1] = {1}, nb1[1] = {0};
@@ -95,11 +108,11 @@ void long_dos_stays_finite(int jammed_instants) {
     clamped = clamped || agents[0].zoom().guard_engaged();
     for (int i = 0; i < 2; ++i)
       finite = finite && std::isfinite(agents[i].own_decoded()(0)) && std::isfinite(agents[i].input()(0)) &&
-               std::isfinite(agents[i].neighbour(0).decoder.value()(0));
-    QCDOS_CHECK(agents[0].neighbour(0).decoder.value()(0) == agents[1].own_decoded()(0));
+               std::isfinite(agents[i].neighbour(0)->decoder.value()(0));
+    QCDOS_CHECK(agents[0].neighbour(0)->decoder.value()(0) == agents[1].own_decoded()(0));
   }
   QCDOS_CHECK(clamped);
-  QCDOS_CHECK(agents[0].theta() < m.zoom.upper_clamp());  // zoomed back in after the DoS
+  QCDOS_CHECK(agents[0].theta() < m.zoom().upper_clamp());  // zoomed back in after the DoS
   QCDOS_CHECK(finite);
 }
 

@@ -163,8 +163,8 @@ void fuzz_agent() {
     QCDOS_CHECK(!qcdos::is_error(net.agents[i].prepare()));
     QCDOS_CHECK(net.agents[i].write_packet(net.packets[i].data(), 32, net.packet_length[i]) == Status::ok);
   }
-  const auto copy = centre.neighbour(0).decoder.value();
-  const auto z_before = centre.neighbour(0).z;
+  const auto copy = centre.neighbour(0)->decoder.value();
+  const auto z_before = centre.neighbour(0)->z;
   const double theta = centre.theta();
   const std::uint32_t rejected0 = centre.rejected_count();
   int rejected = 0;
@@ -180,7 +180,7 @@ void fuzz_agent() {
   }
   QCDOS_CHECK_EQ(centre.rejected_count() - rejected0, static_cast<std::uint32_t>(rejected));
   QCDOS_CHECK(centre.phase() == qcdos_test::PaperNetwork<double>::AgentT::Phase::prepared);
-  QCDOS_CHECK(centre.theta() == theta && centre.neighbour(0).decoder.value() == copy && centre.neighbour(0).z == z_before);
+  QCDOS_CHECK(centre.theta() == theta && centre.neighbour(0)->decoder.value() == copy && centre.neighbour(0)->z == z_before);
   // The real packets are still admitted after the garbage, and the instant closes normally.
   for (int j = 1; j < 4; ++j) QCDOS_CHECK(centre.receive_packet(net.packets[j].data(), net.packet_length[j]) == Status::ok);
   typename qcdos_test::PaperNetwork<double>::AgentT::Input u;

@@ -128,7 +128,7 @@ RunResult run(Network& net, bool c_agent3, Sink&& sink) noexcept {
                                  FW_GAMMA2, FW_THETA0, FW_SIGMA, FW_R);
   if (s != Status::ok) return fail(RunError::configure, 0, -1, s);
   for (int i = 0; i < FW_AGENTS; ++i) {
-    s = net.plants[i].configure(net.model.A, net.model.B, net.model.C, Plant::State(x0[i][0], x0[i][1]));
+    s = net.plants[i].configure(net.model.A(), net.model.B(), net.model.C(), Plant::State(x0[i][0], x0[i][1]));
     if (s != Status::ok) return fail(RunError::configure, 0, i, s);
     net.u[i].setZero();
     std::uint16_t ids[FW_AGENTS];

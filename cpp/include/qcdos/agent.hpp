@@ -20,7 +20,9 @@
 
 #include <Eigen/Core>
 
+#include "qcdos/agent_equations.hpp"
 #include "qcdos/agent_model.hpp"
+#include "qcdos/dimensions.hpp"
 #include "qcdos/fixed_vector.hpp"
 #include "qcdos/observer.hpp"
 #include "qcdos/packet.hpp"
@@ -33,11 +35,12 @@ namespace qcdos {
 template <class Scalar, int StateSize, int InputSize, int OutputSize, int MaxNeighbours>
 class Agent {
  public:
+  using Dims = Dimensions<Scalar, StateSize, InputSize, OutputSize>;
   using Model = AgentModel<Scalar, StateSize, InputSize, OutputSize>;
-  using State = Eigen::Matrix<Scalar, StateSize, 1>;
-  using Input = Eigen::Matrix<Scalar, InputSize, 1>;
-  using Output = Eigen::Matrix<Scalar, OutputSize, 1>;
-  using Indices = Eigen::Matrix<std::int32_t, StateSize, 1>;
+  using State = typename Dims::State;
+  using Input = typename Dims::Input;
+  using Output = typename Dims::Output;
+  using Indices = typename Dims::Indices;
 
   enum class Phase : std::uint8_t { unconfigured, idle, measured, prepared };
 
@@ -57,7 +60,7 @@ class Agent {
   Status configure(const Model* model, std::uint16_t id, const std::uint16_t* neighbour_ids,
                    const Scalar* weights, std::size_t count) {
     if (model == nullptr) return Status::invalid_argument;
-    if (!model->configured) return Status::not_configured;
+    if (!model->configured()) return Status::not_configured;
     if (count > Slots::capacity()) return Status::too_many_neighbours;
     for (std::size_t a = 0; a < count; ++a) {
       if (!(weights[a] > Scalar(0)) || !std::isfinite(weights[a])) return Status::invalid_argument;
@@ -83,7 +86,7 @@ class Agent {
     u_.setZero(model->input_size());
     coupling_.setZero(n);
     phase_ = Phase::idle;
-    zoom_ = model->zoom;
+    zoom_ = model->zoom();
     step_ = 0;
     return Status::ok;
   }
@@ -92,7 +95,7 @@ class Agent {
   Status start(const Output& y0) noexcept {
     if (phase_ == Phase::unconfigured) return Status::not_configured;
     if (y0.size() != model_->output_size()) return Status::dimension_mismatch;
-    zoom_ = model_->zoom;
+    zoom_ = model_->zoom();
     zoom_.reset();
     encoder_.reset();
     for (Neighbour& nb : neighbours_) {
@@ -126,7 +129,7 @@ class Agent {
     if (step_ == UINT32_MAX) return Status::invalid_argument;  // the wire's instant counter would wrap
     ++step_;
     observer_.advance(*model_, y_now_, u_);
-    overflow_ = encoder_.encode(model_->A, observer_.estimate(), zoom_.theta(), model_->quantizer);
+    overflow_ = encoder_.encode(model_->A(), observer_.estimate(), zoom_.theta(), model_->quantizer());
     if (overflow_) ++overflow_count_;
     arrived_count_ = 0;
     phase_ = Phase::prepared;
@@ -141,7 +144,7 @@ class Agent {
   Status write_packet(std::uint8_t* buffer, std::size_t capacity, std::size_t& written) const noexcept {
     if (phase_ != Phase::prepared) return Status::wrong_phase;
     return encode_packet(outgoing_header(), encoder_.indices().data(), static_cast<std::size_t>(encoder_.indices().size()),
-                         model_->quantizer.R(), buffer, capacity, written);
+                         model_->quantizer().R(), buffer, capacity, written);
   }
 
   /// Admits a decoded packet for the current instant. Refusals leave the agent
@@ -173,7 +176,7 @@ class Agent {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     PacketHeader header;
     Indices z = encoder_.indices();  // correctly sized scratch (fixed: on the stack)
-    const Status s = decode_packet(data, length, static_cast<std::size_t>(z.size()), model_->quantizer.R(), header, z.data());
+    const Status s = decode_packet(data, length, static_cast<std::size_t>(z.size()), model_->quantizer().R(), header, z.data());
     if (s != Status::ok) {
       ++rejected_count_;
       return s;
@@ -190,9 +193,9 @@ class Agent {
     const bool success = arrived == neighbours_.size();
     const Status outcome = success ? Status::ok : (arrived == 0 ? Status::jammed : Status::partial_delivery);
     if (outcome == Status::partial_delivery) ++partial_count_;
-    const auto& A = model_->A;
+    const auto& A = model_->A();
     if (success) {
-      const Scalar step = zoom_.theta() * model_->two_sigma;  // θ(k−1)·2σ
+      const Scalar step = zoom_.theta() * model_->two_sigma();  // θ(k−1)·2σ
       encoder_.update(A, step);
       if constexpr (StateSize != Eigen::Dynamic) {
         // A local accumulator stays in registers (the member could alias the
@@ -203,7 +206,7 @@ class Agent {
       } else {
         update_neighbours(A, step, coupling_);  // run-time size: no temporary (no heap)
       }
-      u_.noalias() = model_->K * coupling_;
+      equations::control<EigenArithmetic>(model_->K(), coupling_, u_);
     } else {
       encoder_.predict(A);
       for (Neighbour& nb : neighbours_) nb.decoder.predict(A);
@@ -222,7 +225,15 @@ class Agent {
   const State& estimate() const noexcept { return observer_.estimate(); }
   const State& own_decoded() const noexcept { return encoder_.value(); }
   std::size_t neighbour_count() const noexcept { return neighbours_.size(); }
-  const Neighbour& neighbour(std::size_t slot) const noexcept { return neighbours_[slot]; }
+  /// The neighbour in `slot` (0 ≤ slot < neighbour_count(), in configure's
+  /// order), or nullptr for any other slot: never an out-of-range read.
+  const Neighbour* neighbour(std::size_t slot) const noexcept {
+    return slot < neighbours_.size() ? &neighbours_[slot] : nullptr;
+  }
+  /// All neighbour slots, [begin, end) in configure's order: for loops over
+  /// every slot (the simulator's copy check), which need no per-slot test.
+  const Neighbour* neighbours_begin() const noexcept { return neighbours_.begin(); }
+  const Neighbour* neighbours_end() const noexcept { return neighbours_.end(); }
   const Input& input() const noexcept { return u_; }
   Scalar theta() const noexcept { return zoom_.theta(); }
   const ZoomParameter<Scalar>& zoom() const noexcept { return zoom_; }
@@ -286,7 +297,7 @@ class Agent {
   // overflowing. The trip count is a constant for fixed sizes (unrolled).
   bool indices_in_range(const std::int32_t* indices) const noexcept {
     const Eigen::Index n = StateSize != Eigen::Dynamic ? Eigen::Index{StateSize} : model_->state_size();
-    const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer.R());
+    const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer().R());
     bool out_of_range = false;
     for (Eigen::Index c = 0; c < n; ++c) out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
     return !out_of_range;
@@ -298,7 +309,7 @@ class Agent {
     coupling.setZero();
     for (Neighbour& nb : neighbours_) {
       nb.decoder.update(A, step, nb.z);
-      coupling += nb.weight * (nb.decoder.value() - encoder_.value());
+      equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
     }
   }
 

@@ -3,6 +3,8 @@
 
 #include <Eigen/Core>
 
+#include "qcdos/agent_equations.hpp"
+#include "qcdos/dimensions.hpp"
 #include "qcdos/status.hpp"
 
 namespace qcdos {
@@ -10,12 +12,13 @@ namespace qcdos {
 template <class Scalar, int StateSize, int InputSize, int OutputSize>
 class LinearPlant {
  public:
-  using StateMatrix = Eigen::Matrix<Scalar, StateSize, StateSize>;
-  using InputMatrix = Eigen::Matrix<Scalar, StateSize, InputSize>;
-  using OutputMatrix = Eigen::Matrix<Scalar, OutputSize, StateSize>;
-  using State = Eigen::Matrix<Scalar, StateSize, 1>;
-  using Input = Eigen::Matrix<Scalar, InputSize, 1>;
-  using Output = Eigen::Matrix<Scalar, OutputSize, 1>;
+  using Dims = Dimensions<Scalar, StateSize, InputSize, OutputSize>;
+  using StateMatrix = typename Dims::StateMatrix;
+  using InputMatrix = typename Dims::InputMatrix;
+  using OutputMatrix = typename Dims::OutputMatrix;
+  using State = typename Dims::State;
+  using Input = typename Dims::Input;
+  using Output = typename Dims::Output;
 
   Status configure(const StateMatrix& A, const InputMatrix& B, const OutputMatrix& C, const State& x0) {
     if (A.rows() != A.cols() || B.rows() != A.rows() || C.cols() != A.rows() || x0.size() != A.rows())
@@ -30,10 +33,8 @@ class LinearPlant {
 
   /// x(k) = A x(k−1) + B u(k−1).
   template <class InputDerived>
-  void step(const Eigen::MatrixBase<InputDerived>& u_prev) noexcept {
-    State next = A_ * x_;
-    next.noalias() += B_ * u_prev;
-    x_ = next;
+  QCDOS_ALWAYS_INLINE void step(const Eigen::MatrixBase<InputDerived>& u_prev) noexcept {
+    equations::plant<EigenArithmetic>(A_, x_, B_ * u_prev);
   }
 
   const State& state() const noexcept { return x_; }

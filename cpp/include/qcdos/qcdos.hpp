@@ -2,6 +2,7 @@
 #pragma once
 
 #include "qcdos/status.hpp"
+#include "qcdos/dimensions.hpp"
 #include "qcdos/fixed_vector.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 #include "qcdos/zoom_parameter.hpp"

@@ -5,8 +5,8 @@
 //   jammed:  x̃(k) = A x̃(k−1)
 // Encoder = decoder + quantization: z(k) = index of Q_R((x̂(k) − A x̃(k−1))/θ(k−1)).
 //
-// Bit-identical copies are the whole point: encoder and decoders run this one
-// piece of code on the same inputs, so their x̃ agree to the last bit (given the
+// Bit-identical copies are the whole point: encoder and decoders run the one
+// piece of code in agent_equations.hpp on the same inputs, so their x̃ agree to the last bit (given the
 // same compiler flags; see docs/reliability.md on -ffp-contract=off).
 #pragma once
 
@@ -14,6 +14,8 @@
 
 #include <Eigen/Core>
 
+#include "qcdos/agent_equations.hpp"
+#include "qcdos/dimensions.hpp"
 #include "qcdos/status.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 
@@ -22,31 +24,33 @@ namespace qcdos {
 template <class Scalar, int StateSize>
 class StateDecoder {
  public:
-  using State = Eigen::Matrix<Scalar, StateSize, 1>;
-  using StateMatrix = Eigen::Matrix<Scalar, StateSize, StateSize>;
-  using Indices = Eigen::Matrix<std::int32_t, StateSize, 1>;
+  using State = typename Dimensions<Scalar, StateSize, 1, 1>::State;
+  using StateMatrix = typename Dimensions<Scalar, StateSize, 1, 1>::StateMatrix;
+  using Indices = typename Dimensions<Scalar, StateSize, 1, 1>::Indices;
 
   void resize(Eigen::Index n) { xtilde_.setZero(n); }
   void reset() noexcept { xtilde_.setZero(); }
 
   /// Successful instant: `step` is θ(k−1)·2σ (computed once per instant by the caller).
   void update(const StateMatrix& A, Scalar step, const Indices& z) noexcept {
-    State next = A * xtilde_;
-    update_from_prediction(next, step, z);
+    State prediction;
+    equations::predict<EigenArithmetic>(A, xtilde_, prediction);
+    update_from_prediction(prediction, step, z);
   }
 
   /// x̃(k) = prediction + step·z, with prediction = A x̃(k−1) already computed.
   void update_from_prediction(const State& prediction, Scalar step, const Indices& z) noexcept {
-    for (Eigen::Index c = 0; c < xtilde_.size(); ++c) xtilde_(c) = prediction(c) + step * Scalar(z(c));
+    equations::decode<EigenArithmetic>(prediction, step, z, xtilde_);
   }
 
-  void set(const State& value) noexcept { xtilde_ = value; }
-
-  /// Jammed instant: open-loop prediction.
+  /// Jammed instant: open-loop prediction x̃(k) = A x̃(k−1).
   void predict(const StateMatrix& A) noexcept {
-    State next = A * xtilde_;
-    xtilde_ = next;
+    State prediction;
+    equations::predict<EigenArithmetic>(A, xtilde_, prediction);
+    xtilde_ = prediction;
   }
+  /// x̃(k) = prediction (a jammed instant whose prediction is already computed).
+  void set(const State& prediction) noexcept { xtilde_ = prediction; }
 
   const State& value() const noexcept { return xtilde_; }
 
@@ -79,30 +83,9 @@ class StateEncoder {
   /// Forced inline: one call site in the firmware (Agent::prepare).
   QCDOS_ALWAYS_INLINE bool encode(const StateMatrix& A, const State& xhat, Scalar theta_prev,
               const UniformQuantizer<Scalar>& quantizer) noexcept {
-    prediction_.noalias() = A * decoder_.value();  // A x̃(k−1): reused by update/predict below
+    equations::predict<EigenArithmetic>(A, decoder_.value(), prediction_);  // reused by update/predict below
     prediction_fresh_ = true;
-    State innovation = xhat - prediction_;
-    innovation /= theta_prev;
-    return quantizer.index(innovation, z_);
-  }
-
-  /// encode() immediately followed by update(A, step) if `success`, else by
-  /// predict(A): for a caller that knows the outcome of instant k before it
-  /// encodes (the shared-mode simulator, where the DoS is global and known).
-  /// The same operations in the same order, so the same bits, without keeping
-  /// the prediction A x̃(k−1) between two calls.
-  QCDOS_ALWAYS_INLINE bool encode_and_close(const StateMatrix& A, const State& xhat, Scalar theta_prev,
-                                            const UniformQuantizer<Scalar>& quantizer, bool success,
-                                            Scalar step) noexcept {
-    State prediction;
-    prediction.noalias() = A * decoder_.value();
-    State innovation = xhat - prediction;
-    innovation /= theta_prev;
-    const bool overflow = quantizer.index(innovation, z_);
-    if (success) decoder_.update_from_prediction(prediction, step, z_);
-    else decoder_.set(prediction);
-    prediction_fresh_ = false;
-    return overflow;
+    return equations::encode<EigenArithmetic>(xhat, prediction_, theta_prev, quantizer, z_);
   }
 
   /// The encoder's own copy of the decoder, advanced with the same rule. After

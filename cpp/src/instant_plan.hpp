@@ -1,0 +1,32 @@
+// The channel outcome of every instant, from the DoS timeline (event order
+// step 1 of an instant: DoS on/off events with effect at or before k). One
+// serial sweep before the instant loop, so that the loop's threads only read it.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "qcdos_host/dos_timeline.hpp"
+
+namespace qcdos::host::detail {
+
+struct InstantPlan {
+  std::vector<char> jammed;    ///< [k], k = 0..steps: nonzero when instant k is jammed
+  std::size_t dos_events = 0;  ///< on/off events processed within the horizon (SimReport::dos_events)
+
+  /// Sweeps `timeline` from the start over instants 0..steps and records each
+  /// outcome in jammed and in `out_jammed` (the trace's per-instant array).
+  InstantPlan(DosTimeline& timeline, std::int64_t steps, bool* out_jammed)
+      : jammed(static_cast<std::size_t>(steps) + 1, 0) {
+    timeline.rewind();
+    for (std::int64_t k = 0; k <= steps; ++k) {
+      jammed[static_cast<std::size_t>(k)] = timeline.advance_to(k);
+      out_jammed[k] = jammed[static_cast<std::size_t>(k)] != 0;
+    }
+    dos_events = timeline.processed();
+  }
+  bool jammed_at(std::int64_t k) const noexcept { return jammed[static_cast<std::size_t>(k)] != 0; }
+};
+
+}  // namespace qcdos::host::detail

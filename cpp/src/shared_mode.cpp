@@ -1,0 +1,204 @@
+// Shared mode: each agent's decoded state x̃_i is computed once, by its own
+// encoder, and read by all its neighbours — valid only when every copy is
+// identical, i.e. under the paper's global DoS. The same floating-point
+// operations in the same order as faithful mode (agent_equations.hpp), so the
+// traces are bit-identical. The loops are in shared_kernels.hpp.
+#include <algorithm>
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+#include "instant_loop.hpp"
+#include "modes.hpp"
+#include "moments.hpp"
+#include "problem.hpp"
+#include "qcdos/zoom_parameter.hpp"
+#include "recorder.hpp"
+#include "shared_kernels.hpp"
+#include "simd_dispatch.hpp"
+#include "thread_team.hpp"
+
+namespace qcdos::host::detail {
+namespace {
+
+/// Shared mode for run_instants (instant_loop.hpp): one barrier per instant,
+/// between advance (every x̃(k)) and control (which reads the neighbours' x̃(k)).
+template <class Scalar, int N_, int W_, int V_>
+struct SharedMode {
+  /// Nothing else is shared: advance(k+1) writes row k+1 and the thread's own
+  /// agents, whose u(k) this thread's control wrote.
+  static constexpr bool kBarrierAfterClose = false;
+  using Loop = SharedLoop<Scalar, N_, W_, V_>;
+  const Loop& loop;
+  const SimOutputs<Scalar>& out;
+  const char* jammed;
+  const Scalar* thetas;  ///< θ(k), k = 0..steps: under global DoS a function of the timeline only
+  std::int64_t steps;
+  bool moments;  ///< compute state_moments in the loop (SimOutputs::moments_*)
+
+  struct Worker {
+    const SharedMode& mode;
+    int t, team;
+    std::int64_t first, last;
+
+    /// 2. plant, observer, encoder — and the agents' own decoders, whose
+    /// outcome is known (global DoS) — for instant k.
+    PhaseError transmit(std::int64_t k) const {
+      const Loop& loop = mode.loop;
+      loop.advance(mode.out.at(k, loop.N, loop.n, loop.w), mode.jammed[k] != 0, mode.thetas[k - 1], first, last);
+      return PhaseError{};
+    }
+    /// 3. the deliveries are the shared x̃ row; 4. control u(k); 5. recording.
+    PhaseError close(std::int64_t k) const {
+      const Loop& loop = mode.loop;
+      const SimOutputs<Scalar> now = mode.out.at(k, loop.N, loop.n, loop.w);
+      loop.control(now, mode.jammed[k] != 0, first, last);
+      tally_latest(now, k, 0, loop.N, loop.n);  // summary recording: one thread only (see run_shared)
+      return PhaseError{};
+    }
+    /// The moments of x while the rows are still in the cache: rows [4g, 4g + 4)
+    /// once instant 4g + 3 is advanced by every thread (the barrier of that
+    /// instant), by thread g % team; x rows are never rewritten.
+    void end_instant(std::int64_t k) const {
+      if (mode.moments && k % 4 == 3 && (k / 4) % team == t)
+        moments_rows_any(mode.out.x, k - 3, k + 1, mode.loop.N, static_cast<int>(mode.loop.n), mode.out.moments_hi,
+                         mode.out.moments_lo, mode.out.moments_mean);
+    }
+    void finish() const {}
+  };
+
+  Worker worker(int t, int team) const {
+    const std::int64_t N = loop.N, n_pairs = (N + 1) / 2;
+    // Contiguous ranges of whole pairs.
+    auto first_of = [&](int s) { return std::min<std::int64_t>(N, 2 * (n_pairs * s / team)); };
+    return Worker{*this, t, team, first_of(t), t + 1 == team ? N : first_of(t + 1)};
+  }
+};
+
+/// Instant 0 of one agent: x(0), y(0) = C x(0), x̂(0) = 0 (or y(0), measured
+/// state), x̃(0) = 0, z(0) = 0 (as Agent::start and LinearPlant::output).
+template <class T, class Model>
+void start_agent(const Model& model, const SimProblem& p, std::int64_t i, AgentState<T>& s) {
+  const Eigen::Index n = p.n;
+  s.x = T::initial_state(p, i);
+  s.y_prev = model.C() * s.x;
+  s.xhat.setZero(n);
+  if (model.observer_kind() == ObserverKind::measured_state) EigenArithmetic::assign_measurement(s.xhat, s.y_prev);
+  s.xtilde.setZero(n);
+  s.z.setZero(n);
+}
+
+}  // namespace
+
+template <class Scalar, int N_, int W_, int V_>
+SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, const InstantPlan& plan, SimReport rep) {
+  using T = Types<Scalar, N_, W_, V_>;
+  using Loop = SharedLoop<Scalar, N_, W_, V_>;
+  typename T::Model model;
+  if (T::make_model(p, model) != Status::ok) return failure(rep, SimStatus::model_refused, "AgentModel::configure refused the model");
+
+  const std::int64_t N = p.N, steps = p.steps;
+  const Eigen::Index n = p.n, w = p.w;
+  const std::int64_t* indptr = p.indptr;
+  const std::int64_t nnz = indptr[N];
+  std::vector<Scalar> nb_w(static_cast<std::size_t>(nnz));
+  for (std::int64_t e = 0; e < nnz; ++e) nb_w[e] = static_cast<Scalar>(p.weights[e]);
+
+  // Instant 0, recorded; the Eigen kernels keep these states, the pair kernel
+  // moves them into its lanes (agent i: lane i % 2 of pair i / 2; the padding
+  // lane of an odd N holds zeros).
+  std::vector<AgentState<T>> states(Loop::kPairs ? 0 : static_cast<std::size_t>(N));
+  std::vector<typename Loop::Pair> pairs(Loop::kPairs ? static_cast<std::size_t>((N + 1) / 2) : 0);
+  // One spare input (zero): the pair kernel's padding lane when N is odd.
+  std::vector<typename T::Input> u(static_cast<std::size_t>(N) + 1);
+  AgentState<T> s0;
+  for (std::int64_t i = 0; i < N; ++i) {
+    AgentState<T>& s = Loop::kPairs ? s0 : states[i];
+    start_agent<T>(model, p, i, s);
+    u[i].setZero(w);
+    put(out.x + i * n, s.x);
+    put(out.xhat + i * n, s.xhat);
+    put(out.xtilde + i * n, s.xtilde);
+    put(out.z + i * n, s.z);
+    put(out.u + i * w, u[i]);
+    out.overflow[i] = false;
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (Loop::kPairs) {
+      auto lane = [l = i % 2](Lane2& v, double value) {
+        alignas(16) double two[2];
+        _mm_store_pd(two, v.v);
+        two[l] = value;
+        v.v = _mm_load_pd(two);
+      };
+      typename Loop::Pair& pr = pairs[i / 2];
+      if (i % 2 == 0) pr = typename Loop::Pair{};  // zeros (the padding lane of an odd N stays so)
+      for (Eigen::Index c = 0; c < n; ++c) {
+        lane(pr.x.c[c], s.x(c));
+        lane(pr.xhat.c[c], s.xhat(c));
+        lane(pr.xtilde.c[c], s.xtilde(c));
+      }
+      for (Eigen::Index c = 0; c < p.v; ++c) lane(pr.y_prev.c[c], s.y_prev(c));
+    }
+#endif
+  }
+  u[N].setZero(w);
+  rep.bytes_per_agent = Loop::kPairs ? sizeof(typename Loop::Pair) / 2 + sizeof(typename T::Input)
+                                     : sizeof(AgentState<T>) + sizeof(typename T::Input);
+
+  // Fixed sizes read x̃_j from the trace row at offsets j·n.
+  std::vector<std::int64_t> offsets(Loop::kFixed ? static_cast<std::size_t>(nnz) : 0);
+  if constexpr (Loop::kFixed)
+    for (std::int64_t e = 0; e < nnz; ++e) offsets[e] = p.indices[e] * n;
+  bool unit_weights = true;
+  for (std::int64_t e = 0; e < nnz; ++e) unit_weights = unit_weights && nb_w[e] == Scalar(1);
+  const std::int64_t degree0 = indptr[1] - indptr[0];
+  bool regular = true;
+  for (std::int64_t i = 1; i < N && regular; ++i) regular = indptr[i + 1] - indptr[i] == degree0;
+  const int uniform_degree = regular && degree0 >= 2 && degree0 <= 4 ? static_cast<int>(degree0) : 0;
+  const bool wide = std::strcmp(shared_simd_level(p.simd_baseline), "avx2") == 0;
+  const Loop loop{model, N, n, w, indptr, p.indices, states.data(), u.data(), offsets.data(), nb_w.data(),
+                  unit_weights, uniform_degree, pairs.data(), wide};
+  rep.simd = Loop::kFixed ? shared_simd_level(p.simd_baseline) : "scalar";
+
+  // The channel outcome and θ of every instant depend on the DoS timeline
+  // only (global DoS): one serial pass first, so that the agents' loops can
+  // run on several threads without sharing the zoom state.
+  ZoomParameter<Scalar> zoom = model.zoom();
+  zoom.reset();
+  std::vector<Scalar> thetas(static_cast<std::size_t>(steps) + 1);
+  thetas[0] = zoom.theta();
+  out.theta[0] = thetas[0];
+  record_zero_counters(out, 0);
+  tally_latest(out, 0, 0, N, n);
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    zoom.update(!plan.jammed_at(k));
+    thetas[k] = zoom.theta();
+    out.theta[k] = thetas[k];
+    record_zero_counters(out, k);
+    if (rep.zoom_guard_from < 0 && zoom.guard_engaged()) rep.zoom_guard_from = k;
+  }
+  rep.dos_events = plan.dos_events;
+
+  // Threads: the pair kernels only (the Eigen kernels run all agents in one
+  // call), each thread a contiguous range of whole pairs. Not with summary
+  // recording (latest_only): its one reused row would need two more barriers
+  // per instant, and simulate_many already runs one task per thread.
+  int team = Loop::kPairs && !out.latest_only ? team_size(p.threads, N) : 1;
+  const bool moments = out.moments_hi != nullptr && !out.latest_only;
+  SharedMode<Scalar, N_, W_, V_> mode{loop, out, plan.jammed.data(), thetas.data(), steps, moments};
+  (void)run_instants(mode, steps, team);  // shared mode calls no firmware that can fail inside the loop
+  if (moments) {  // the last, incomplete group of four rows
+    moments_rows_any(out.x, (steps + 1) / 4 * 4, steps + 1, N, static_cast<int>(n), out.moments_hi, out.moments_lo,
+                     out.moments_mean);
+    rep.moments_filled = true;
+  }
+  rep.threads = team;
+  return rep;
+}
+
+#define QCDOS_HOST_SHARED(Scalar, N_, W_, V_) \
+  template SimReport run_shared<Scalar, N_, W_, V_>(const SimProblem&, const SimOutputs<Scalar>&, const InstantPlan&, SimReport);
+QCDOS_HOST_SHARED_KERNELS(QCDOS_HOST_SHARED)
+#undef QCDOS_HOST_SHARED
+
+}  // namespace qcdos::host::detail
