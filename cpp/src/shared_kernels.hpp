@@ -245,11 +245,13 @@ struct SharedLoop {
     LaneIndices<N_> z;
     const __m128d overflow =
         advance_agent<PairArithmetic, Success>(m, quantizer, bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
-    // From registers: a store through a double* may alias the Pair, so the
-    // compiler would reload s after the first row is written.
-    const Lanes<N_> x = s.x, xhat = s.xhat, xtilde = s.xtilde;
+    // x and x̃ from registers (a store through a double* may alias the Pair,
+    // so the compiler would reload them after the first row is written); x̂
+    // from the Pair: with it in registers too, the SSE2 copy needs more
+    // register copies than the reloads cost (measured with benchmarks/run.py).
+    const Lanes<N_> x = s.x, xtilde = s.xtilde;
     scatter<Both>(x_row, x);
-    scatter<Both>(xhat_row, xhat);
+    scatter<Both>(xhat_row, s.xhat);
     scatter<Both>(xtilde_row, xtilde);
     scatter<Both>(z_row, z);
     scatter_overflow<Both>(overflow_row, overflow);
