@@ -46,37 +46,42 @@ int main(int argc, char** argv) {
     if (agents[i].configure(&model, static_cast<std::uint16_t>(i), nb, w, 4) != qcdos::Status::ok) return 2;
     Plant::State x0;
     x0 << std::sin(0.37 * i), std::cos(0.11 * i);
-    plants[i].configure(A, B, C, x0);
-    agents[i].start(plants[i].output());
+    if (plants[i].configure(A, B, C, x0) != qcdos::Status::ok || agents[i].start(plants[i].output()) != qcdos::Status::ok)
+      return 2;
     u[i].setZero();
   }
   std::vector<std::array<std::uint8_t, 16>> wire(N);
   std::vector<std::size_t> len(N);
   std::size_t jammed_instants = 0;
+  bool refused = false;  // a firmware loop checks every status; so does this one (one OR per call)
   CALLGRIND_START_INSTRUMENTATION;
   for (int k = 1; k <= steps; ++k) {
     const bool jammed = (k % 5) == 0;  // 20 % of instants jammed
     jammed_instants += jammed;
     for (int i = 0; i < N; ++i) {
       plants[i].step(u[i]);
-      agents[i].measure(plants[i].output());
-      agents[i].prepare();
-      if (bytes) agents[i].write_packet(wire[i].data(), wire[i].size(), len[i]);
+      refused |= qcdos::is_error(agents[i].measure(plants[i].output()));
+      refused |= qcdos::is_error(agents[i].prepare());
+      if (bytes) refused |= qcdos::is_error(agents[i].write_packet(wire[i].data(), wire[i].size(), len[i]));
     }
     if (!jammed) {
       for (int i = 0; i < N; ++i)
         for (std::size_t s = 0; s < 4; ++s) {
           const int j = agents[i].neighbour(s)->id;
           if (bytes) {
-            agents[i].receive_packet(wire[j].data(), len[j]);
+            refused |= qcdos::is_error(agents[i].receive_packet(wire[j].data(), len[j]));
           } else {
-            agents[i].receive(agents[j].outgoing_header(), agents[j].outgoing_indices().data());
+            refused |= qcdos::is_error(agents[i].receive(agents[j].outgoing_header(), agents[j].outgoing_indices().data()));
           }
         }
     }
-    for (int i = 0; i < N; ++i) agents[i].finish(u[i]);
+    for (int i = 0; i < N; ++i) refused |= qcdos::is_error(agents[i].finish(u[i]));
   }
   CALLGRIND_STOP_INSTRUMENTATION;
+  if (refused) {
+    std::printf("a firmware call was refused\n");
+    return 3;
+  }
   std::printf("N=%d steps=%d mode=%s jammed=%zu theta=%g\n", N, steps, bytes ? "bytes" : "direct", jammed_instants,
               agents[0].theta());
   return 0;

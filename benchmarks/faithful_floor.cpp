@@ -85,14 +85,16 @@ struct Floor {
 
   explicit Floor(const RingProblem& r) : ring(r), agents(r.N), copies(r.indices.size()), outbox(r.N) {
     const auto& p = r.p;
-    quantizer.configure(static_cast<std::int32_t>(p.R), p.sigma);
+    if (quantizer.configure(static_cast<std::int32_t>(p.R), p.sigma) != qcdos::Status::ok) std::abort();
     two_sigma = 2.0 * p.sigma;
     for (long i = 0; i < r.N; ++i) {
       AgentState& a = agents[i];
       a.x = _mm_loadu_pd(p.x0 + 2 * i);
       a.xhat = a.xtilde = a.prediction = a.u = _mm_setzero_pd();
       a.y_prev = lane_sum(_mm_mul_pd(_mm_loadu_pd(RingProblem::C), a.x));
-      a.zoom.configure(p.theta0, p.gamma1, p.gamma2, Zoom::upper_clamp_for(static_cast<std::int32_t>(p.R), p.sigma));
+      if (a.zoom.configure(p.theta0, p.gamma1, p.gamma2, Zoom::upper_clamp_for(static_cast<std::int32_t>(p.R), p.sigma)) !=
+          qcdos::Status::ok)
+        std::abort();
     }
     for (Copy& c : copies) c.value = _mm_setzero_pd();
   }
@@ -180,7 +182,7 @@ struct Floor {
         for (std::int64_t e = begin; e < end; ++e) copies[e].value = A * copies[e].value;
         a.u = _mm_setzero_pd();
       }
-      a.zoom.update(success);
+      (void)a.zoom.update(success);  // the firmware loop ignores the clamp status too
       _mm_storeu_pd(x_row + 2 * i, a.x);
       _mm_storeu_pd(xhat_row + 2 * i, a.xhat);
       _mm_storeu_pd(xtilde_row + 2 * i, a.xtilde);

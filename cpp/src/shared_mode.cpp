@@ -171,7 +171,7 @@ SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, const I
   record_zero_counters(out, 0);
   tally_latest(out, 0, 0, N, n);
   for (std::int64_t k = 1; k <= steps; ++k) {
-    zoom.update(!plan.jammed_at(k));
+    (void)zoom.update(!plan.jammed_at(k));  // a clamp is reported below, as zoom_guard_from
     thetas[k] = zoom.theta();
     out.theta[k] = thetas[k];
     record_zero_counters(out, k);

@@ -1,9 +1,7 @@
 # C++ tests (CTest). With -DQCDOS_SANITIZE=ON every test program is built with
 # AddressSanitizer + UndefinedBehaviorSanitizer (and aborts on the first report).
-# -Wno-error=unused-result: qcdos::Status is [[nodiscard]]; agent.hpp:212 still
-# drops ZoomParameter::update's (informational) status. A warning until that
-# line casts it to void; then this option goes.
-set(QCDOS_TEST_FLAGS -Wall -Wextra -Werror -Wno-error=unused-result ${QCDOS_FP_FLAGS})
+# qcdos::Status is [[nodiscard]]: with -Werror a dropped status fails the build.
+set(QCDOS_TEST_FLAGS -Wall -Wextra -Werror ${QCDOS_FP_FLAGS})
 if(QCDOS_SANITIZE)
   set(QCDOS_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
 endif()
@@ -68,7 +66,7 @@ foreach(scalar float double)
   add_executable(firmware_tu_${scalar} firmware_tu.cpp)
   target_link_libraries(firmware_tu_${scalar} PRIVATE qcdos::qcdos)
   target_compile_definitions(firmware_tu_${scalar} PRIVATE QCDOS_TU_SCALAR=${scalar} EIGEN_NO_MALLOC)
-  target_compile_options(firmware_tu_${scalar} PRIVATE -std=c++17 -O2 -fno-exceptions -fno-rtti -Wall -Wextra -Werror -Wno-error=unused-result
+  target_compile_options(firmware_tu_${scalar} PRIVATE -std=c++17 -O2 -fno-exceptions -fno-rtti -Wall -Wextra -Werror
                          ${QCDOS_FP_FLAGS})
   add_test(NAME firmware_tu_${scalar} COMMAND firmware_tu_${scalar})
 endforeach()

@@ -212,7 +212,9 @@ class Agent {
       for (Neighbour& nb : neighbours_) nb.decoder.predict(A);
       u_.setZero();
     }
-    zoom_.update(success);
+    // A clamp of theta is not an error of this instant: it stays visible through
+    // zoom().guard_engaged(), and finish reports the channel's outcome.
+    (void)zoom_.update(success);
     phase_ = Phase::idle;
     u_out = u_;
     return outcome;
