@@ -140,6 +140,18 @@ def _zoom(th, jam, g1, g2, tiny, huge):
     return th
 
 
+@njit(inline="always")
+def _initial_state(x0, has_F, w):
+    """Instant 0: x = x0, x^ = 0 (x0 when the state is measured), x~ = 0, u = 0,
+    and the next-instant buffers the loop swaps with them."""
+    N, n = x0.shape
+    x = x0.copy()
+    xh = x0.copy() if not has_F else np.zeros_like(x0)
+    xt = np.zeros_like(x0)
+    u = np.zeros((N, w))
+    return x, xh, xt, u, np.empty_like(x), np.empty_like(x), np.empty_like(x), np.empty_like(u)
+
+
 def _problem(scenario):
     """The arrays the kernels take, from a qcdos Scenario (float64)."""
     from qcdos.scenario import theta_upper_clamp
@@ -170,12 +182,7 @@ def _make_kernel(parallel):
         w = B.shape[1]
         range_ = float(2 * R + 1) * sigma
         two_sigma = 2.0 * sigma
-        x = x0.copy()
-        xh = x0.copy() if not has_F else np.zeros_like(x0)
-        xt = np.zeros_like(x0)
-        u = np.zeros((N, w))
-        x_new, xh_new, xt_new = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-        u_new = np.empty_like(u)
+        x, xh, xt, u, x_new, xh_new, xt_new, u_new = _initial_state(x0, has_F, w)
         z = np.zeros((N, n), np.int32)
         ovf = np.zeros(N, np.bool_)
         x_out[0] = x
@@ -278,12 +285,7 @@ def _make_batch(parallel):
         two_sigma = 2.0 * sigma
         for run_ in loop(runs):
             jam = masks[run_]
-            x = x0.copy()
-            xh = x0.copy() if not has_F else np.zeros_like(x0)
-            xt = np.zeros_like(x0)
-            u = np.zeros((N, w))
-            x_new, xh_new, xt_new = np.empty_like(x), np.empty_like(x), np.empty_like(x)
-            u_new = np.empty_like(u)
+            x, xh, xt, u, x_new, xh_new, xt_new, u_new = _initial_state(x0, has_F, w)
             z = np.zeros((N, n), np.int32)
             bu = np.empty(n)
             ax = np.empty(n)

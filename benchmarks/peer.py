@@ -26,34 +26,10 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+from run import oscillator  # noqa: E402  (the benchmark network, shared with run.py)
+
 #: Target: qcdos at least twice as fast as numba on every row.
 TARGET_RATIO = 0.5
-
-
-def _oscillator(N, K=None, seed=1):
-    """The benchmark oscillator network (run.py's), with K given or designed.
-
-    Above 10^5 agents K is the gain designed for a 10^4-agent graph of the same
-    kind (random 4-regular): designing it needs the extreme Laplacian
-    eigenvalues, which at 10^6 agents would cost more than the benchmark;
-    the instruction mix does not depend on it.
-    """
-    import networkx as nx
-    import qcdos
-    from qcdos import design
-
-    h = 0.1
-    A = np.array([[np.cos(h), np.sin(h)], [-np.sin(h), np.cos(h)]])
-    B = h * np.eye(2)
-    C = np.array([[1.0, 0.0]])
-    G = nx.random_regular_graph(4, N, seed=seed)
-    L = nx.laplacian_matrix(G, nodelist=range(N)).astype(float).tocsr()
-    if K is None:
-        K = design.consensus_gain(A, B, L)
-    F = design.observer_gain(A, C, 0.5)
-    x0 = np.random.default_rng(seed).uniform(-1, 1, (N, 2))
-    return qcdos.Scenario(A=A, B=B, C=C, K=K, F=F, laplacian=L, x0=x0, gamma1=0.97, gamma2=1.5, theta0=2.0,
-                          sigma=0.5, R=20, delta_t=0.1, name=f"oscillator{N}")
 
 
 def _mask(steps):
@@ -154,11 +130,11 @@ def cases(quick=False):
     K = None
     for N, steps in big:
         if N <= 10**4:
-            sc = _oscillator(N)
+            sc = oscillator(N)
             K = sc.K
         label = f"N = {N:.0e}, {steps} instants, record=('x',)".replace("e+0", "e")
         out.append((label, lambda r, N=N, steps=steps, label=label, K=K: single_run_case(
-            label, _oscillator(N, K=K if N > 10**4 else None), steps, r, ("x",))))
+            label, oscillator(N, K=K if N > 10**4 else None), steps, r, ("x",))))
     out.append(("1000 runs of paper_general, simulate_many", lambda r: batch_case(
         "1000 runs of paper_general, simulate_many", r)))
     return out

@@ -1,6 +1,9 @@
 """qcdos benchmark suite (not part of the test suite).
 
     python benchmarks/run.py [--quick] [--json out.json]
+
+With numba installed (``pip install ".[bench]"``) it also times qcdos against
+an independent numba implementation of shared mode (benchmarks/peer.py).
     python benchmarks/run.py --instructions-only   # the six simulator counts only
 
 Measures, in one run: wall time of the C++ simulator (faithful, shared) and the
@@ -39,7 +42,13 @@ def best_of(fn, repeats):
     return min(times)
 
 
-def oscillator(N, seed=1):
+def oscillator(N, seed=1, K=None):
+    """The benchmark network: N rotating oscillators on a random 4-regular graph.
+
+    ``K`` given: used as it is (benchmarks/peer.py passes the gain designed at
+    10^4 agents to larger graphs of the same kind, where designing it would
+    cost more than the run); else designed for this graph.
+    """
     import networkx as nx
     import qcdos
     from qcdos import design
@@ -50,7 +59,8 @@ def oscillator(N, seed=1):
     C = np.array([[1.0, 0.0]])
     G = nx.random_regular_graph(4, N, seed=seed)
     L = nx.laplacian_matrix(G, nodelist=range(N)).astype(float).tocsr()
-    K = design.consensus_gain(A, B, L)
+    if K is None:
+        K = design.consensus_gain(A, B, L)
     F = design.observer_gain(A, C, 0.5)
     x0 = np.random.default_rng(seed).uniform(-1, 1, (N, 2))
     # gamma1 = 0.97 > rho(J) = 0.866: theta(1000) = 2 * 0.97^1000 ~ 1e-13 stays above
@@ -372,6 +382,21 @@ def main(argv=None):
         "no heap allocation in the instant loop": all(c[0] == c[1] for c in al.values()),
         "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
     }
+    # (6) against the loop a user would write instead (benchmarks/peer.py): numba.
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        lines.append("numba peer: SKIPPED (pip install '.[bench]')")
+    else:
+        import peer
+
+        rows = [fn(3 if a.quick else 7) for _, fn in peer.cases(a.quick)]
+        res["peer"] = rows
+        lines.append("against numba (benchmarks/numba_shared.py, bit-identical; ratio = qcdos time / numba time):")
+        lines.append(peer.table(rows))
+        for row in rows:
+            tg[f"qcdos >= 2x numba, {row['case']} (1 thread vs serial; threads vs prange)"] = (
+                row["ratio_serial"] <= peer.TARGET_RATIO and row["ratio_parallel"] <= peer.TARGET_RATIO)
     for k, v in tg.items():
         lines.append(f"  {k:76s} {ok(v)}")
     res["targets"] = tg
