@@ -86,7 +86,7 @@ struct AgentFixture {
       const bool jammed = k == 2 || k == 5;
       for (int i = 0; i < kAgents && !jammed; ++i)
         for (std::size_t slot = 0; slot < agents[i].neighbour_count(); ++slot)
-          if (agents[i].receive_packet(packets[agents[i].neighbour(slot).id].data(), packets[0].size()) !=
+          if (agents[i].receive_packet(packets[agents[i].neighbour(slot)->id].data(), packets[0].size()) !=
               qcdos::Status::ok)
             return false;
       for (int i = 0; i < kAgents; ++i)
@@ -96,7 +96,7 @@ struct AgentFixture {
       indices[i] = {agents[i].outgoing_indices()(0), agents[i].outgoing_indices()(1)};
       AgentT copy = agents[i];
       for (std::size_t slot = 0; slot < copy.neighbour_count(); ++slot)
-        if (copy.receive_packet(packets[copy.neighbour(slot).id].data(), packets[0].size()) != qcdos::Status::ok)
+        if (copy.receive_packet(packets[copy.neighbour(slot)->id].data(), packets[0].size()) != qcdos::Status::ok)
           return false;
       u_all_delivered[i] = AgentT::Input::Zero(2);
       if (copy.finish(u_all_delivered[i]) != qcdos::Status::ok) return false;

@@ -119,7 +119,7 @@ void snapshot(const AgentT& a, Snapshot& s) {
   QCDOS_FUZZ_CHECK(a.neighbour_count() <= 3);
   s.slot_count = a.neighbour_count();
   for (std::size_t i = 0; i < s.slot_count; ++i) {
-    const auto& nb = a.neighbour(i);
+    const auto& nb = *a.neighbour(i);  // i < neighbour_count(): never null
     Slot& slot = s.slots[i];
     slot.id = nb.id;
     slot.weight_and_decoder.size = 0;

@@ -61,7 +61,7 @@ void agent_seeds(const fs::path& dir) {
   int index = 0;
   for (int receiver = 0; receiver < 4; ++receiver) {
     const auto& a = f.agents[static_cast<std::size_t>(receiver)];
-    auto genuine = [&](std::size_t slot) { return static_cast<std::uint8_t>(0x80u | (a.neighbour(slot).id << 4)); };
+    auto genuine = [&](std::size_t slot) { return static_cast<std::uint8_t>(0x80u | (a.neighbour(slot)->id << 4)); };
     Bytes all{static_cast<std::uint8_t>(receiver | 8)};  // every neighbour's packet, then finish
     for (std::size_t slot = 0; slot < a.neighbour_count(); ++slot) all.push_back(genuine(slot));
     write(dir, index++, all);
@@ -73,7 +73,7 @@ void agent_seeds(const fs::path& dir) {
     Bytes corrupted{static_cast<std::uint8_t>(receiver | 4 | 8), static_cast<std::uint8_t>(genuine(0) | 9)};
     for (int i = 0; i < 9; ++i) corrupted.push_back(i == 3 ? 1 : (i == 7 ? 1 : 0));  // instant 7 → 6, sync 4 → 5
     write(dir, index++, corrupted);
-    const auto& p = f.packets[a.neighbour(0).id];
+    const auto& p = f.packets[a.neighbour(0)->id];
     Bytes raw{static_cast<std::uint8_t>(receiver), static_cast<std::uint8_t>(p.size())};
     raw.insert(raw.end(), p.begin(), p.end());  // the same bytes as a raw record
     write(dir, index++, raw);
