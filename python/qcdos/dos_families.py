@@ -40,8 +40,7 @@ Families (:data:`FAMILIES`, the ``family`` of :func:`family_masks`)
 ``"periodic"`` (``period``, ``jammed``, ``phase``; instants)
     Instant ``k >= 1`` jammed iff ``(k - phase) mod period < jammed``;
     ``phase = -1`` draws a phase per seed.
-``"budget"`` (``eta``, ``tau_D``, ``kappa``, ``T``; seconds, and ``p_start``,
-``p_continue``)
+``"budget"`` (``eta``, ``tau_D``, ``kappa``, ``T`` in seconds; ``p_start``, ``p_continue``)
     An attacker that uses the budgets of Assumptions 1 and 2 and never breaks
     them: at every instant it starts a burst with probability ``p_start`` or
     continues one with probability ``p_continue``, whenever the budgets still

@@ -84,9 +84,7 @@ def transient_constant(M, *, rtol: float = 1e-12, peripheral_tol: float = 1e-9,
     This is the paper's C_A, C_J, C_2, C_4: ``||(M/g)^k|| <= C (rho(M)/g)^k``
     for any g > 0 is the same inequality, so C does not depend on gamma.
 
-    Method and stopping rule
-    ------------------------
-    Let ``Mn = M / rho(M)``. A complex Schur form, reordered so the
+    *Method and stopping rule.* Let ``Mn = M / rho(M)``. A complex Schur form, reordered so the
     *peripheral* eigenvalues (modulus within ``peripheral_tol`` of 1) come
     first, gives the spectral projector E onto their invariant subspace
     (one Sylvester solve). Then ``Mn^k = P(k) + N^k`` with ``P(k) = Mn^k E`` and
