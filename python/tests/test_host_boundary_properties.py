@@ -60,7 +60,7 @@ def _toml_value(v) -> str:
             return "inf" if v > 0 else "-inf"
         return repr(v)
     if isinstance(v, str):
-        return json.dumps(v)  # JSON string escapes (\uXXXX, \n, \") are valid TOML basic-string escapes
+        return json.dumps(v)  # JSON string escapes (\u escapes, \n, \") are valid TOML basic-string escapes
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
