@@ -111,7 +111,8 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
   qcdos::host::SimMode m;
   if (mode == "faithful") m = qcdos::host::SimMode::faithful;
   else if (mode == "shared") m = qcdos::host::SimMode::shared;
-  else raise_config("mode", "expected 'faithful' or 'shared'");
+  else if (mode == "unquantized") m = qcdos::host::SimMode::unquantized;
+  else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
   for (std::size_t r = 0; r < runs.size(); ++r) {
     py::dict d = runs[r].cast<py::dict>();
     qcdos::host::SimProblem p;

@@ -121,7 +121,8 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   p.n_intervals = intervals.shape(0);
   if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
   else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
-  else raise_config("mode", "expected 'faithful' or 'shared'");
+  else if (mode == "unquantized") p.mode = qcdos::host::SimMode::unquantized;
+  else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
   p.link_loss = link_loss;
   p.seed = seed;
   p.wire_bytes = wire_bytes;

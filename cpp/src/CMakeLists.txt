@@ -8,6 +8,7 @@ set(QCDOS_SIMULATOR_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/problem.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/faithful_mode.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/shared_mode.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/unquantized_mode.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/moments.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/recorder.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/simulator.cpp)

@@ -22,6 +22,11 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
 template <class Scalar, int N_, int W_, int V_>
 SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, const InstantPlan& plan, SimReport rep);
 
+/// Unquantized mode (unquantized_mode.cpp): exact communication, the same
+/// instantiations as shared mode (QCDOS_HOST_SHARED_KERNELS).
+template <class Scalar, int N_, int W_, int V_>
+SimReport run_unquantized(const SimProblem& p, const SimOutputs<Scalar>& out, const InstantPlan& plan, SimReport rep);
+
 // X(Scalar, n, w, v): the compiled fixed sizes (double); simulator.cpp's dispatch picks them.
 #define QCDOS_HOST_FIXED_SIZES(X) \
   X(double, 1, 1, 1)              \

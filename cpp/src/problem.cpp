@@ -100,6 +100,8 @@ SimReport validate(const SimProblem& p) {
                    "shared mode keeps one decoder copy per sender, which is only valid under global DoS; "
                    "per-link loss needs mode='faithful'");
   if (p.mode == SimMode::shared && p.wire_bytes) return bad("wire_bytes needs mode='faithful'");
+  if (p.mode == SimMode::unquantized && (p.link_loss > 0.0 || p.wire_bytes))
+    return bad("unquantized mode models the paper's global DoS with exact values: no link_loss, no wire_bytes");
   if (p.jammed[0]) return bad("jammed[0] must be False (no transmission at instant 0)");
   if (p.threads < 1) return bad("threads must be >= 1");
   return rep;

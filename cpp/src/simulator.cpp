@@ -36,6 +36,7 @@ using detail::failure;
 using detail::InstantPlan;
 using detail::run_faithful;
 using detail::run_shared;
+using detail::run_unquantized;
 
 std::string size_name(int N_) { return N_ == Eigen::Dynamic ? std::string("X") : std::to_string(N_); }
 
@@ -44,6 +45,10 @@ SimReport by_mode(const SimProblem& p, const SimOutputs<Scalar>& out, const Inst
   SimReport rep;
   const std::string scalar = std::is_same<Scalar, double>::value ? "double" : "float";
   const std::string sizes = size_name(N_) + "," + size_name(W_) + "," + size_name(V_);
+  if (p.mode == SimMode::unquantized) {
+    rep.kernel = "unquantized<" + scalar + "," + sizes + ">";
+    return run_unquantized<Scalar, N_, W_, V_>(p, out, plan, rep);
+  }
   if (p.mode == SimMode::shared) {
     rep.kernel = "shared<" + scalar + "," + sizes + ">";
     return run_shared<Scalar, N_, W_, V_>(p, out, plan, rep);

@@ -35,7 +35,9 @@ from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolutio
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
 BACKENDS = ("cpp", "reference")
-MODES = ("faithful", "shared")
+#: "unquantized": the same controller and DoS with exact communication (no quantizer, no theta),
+#: cpp/src/unquantized_mode.cpp and qcdos.reference_unquantized; the baseline of qcdos.adversary.
+MODES = ("faithful", "shared", "unquantized")
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
              link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
              storage: str = "auto", threads: int | None = None, record="all", max_memory=None) -> Trace:
@@ -53,12 +55,16 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         Number of instants after k = 0.
     backend : {"cpp", "reference"}
         Compiled simulator or the NumPy oracle.
-    mode : {"faithful", "shared"}
-        C++ only. ``"faithful"``: every agent is a firmware ``Agent`` with its
+    mode : {"faithful", "shared", "unquantized"}
+        ``"faithful"`` (C++): every agent is a firmware ``Agent`` with its
         own decoder copies, fed real packets; every copy is checked bitwise
-        against the sender's encoder after each instant. ``"shared"``: one
-        decoded state per sender (valid under global DoS only); faster, and
-        bit-identical to faithful mode.
+        against the sender's encoder after each instant. ``"shared"`` (C++):
+        one decoded state per sender (valid under global DoS only); faster, and
+        bit-identical to faithful mode. ``"unquantized"`` (both backends): the
+        baseline with exact communication, decoders receive x^_j itself at
+        non-jammed instants and predict with A at jammed ones; no quantizer,
+        no theta (``z`` = 0, ``theta`` NaN). With ``backend="reference"`` it
+        runs :func:`qcdos.reference_unquantized.simulate_unquantized_reference`.
     link_loss : float in [0, 1]
         Out-of-model per-link loss: at every non-jammed instant each directed
         link drops its packet with this probability. Faithful C++ mode only.
@@ -155,6 +161,13 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
                  f"the trace of {scenario.N} agents over {steps} instants", max_memory)
     mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
 
+    if mode == "unquantized" and (link_loss > 0 or wire == "bytes"):
+        raise ConfigError("link_loss" if link_loss > 0 else "wire",
+                          "mode='unquantized' has the paper's global DoS and exact values only")
+    if backend == "reference" and mode == "unquantized":
+        from .reference_unquantized import simulate_unquantized_reference
+
+        return simulate_unquantized_reference(scenario, mask, steps, dtype=dt_.type, record=record)
     if backend == "reference":
         if link_loss > 0:
             raise ConfigError("link_loss", "the reference model has only the paper's global DoS; use backend='cpp'")

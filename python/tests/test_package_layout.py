@@ -65,7 +65,7 @@ def _imported_modules(path: Path) -> set[str]:
 
 
 def test_reference_model_and_design_never_use_the_compiled_module():
-    for path in [PACKAGE / "reference.py", *sorted((PACKAGE / "design").glob("*.py"))]:
+    for path in [PACKAGE / "reference.py", PACKAGE / "reference_unquantized.py", *sorted((PACKAGE / "design").glob("*.py"))]:
         used = _imported_modules(path)
         assert "_core" not in used, path.name
         if path.parent.name == "design":
@@ -89,7 +89,7 @@ def test_design_modules_import_scipy_only_inside_functions():
 
 #: The order of docs/architecture.md ("Parts and what each may import"), bottom up.
 LAYERS = ["errors", "limits", "_util", "_core", "agent", "dos", "dos_families", "scenario", "trace", "reference",
-          "simulate", "batch", "design", "examples", "config", "report", "paper", "plot", "study", "cli", "__main__",
+          "reference_unquantized", "simulate", "batch", "design", "examples", "config", "report", "paper", "plot", "study", "adversary", "cli", "__main__",
           "__init__"]
 
 

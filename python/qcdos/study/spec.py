@@ -264,8 +264,10 @@ def parse_study(data: Mapping, source: str = "<study>", base_dir: str | os.PathL
     count = integer("study.seeds", study.get("seeds", 100), 1)
     start = integer("study.seed_start", study.get("seed_start", 0), 0)
     mode = study.get("mode", "shared")
-    if mode not in ("shared", "faithful"):
-        raise err("study.mode", f"expected 'shared' or 'faithful', got {mode!r}")
+    # "unquantized": the same cells with exact communication (qcdos.simulate's baseline mode),
+    # so quantization's cost is measured on the same DoS masks.
+    if mode not in ("shared", "faithful", "unquantized"):
+        raise err("study.mode", f"expected 'shared', 'faithful' or 'unquantized', got {mode!r}")
     dtype = study.get("dtype", "float64")
     if dtype not in ("float64", "float32"):
         raise err("study.dtype", f"expected 'float64' or 'float32', got {dtype!r}")

@@ -36,7 +36,10 @@
 
 namespace qcdos::host {
 
-enum class SimMode : std::uint8_t { faithful, shared };
+/// faithful, shared: the quantized scheme (bit-identical to each other);
+/// unquantized: the same controller and DoS with exact communication (no
+/// quantizer, no θ), the baseline of unquantized_mode.cpp.
+enum class SimMode : std::uint8_t { faithful, shared, unquantized };
 
 enum class SimStatus : std::uint8_t {
   ok = 0,
