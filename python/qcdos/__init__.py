@@ -38,12 +38,13 @@ __version__ = "0.1.0"
 # ``qcdos.plot``, ``qcdos.cli``, ``qcdos.paper``, ``qcdos.report``,
 # ``qcdos.dos_families``, ``qcdos.limits`` and ``qcdos.study`` still work after
 # a plain ``import qcdos``.
-_LAZY_SUBMODULES = ("cli", "config", "design", "dos_families", "limits", "paper", "plot", "report", "study")
+_LAZY_SUBMODULES = ("adversary", "cli", "config", "design", "dos_families", "limits", "paper", "plot", "report",
+                    "study")
 
 if TYPE_CHECKING:  # type checkers see them as the submodules they are
     from types import ModuleType
 
-    from . import cli, config, design, dos_families, limits, paper, plot, report, study
+    from . import adversary, cli, config, design, dos_families, limits, paper, plot, report, study
 
 
 def __getattr__(name: str) -> ModuleType:

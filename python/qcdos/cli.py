@@ -53,6 +53,18 @@ example:
   qcdos run examples/paper_general_strong_dos.toml --out strong/ --format pdf
 """
 
+_ATTACK_EPILOG = """\
+Searches for the worst admissible DoS schedule of an attack file (a scenario file,
+a [budget]: jammed fraction or the paper's eta, tau_D, kappa, T, and an [attack]
+objective: disagreement, saturation or time): periodic families exhaustively, then an
+evolutionary search on the batch simulator; compares it with random DoS at the same
+budget, saves worst.toml / worst.npz, replays it and writes report.md / report.json.
+A search, not a proof (docs/adversary.md).
+
+example:
+  qcdos attack examples/attack_paper_general.toml --out attack/
+"""
+
 _DESIGN_EPILOG = """\
 Prints qcdos.design.analyze for the scenario and DoS of a TOML file: spectral
 radii, transient constants, the DoS bounds of Lemma 3 / Theorem 1 (or Prop. 2 for
@@ -96,6 +108,12 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=_DESIGN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("config", type=Path, help="scenario file (TOML)")
     d.add_argument("--json", action="store_true", help="print JSON instead of the table")
+
+    a = sub.add_parser("attack", help="search for the worst DoS schedule within a budget (qcdos.adversary)",
+                       description="Adversarial DoS search for an attack file.", epilog=_ATTACK_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    a.add_argument("config", type=Path, help="attack file (TOML)")
+    a.add_argument("--out", default=None, type=Path, help="output directory (default: ./<name>)")
 
     from .study.cli import register as register_study  # implemented in qcdos.study
 
@@ -252,6 +270,21 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_attack(args) -> int:
+    from .adversary.files import load_attack, run_attack_file
+
+    spec = load_attack(args.config)
+    out = _prepare_out(args.out or Path(spec.name))
+    data = run_attack_file(args.config, out)
+    a, r = data["attack"], data["attack"]["random"]
+    print(f"{spec.name}: worst {a['objective']} score {a['score']:.6g} ({len(a['jammed'])} jammed instants, "
+          f"{a['candidates']} schedules scored in {a['seconds']:.1f} s); random DoS at the same budget: "
+          f"max {r['max']:.6g}, mean {r['mean']:.6g} over {r['seeds']} seeds")
+    print(f"wrote worst.toml, worst.npz (replayed identically: {data['replay_identical']}), report.md, "
+          f"report.json to {out}")
+    return 0
+
+
 def _cmd_design(args) -> int:
     from .config import load_config
     from .design import analyze
@@ -268,7 +301,7 @@ def main(argv=None) -> int:
 
     args = build_parser().parse_args(argv)
     try:
-        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design,
+        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design, "attack": _cmd_attack,
                 "study": lambda a: a.handler(a)}[args.command](args)
     except PlotUnavailableError as exc:
         print(f"qcdos: {exc}", file=sys.stderr)

@@ -27,8 +27,9 @@ def _err(tmp_path, text) -> ConfigError:
     return ei.value
 
 
-# examples/study_*.toml are study files (qcdos study, docs/studies.md), not scenarios.
-@pytest.mark.parametrize("path", sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("study_")),
+# examples/study_*.toml are study files (qcdos study, docs/studies.md), attack_*.toml attack files
+# (qcdos attack, docs/adversary.md; loaded in test_adversary.py), not scenarios.
+@pytest.mark.parametrize("path", sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith(("study_", "attack_"))),
                          ids=lambda p: p.name)
 def test_shipped_examples_load(path):
     ex = load_config(path)
