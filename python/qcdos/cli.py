@@ -39,8 +39,14 @@ report.md, report.json and report.html (figures inline): every number the paper'
 Section IV prints beside the computed one with a verdict, then per example the DoS
 statistics, measured outcome, design numbers and why the run ends as it does.
 
+`qcdos reproduce bracket` (also part of `all`) writes bracket.md, bracket.json and
+bracket.<format>: the general example's tolerable DoS, bits and gamma2, certified
+(Lemma 3 / Theorem 1) beside random DoS, the adversarial search and the unquantized
+baseline (docs/adversary.md; --effort reduced|default|full).
+
 example:
   qcdos reproduce all --out results/ --seed 0 --format svg
+  qcdos reproduce bracket --out bracket/ --effort full
 """
 
 _RUN_EPILOG = """\
@@ -89,8 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="reproduce the paper's numerical examples (figures + report)",
                        description="Reproduce the paper's Section IV examples.", epilog=_REPRODUCE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("which", nargs="?", default="all", choices=["general", "scalar", "all"],
-                   help="which example (default: all)")
+    r.add_argument("which", nargs="?", default="all", choices=["general", "scalar", "bracket", "all"],
+                   help="which example, or the bracket of certified vs measured DoS tolerance (qcdos.adversary); "
+                        "all: the two examples and the bracket (default: all)")
+    r.add_argument("--effort", default="default", choices=["reduced", "default", "full"],
+                   help="search effort of the bracket (default: %(default)s; full: see docs/adversary.md)")
     r.add_argument("--out", default="qcdos-reproduce", type=Path, help="output directory (default: %(default)s)")
     r.add_argument("--seed", default=0, type=int, help="seed of the random DoS generator (default: 0)")
     _figure_options(r)
@@ -216,6 +225,17 @@ def _cmd_reproduce(args) -> int:
     keys = ["general", "scalar"] if args.which == "all" else [args.which]
     plot.figure_class()  # fail early (exit 2) when matplotlib is missing
     out = _prepare_out(args.out)
+    if args.which in ("bracket", "all"):
+        from .adversary.bracket import write_bracket
+
+        data = write_bracket(out, effort=args.effort, figure_format=args.figure_format, dpi=args.dpi)
+        frac = data["rows"]["jammed_fraction"]
+        print(f"bracket: tolerable jammed fraction certified {frac['certified_any_placement']:g} (any placement), "
+              f"random {frac['random']['value']}, adversary {frac['adversarial']['value']}, unquantized random "
+              f"{frac['unquantized_random']['value']} ({data['attacks']} attacks, {data['seconds']:.0f} s); "
+              f"wrote bracket.md, bracket.json, bracket.{args.figure_format} to {out}")
+        if args.which == "bracket":
+            return 0
     reports, figures = {}, {}
     for key in _progress(keys, "examples"):
         make, fig_fn = makers[key]

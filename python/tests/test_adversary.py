@@ -19,7 +19,7 @@ from qcdos.examples import paper_general
 from qcdos.scenario import Scenario
 
 EXAMPLES = pathlib.Path(__file__).resolve().parents[2] / "examples"
-SMALL = Effort(max_period=8, population=64, generations=2, elite=4, threads=2)
+SMALL = Effort(max_period=8, population=64, generations=2, elite=4, threads=2, local_steps=1)
 
 
 def planted_pair():
@@ -104,6 +104,7 @@ def test_periodic_candidates_are_admissible_distinct_and_labelled():
         np.testing.assert_array_equal(m, want)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("objective", ["disagreement", "saturation", "time"])
 def test_attack_is_reproducible_admissible_and_replays_bit_for_bit(objective):
     ex = paper_general()

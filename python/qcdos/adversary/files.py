@@ -48,7 +48,7 @@ __all__ = ["AttackSpec", "load_attack", "run_attack_file", "save_schedule", "loa
 
 _TOP = {"scenario", "name", "steps", "mode", "budget", "attack", "random", "description"}
 _ATTACK = {"objective", "closed_loop", "seed", "max_period", "population", "generations", "elite", "x0_samples",
-           "threads", "threshold", "periodic"}
+           "threads", "threshold", "periodic", "burst_stride"}
 
 
 @dataclass
@@ -115,7 +115,7 @@ def load_attack(path) -> AttackSpec:
     if not isinstance(closed, bool):
         raise ConfigError("attack.closed_loop", f"{path}: expected true or false, got {closed!r}")
     kw = {k: a[k] for k in ("max_period", "population", "generations", "elite", "x0_samples", "seed", "threads",
-                            "periodic") if k in a}
+                            "periodic", "burst_stride") if k in a}
     if not isinstance(kw.get("periodic", True), bool):
         raise ConfigError("attack.periodic", f"{path}: expected true or false, got {kw['periodic']!r}")
     effort = Effort(**kw)

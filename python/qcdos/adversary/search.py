@@ -17,7 +17,12 @@ and, with probability 0.3, a one-point crossover with another parent. Children
 outside the budget are repaired by freeing random jammed instants (up to 12
 times, else the parent is kept). Every child is scored through the batch API
 (:func:`qcdos.simulate_many`, one C++ run per mask and initial state); a mask
-scored once is never simulated again. One ``numpy.random.Generator`` seeded
+scored once is never simulated again.
+
+Stage 3, **local**: up to ``local_steps`` steepest-ascent steps from the best
+schedule, each scoring its whole neighbourhood (one jammed instant moved to
+any free instant, or one instant added if the budget allows: about J (steps - J)
+masks) and moving to the best neighbour if it is better. One ``numpy.random.Generator`` seeded
 with ``seed`` drives every choice, and ranking is lexicographic on (primary,
 secondary score, first found), so a search is reproducible bit for bit.
 
@@ -74,6 +79,13 @@ class Effort:
         Worker threads of the batch runs (None: every CPU).
     periodic : bool
         Run stage 1 (False: the evolutionary stage alone, from random masks).
+    burst_stride : int
+        Stage 1's single bursts start at every ``burst_stride``-th instant
+        (1: every instant; the periodic family is always complete).
+    local_steps : int
+        Stage 3: steepest-ascent steps from the best schedule, each scoring its
+        whole neighbourhood (every move of one jammed instant to a free one,
+        and every added instant the budget allows); stops early at a local optimum.
     """
 
     max_period: int = 20
@@ -84,9 +96,11 @@ class Effort:
     seed: int = 0
     threads: int | None = None
     periodic: bool = True
+    burst_stride: int = 1
+    local_steps: int = 2
 
     def __post_init__(self):
-        for name, lo in (("max_period", 2), ("population", 2), ("generations", 0), ("elite", 1),
+        for name, lo in (("local_steps", 0), ("burst_stride", 1), ("max_period", 2), ("population", 2), ("generations", 0), ("elite", 1),
                          ("x0_samples", 1), ("seed", 0)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
@@ -181,8 +195,10 @@ def _plain(v):
 # ------------------------------------------------------------------ candidates
 
 
-def periodic_candidates(budget: Budget, max_period: int) -> tuple[np.ndarray, list]:
+def periodic_candidates(budget: Budget, max_period: int, burst_stride: int = 1) -> tuple[np.ndarray, list]:
     """Stage 1's masks: the admissible periodic and single-burst schedules, without duplicates.
+
+    Single bursts start at instants 1, 1 + burst_stride, ...
 
     Returns
     -------
@@ -200,7 +216,7 @@ def periodic_candidates(budget: Budget, max_period: int) -> tuple[np.ndarray, li
         masks.append(m)
         labels += [{"period": int(p), "burst": int(b), "phase": int(ph)} for p, b, ph in params]
     longest = steps if budget.kind == "paper" else max(budget.jammed, 0)
-    bursts = [(s, L) for L in range(1, longest + 1) for s in range(1, steps - L + 2)]
+    bursts = [(s, L) for L in range(1, longest + 1) for s in range(1, steps - L + 2, burst_stride)]
     if bursts:
         B = np.array(bursts)
         m = (k[None, :] >= B[:, 0:1]) & (k[None, :] < B[:, 0:1] + B[:, 1:2])
@@ -330,6 +346,19 @@ def _mutate(m: np.ndarray, rng: np.random.Generator, budget: Budget) -> np.ndarr
     return c
 
 
+def _neighbourhood(m: np.ndarray, budget: Budget) -> np.ndarray:
+    """Every mask one move away from m: one jammed instant moved to a free one, or one instant added;
+    only those within the budget."""
+    jam = np.flatnonzero(m[1:]) + 1
+    free = np.flatnonzero(~m[1:]) + 1
+    moves = np.repeat(m[None, :], jam.size * free.size + free.size, axis=0)
+    r = np.arange(jam.size * free.size)
+    moves[r, np.repeat(jam, free.size)] = False
+    moves[r, np.tile(free, jam.size)] = True
+    moves[jam.size * free.size + np.arange(free.size), free] = True
+    return moves[budget.admissible(moves)] if len(moves) else moves
+
+
 def _repair(children: np.ndarray, parents: np.ndarray, budget: Budget, rng: np.random.Generator) -> np.ndarray:
     ok = budget.admissible(children)
     for _ in range(12):
@@ -403,7 +432,7 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
         return evaluate_masks(ens, masks, steps, objective, mode, threads=effort.threads, threshold=threshold)
 
     pool = _Scored()
-    pmasks, plabels = periodic_candidates(budget, effort.max_period) if effort.periodic else (
+    pmasks, plabels = periodic_candidates(budget, effort.max_period, effort.burst_stride) if effort.periodic else (
         np.zeros((0, steps + 1), bool), [])
     pids = pool.score(pmasks, evaluate, len(ens)) if len(pmasks) else np.zeros(0, np.int64)
     periodic = {"candidates": int(len(pmasks))}
@@ -456,6 +485,16 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
     if not len(ranked):
         raise ConfigError("budget", "the budget admits no schedule to search over")
     best = ranked[0]
+    for _ in range(effort.local_steps):
+        hood = _neighbourhood(pool.masks[best], budget)
+        if not len(hood):
+            break
+        ids = pool.score(hood, evaluate, len(ens))
+        top = pool.rank(np.concatenate(([best], ids)))[0]
+        history.append(pool.primary[top])
+        if top == best:
+            break
+        best = top
     mask = pool.masks[best]
     verification = budget.verify(mask)
     if not verification["admissible"]:  # the vectorised check and qcdos.dos disagree: a bug, never hidden
@@ -474,7 +513,7 @@ def replay(result: AttackResult, scenario: Scenario):
     return simulate(scenario, result.mask, result.steps, mode=result.mode)
 
 
-def _clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+def clopper_pearson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     from scipy.stats import binomtest
 
     ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
@@ -503,7 +542,7 @@ def compare_random(result: AttackResult, scenario: Scenario, seeds: int = 200, *
     mean = float(np.mean(finite))
     half = 1.959963984540054 * float(np.std(finite, ddof=1)) / math.sqrt(len(finite)) if len(finite) > 1 else math.inf
     reached = int(np.count_nonzero(p >= result.score))
-    lo, hi = _clopper_pearson(reached, len(p), confidence)
+    lo, hi = clopper_pearson(reached, len(p), confidence)
     out = {"seeds": int(seeds), "burst": float(burst), "mean": mean, "mean_ci": [mean - half, mean + half],
            "max": float(np.max(p)), "quantile_95": float(np.quantile(p, 0.95)), "reached": reached,
            "reached_ci": [lo, hi], "margin_over_max": float(result.score - np.max(p)),

@@ -1,0 +1,483 @@
+"""The bracket: certified bounds beside what random DoS, the adversary and exact communication measure.
+
+For one example (default: the paper's general example), three quantities,
+each from four sides:
+
+* **tolerable jammed fraction** ``J/steps`` (at the example's R):
+  certified by Lemma 3 and Theorem 1 (:func:`qcdos.design.analyze`), for any
+  placement of the J instants (the worst case has J bursts of one instant:
+  level ``2J/steps``) and for the random family's bursts; measured for random
+  DoS (largest J with P(consensus) >= target, Clopper-Pearson interval), for
+  the adversary (largest J at which the worst schedule found still reaches
+  consensus) and, with ``mode="unquantized"``, for both again;
+* **bits per component** ``ceil(log2(2R + 1))`` at a fixed budget: Theorem
+  1's requirement, the minimal R measured for random DoS and for the
+  adversary (consensus, and no saturation at all), the data-rate floor
+  ``log2 prod |lambda_u(A)|``;
+* **gamma2** at the example's R and the budget: the interval where Lemma 3 and
+  Theorem 1 hold, and the smallest gamma2 that works for random DoS and for
+  the adversary (bisection to ``gamma2_tol``).
+
+Then, at the budget, every objective of :mod:`qcdos.adversary.objectives`:
+the adversary's score against random DoS of the same budget, and by how much
+it beats it (or not).
+
+Measured thresholds are found by bisection and assume monotonicity (every
+evaluation is kept in the JSON). The adversary's numbers come from a search:
+its tolerable fraction, minimal R and minimal gamma2 are what the schedules
+*found* allow — a weaker search finds fewer bad schedules and reports larger
+tolerances, never smaller ones. They are estimates with the effort stated, not
+tight limits.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..batch import simulate_many
+from ..errors import ConfigError
+from .budget import Budget
+from .objectives import OBJECTIVES, objective_label
+from .search import Effort, clopper_pearson, attack, compare_random
+
+__all__ = ["BracketEffort", "EFFORTS", "run_bracket", "write_bracket", "bracket_figure"]
+
+
+@dataclass(frozen=True)
+class BracketEffort:
+    """The effort of :func:`run_bracket` (see :data:`EFFORTS`)."""
+
+    seeds: int = 100            # random DoS draws per evaluation
+    objective_seeds: int = 200  # random DoS draws of the objective comparison
+    attack: Effort = field(default_factory=lambda: Effort(max_period=12, population=128, generations=3, elite=8))
+    threshold_attack: Effort = field(default_factory=lambda: Effort(max_period=6, population=48, generations=2,
+                                                                    elite=4, burst_stride=3, local_steps=0))
+    max_jammed: int = 40        # J searched in 0..max_jammed
+    R_max: int = 64
+    gamma2_range: tuple = (1.0, 1.4)
+    gamma2_tol: float = 0.01
+
+
+#: ``reduced`` (the test suite, ~10 s), ``default`` (``qcdos reproduce bracket``), ``full`` (see docs/adversary.md).
+EFFORTS = {
+    "reduced": BracketEffort(seeds=30, objective_seeds=40,
+                             attack=Effort(max_period=4, population=24, generations=1, elite=4, burst_stride=5,
+                                           local_steps=0),
+                             threshold_attack=Effort(max_period=3, population=16, generations=1, elite=2,
+                                                     burst_stride=10, local_steps=0),
+                             max_jammed=32, R_max=16, gamma2_tol=0.05),
+    "default": BracketEffort(),
+    "full": BracketEffort(seeds=400, objective_seeds=1000,
+                          attack=Effort(max_period=30, population=2048, generations=12, elite=64, local_steps=6),
+                          threshold_attack=Effort(max_period=20, population=512, generations=6, elite=16,
+                                                  local_steps=2),
+                          max_jammed=50, R_max=256, gamma2_tol=0.0025),
+}
+
+
+def _bits(R):
+    return None if R is None else int(math.ceil(math.log2(2 * R + 1)))
+
+
+def _data_rate_floor(A) -> float:
+    lam = np.abs(np.linalg.eigvals(np.asarray(A, dtype=np.float64)))
+    return float(np.sum(np.log2(lam[lam >= 1.0])))
+
+
+class _Evaluator:
+    """Random-DoS and adversarial verdicts, with every evaluation kept."""
+
+    def __init__(self, example, steps, effort, target, confidence, burst, threads):
+        self.ex, self.steps, self.effort = example, steps, effort
+        self.target, self.confidence, self.burst, self.threads = target, confidence, burst, threads
+        self.log: dict = {}
+        self.attacks = 0
+        self.simulations = 0
+
+    def budget(self, J):
+        return Budget.fraction(J / self.steps, self.steps, self.ex.scenario.delta_t)
+
+    def random(self, key, scenario, J, mode="shared", no_overflow=False):
+        masks = self.budget(J).random_masks(range(self.effort.seeds), burst=self.burst)
+        sm = simulate_many(scenario, masks, self.steps, mode=mode, threads=self.threads, progress=False)
+        self.simulations += len(masks)
+        ok = np.asarray(sm["consensus"], bool)
+        if no_overflow:
+            ok = np.asarray(sm["overflow_count"]) == 0
+        k, n = int(ok.sum()), len(ok)
+        lo, hi = clopper_pearson(k, n, self.confidence)
+        ev = {"J": J, "successes": k, "runs": n, "p": k / n, "ci": [lo, hi], "passes": k / n >= self.target}
+        self.log.setdefault(key, []).append(ev)
+        return ev
+
+    def adversary(self, key, scenario, J, mode="shared", objective="disagreement", effort=None):
+        res = attack(scenario, self.budget(J), objective, mode=mode, effort=effort or self.effort.threshold_attack,
+                     C_x0=self.ex.C_x0)
+        self.attacks += 1
+        self.simulations += res.simulations
+        if objective == "disagreement":
+            ratio = 10.0 ** res.score
+            passes = bool(ratio < 1e-2)
+            ev = {"J": J, "worst_ratio": ratio, "passes": passes}
+        else:  # saturation: passes when the attacker could not force an overflow
+            passes = bool(res.details["overflows"] == 0)
+            ev = {"J": J, "worst_peak": res.score, "passes": passes}
+        ev.update(jammed=res.jammed_instants, candidates=res.candidates, simulations=res.simulations)
+        self.log.setdefault(key, []).append(ev)
+        return ev
+
+
+def _last_passing(evaluate, lo, hi):
+    """Largest integer in [lo, hi] that passes (bisection; passing assumed at small values)."""
+    e_lo = evaluate(lo)
+    if not e_lo["passes"]:
+        return None, e_lo, e_lo
+    e_hi = evaluate(hi)
+    if e_hi["passes"]:
+        return hi, e_hi, None
+    at, beyond = e_lo, e_hi
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        e = evaluate(mid)
+        if e["passes"]:
+            lo, at = mid, e
+        else:
+            hi, beyond = mid, e
+    return lo, at, beyond
+
+
+def _first_passing(evaluate, lo, hi):
+    """Smallest integer in [lo, hi] that passes (exponential search, then bisection)."""
+    prev, cur = lo - 1, lo
+    e = evaluate(cur)
+    while not e["passes"]:
+        if cur >= hi:
+            return None, None, e
+        prev, cur = cur, min(hi, 2 * cur)
+        beyond = e
+        e = evaluate(cur)
+    if prev < lo:
+        return cur, e, None
+    at = e
+    lo_, hi_ = prev, cur
+    while hi_ - lo_ > 1:
+        mid = (lo_ + hi_) // 2
+        em = evaluate(mid)
+        if em["passes"]:
+            hi_, at = mid, em
+        else:
+            lo_, beyond = mid, em
+    return hi_, at, beyond
+
+
+def _first_passing_real(evaluate, lo, hi, tol):
+    e_lo, e_hi = evaluate(lo), evaluate(hi)
+    if e_lo["passes"]:
+        return lo, e_lo, None
+    if not e_hi["passes"]:
+        return None, None, e_hi
+    at, beyond = e_hi, e_lo
+    while hi - lo > tol:
+        mid = round(0.5 * (lo + hi), 12)
+        e = evaluate(mid)
+        if e["passes"]:
+            hi, at = mid, e
+        else:
+            lo, beyond = mid, e
+    return hi, at, beyond
+
+
+def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed: int | None = None,
+                burst: float = 19 / 15, target: float = 0.9, confidence: float = 0.95, threads=None) -> dict:
+    """Compute the bracket (see the module docstring).
+
+    Parameters
+    ----------
+    example : qcdos.examples.Example, optional
+        Default: :func:`qcdos.examples.paper_general`.
+    effort : {"reduced", "default", "full"} or BracketEffort
+    jammed : int, optional
+        The budget (jammed instants) of the bits, gamma2 and objective rows;
+        default: the example's DoS time in instants (1.9 s of 10 s: 19 of 100
+        for the paper's general example).
+    burst : float
+        Mean burst length of the random DoS (default 19/15, the paper's).
+    target, confidence : float
+        Consensus probability asked of random DoS, and the intervals' level.
+
+    Returns
+    -------
+    dict
+        ``rows`` (the table), ``objectives`` (adversary vs random), ``evaluations``
+        and ``effort``, JSON-ready.
+    """
+    from ..design import analyze
+    from ..dos import DosSchedule
+    from ..examples import paper_general
+
+    t0 = time.perf_counter()
+    ex = example or paper_general()
+    if isinstance(effort, str):
+        if effort not in EFFORTS:
+            raise ConfigError("effort", f"expected one of {', '.join(EFFORTS)}, got {effort!r}")
+        effort = EFFORTS[effort]
+    if effort.attack.threads is None and threads is not None:
+        effort = replace(effort, attack=replace(effort.attack, threads=threads),
+                         threshold_attack=replace(effort.threshold_attack, threads=threads))
+    sc, steps, dt = ex.scenario, ex.steps, ex.scenario.delta_t
+    if jammed is None:  # the example's DoS time in instants (1.9 s of 10 s: 19 of 100)
+        jt = ex.dos_spec.get("jammed_time")
+        jammed = int(round(jt / dt)) if jt is not None else int(ex.dos.statistics(ex.horizon, dt).jammed_instants)
+    ev = _Evaluator(ex, steps, effort, target, confidence, burst, threads)
+    rows = {}
+
+    # ---------------------------------------------------------------- jammed fraction
+    design = analyze(sc)
+    t1, l3 = design.theorem1_bound, design.lemma3_bound
+    any_place = max((J for J in range(steps + 1) if 2 * J / steps < t1 and J / steps < l3), default=0)
+    fam = max((J for J in range(steps + 1)
+               if (J + max(1, round(J / burst))) / steps < t1 and max(1, round(J / burst)) / steps < l3), default=0)
+    Jmax = min(effort.max_jammed, steps)
+    frac = {"certified_any_placement": any_place / steps, "certified_random_bursts": fam / steps,
+            "theorem1_level_bound": t1, "lemma3_delta_over_tau_D_bound": l3,
+            "note": "Lemma 3 and Theorem 1's DoS conditions in instants (level (Q+J)/steps, Delta/tau_D = Q/steps); "
+                    "the theorem also needs R >= R_required"}
+    for key, mode in (("random", "shared"), ("unquantized_random", "unquantized")):
+        J, at, beyond = _last_passing(lambda J, m=mode, k=key: ev.random(k, sc, J, m), 0, Jmax)
+        frac[key] = {"value": None if J is None else J / steps, "at": at, "beyond": beyond}
+    for key, mode in (("adversarial", "shared"), ("unquantized_adversarial", "unquantized")):
+        J, at, beyond = _last_passing(lambda J, m=mode, k=key: ev.adversary(k, sc, J, m), 0, Jmax)
+        frac[key] = {"value": None if J is None else J / steps, "at": at, "beyond": beyond}
+    rows["jammed_fraction"] = frac
+
+    # ---------------------------------------------------------------- bits per component
+    rep = analyze(sc, ex.dos, C_x0=ex.C_x0, horizon=ex.horizon)
+    bits = {"budget_jammed": jammed, "theorem1_R_required": rep.R_required, "theorem1_bits": rep.bits_required,
+            "data_rate_floor_bits_per_sample": _data_rate_floor(sc.A),
+            "note": "Theorem 1's R for the example's own DoS (eta, kappa fitted), C_x0 of the example"}
+    searches = (("random", lambda R: ev.random("R_random", sc.replace(R=int(R)), jammed)),
+                ("adversarial", lambda R: ev.adversary("R_adversarial", sc.replace(R=int(R)), jammed)),
+                ("random_no_saturation",
+                 lambda R: ev.random("R_random_no_saturation", sc.replace(R=int(R)), jammed, no_overflow=True)),
+                ("adversarial_no_saturation",
+                 lambda R: ev.adversary("R_adversarial_no_saturation", sc.replace(R=int(R)), jammed,
+                                        objective="saturation")))
+    for key, fn in searches:
+        R, at, beyond = _first_passing(fn, 1, effort.R_max)
+        bits[key] = {"R": R, "bits": _bits(R), "at": at, "beyond": beyond}
+    rows["bits"] = bits
+
+    # ---------------------------------------------------------------- gamma2
+    masks = Budget.fraction(jammed / steps, steps, dt).random_masks([0], burst=burst)
+    rep0 = analyze(sc, DosSchedule.from_steps(masks[0], dt), C_x0=ex.C_x0, horizon=ex.horizon)
+    cap = (rep0.C_A * rep0.C_J) ** (-rep0.delta_over_tau_D)
+    lo_cert = max(rep0.rho_A, rep0.rho_A / cap) if rep0.rho_J / sc.gamma1 < cap else math.inf
+    hi_cert = sc.gamma1 ** (1.0 - 1.0 / rep0.dos_level) if rep0.dos_level > 0 else math.inf
+    g2 = {"budget_jammed": jammed, "rho_A": rep0.rho_A, "paper_condition": f"gamma2 > rho(A) = {rep0.rho_A:.4f}",
+          "certified_interval": [lo_cert, hi_cert] if lo_cert < hi_cert else None,
+          "certified_for_level": rep0.dos_level, "scenario_gamma2": sc.gamma2}
+    lo, hi = effort.gamma2_range
+    for key, fn in (("random", lambda g: ev.random("gamma2_random", sc.replace(gamma2=float(g)), jammed)),
+                    ("adversarial", lambda g: ev.adversary("gamma2_adversarial", sc.replace(gamma2=float(g)),
+                                                           jammed))):
+        v, at, beyond = _first_passing_real(fn, lo, hi, effort.gamma2_tol)
+        g2[key] = {"value": v, "at": at, "beyond": beyond, "tol": effort.gamma2_tol, "range": [lo, hi]}
+    rows["gamma2"] = g2
+
+    # ---------------------------------------------------------------- objectives at the budget
+    objectives = {}
+    budget = Budget.fraction(jammed / steps, steps, dt)
+    for obj in OBJECTIVES:
+        res = attack(sc, budget, obj, effort=effort.attack, C_x0=ex.C_x0)
+        ev.attacks += 1
+        ev.simulations += res.simulations
+        rnd = compare_random(res, sc, effort.objective_seeds, burst=burst, C_x0=ex.C_x0, confidence=confidence)
+        ev.simulations += effort.objective_seeds
+        objectives[obj] = {"label": objective_label(obj), "adversary": res.score, "jammed": res.jammed_instants,
+                           "details": res.details, "candidates": res.candidates, "simulations": res.simulations,
+                           "seconds": res.seconds, "random": rnd, "beats_random": bool(res.score > rnd["max"]),
+                           "beats_random_mean": bool(res.score > rnd["mean_ci"][1])}
+    return {"example": ex.name, "steps": steps, "R": sc.R, "burst": burst, "target": target,
+            "confidence": confidence, "effort": _plain_effort(effort), "rows": rows, "objectives": objectives,
+            "evaluations": ev.log, "attacks": ev.attacks, "simulations": ev.simulations,
+            "seconds": time.perf_counter() - t0}
+
+
+def _plain_effort(e: BracketEffort) -> dict:
+    d = asdict(e)
+    d["gamma2_range"] = list(e.gamma2_range)
+    return d
+
+
+def _f(v, digits=4):
+    if v is None:
+        return "—"
+    if isinstance(v, float):
+        if math.isinf(v):
+            return "∞"
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _rand_ci(e):
+    if not e:
+        return ""
+    return f"P = {e['p']:.2f} [{e['ci'][0]:.2f}, {e['ci'][1]:.2f}] at J = {e['J']}"
+
+
+def to_markdown(data: dict, figure: str | None = None) -> str:
+    """The bracket's report (markdown)."""
+    r = data["rows"]
+    fr, bi, g2 = r["jammed_fraction"], r["bits"], r["gamma2"]
+    steps = data["steps"]
+    conf = int(round(100 * data["confidence"]))
+
+    def rnd(x):
+        at, be = x["at"], x["beyond"]
+        # No failing neighbour: the largest value searched still passes, the threshold is at or above it.
+        s = f"**{'≥ ' if be is None and x['value'] is not None else ''}{_f(x['value'])}**"
+        if at and "p" in at:
+            s += f" ({_rand_ci(at)}"
+            s += f"; next: {_rand_ci(be)})" if be else ")"
+        return s
+
+    def adv(x, field_="worst_ratio"):
+        at, be = x["at"], x["beyond"]
+        s = f"**{'≥ ' if be is None and x['value'] is not None else ''}{_f(x['value'])}**"
+        if at:
+            s += f" (worst found: {field_.split('_')[1]} {_f(at.get(field_))}"
+            s += f"; at the next value the attacker found {_f(be.get(field_))})" if be else ")"
+        return s
+
+    lines = [f"# The bracket: certified vs measured, {data['example']}", "",
+             f"{steps} instants, R = {data['R']}, random DoS in bursts of mean length {data['burst']:.4g}; "
+             f"random thresholds for P(consensus) >= {data['target']:g} over {data['effort']['seeds']} draws "
+             f"({conf} % Clopper-Pearson intervals); adversarial values from the search "
+             f"(threshold attacks: {data['effort']['threshold_attack']}). "
+             f"{data['attacks']} attacks, {data['simulations']} simulations, {data['seconds']:.0f} s.", "",
+             "| quantity | certified (Lemma 3 / Theorem 1) | random DoS | adversary (search) | unquantized, random | unquantized, adversary |",
+             "|---|---|---|---|---|---|",
+             f"| tolerable jammed fraction J/{steps} | {_f(fr['certified_any_placement'])} any placement, "
+             f"{_f(fr['certified_random_bursts'])} random bursts (and R ≥ R_required) | {rnd(fr['random'])} | "
+             f"{adv(fr['adversarial'])} | {rnd(fr['unquantized_random'])} | {adv(fr['unquantized_adversarial'])} |",
+             f"| minimal R (bits/component), {bi['budget_jammed']} jammed | R ≥ {_f(bi['theorem1_R_required'])} "
+             f"({_f(bi['theorem1_bits'])} bits); data-rate floor {bi['data_rate_floor_bits_per_sample']:.3f} bits/sample | "
+             f"R = {_f(bi['random']['R'])} ({_f(bi['random']['bits'])} bits; {_rand_ci(bi['random']['at'])}) | "
+             f"R = {_f(bi['adversarial']['R'])} ({_f(bi['adversarial']['bits'])} bits) | — | — |",
+             f"| minimal R without any saturation | — | R = {_f(bi['random_no_saturation']['R'])} "
+             f"({_f(bi['random_no_saturation']['bits'])} bits; {_rand_ci(bi['random_no_saturation']['at'])}) | "
+             f"R = {_f(bi['adversarial_no_saturation']['R'])} ({_f(bi['adversarial_no_saturation']['bits'])} bits) | — | — |",
+             f"| smallest γ2, {g2['budget_jammed']} jammed | {g2['paper_condition']}; Lemma 3 + Theorem 1: "
+             f"{'(' + _f(g2['certified_interval'][0]) + ', ' + _f(g2['certified_interval'][1]) + ')' if g2['certified_interval'] else 'empty'}"
+             f" (level {_f(g2['certified_for_level'])}) | {_f(g2['random']['value'])} "
+             f"({_rand_ci(g2['random']['at'])}) | {_f(g2['adversarial']['value'])} | — | — |", "",
+             f"## Adversary vs random DoS at equal budget ({bi['budget_jammed']} of {steps} instants jammed)", "",
+             "| objective | adversary | random: mean [95 % CI] | random: max | random reaching the adversary | margin over the best random | verdict |",
+             "|---|---|---|---|---|---|---|"]
+    for obj, o in data["objectives"].items():
+        rr = o["random"]
+        verdict = ("beats every random draw" if o["beats_random"] else
+                   "beats the random mean, not the best draw" if o["beats_random_mean"] else "does not beat random DoS")
+        lines.append(f"| {obj} ({o['label']}) | {_f(o['adversary'])} | {_f(rr['mean'])} [{_f(rr['mean_ci'][0])}, "
+                     f"{_f(rr['mean_ci'][1])}] | {_f(rr['max'])} | {rr['reached']}/{rr['seeds']} "
+                     f"[{rr['reached_ci'][0]:.3f}, {rr['reached_ci'][1]:.3f}] | {_f(rr['margin_over_max'])} | {verdict} |")
+    lines += ["", "Disagreement scores are log10 of the ratio D(k*)/D(0); saturation scores the peak "
+              "|χ|/((2R+1)σ) (above 1: an encoder saturated); time is in instants (steps + 1: never within the horizon).",
+              "", "Adversarial numbers come from a search, not a proof: a schedule the search did not find may do "
+              "worse, so the adversary's tolerable fraction is an upper estimate and its minimal R and γ2 lower "
+              "estimates of the true worst case; the effort behind each is in bracket.json. Random thresholds assume "
+              "monotonicity in the parameter (every evaluation is listed in bracket.json).", ""]
+    if figure:
+        lines += [f"![The bracket]({figure})", ""]
+    return "\n".join(lines)
+
+
+def bracket_figure(data: dict):
+    """Three panels: tolerable jammed fraction, bits per component, gamma2 (matplotlib)."""
+    from ..plot import figure_class
+
+    fig = figure_class()(figsize=(11, 3.8))
+    r = data["rows"]
+    fr, bi, g2 = r["jammed_fraction"], r["bits"], r["gamma2"]
+    colors = {"certified": "C3", "random": "C0", "adversary": "C1", "unquantized": "C2", "floor": "0.4"}
+
+    def panel(ax, items, title, xlabel, log=False):
+        for y, (label, value, kind) in enumerate(items):
+            if value is None:
+                ax.text(0.02, y, "not found in range", va="center", fontsize=7, transform=ax.get_yaxis_transform())
+                continue
+            ax.plot([value], [y], "o", color=colors[kind], ms=7)
+            ax.annotate(f"{value:.4g}", (value, y), textcoords="offset points", xytext=(6, 4), fontsize=7)
+        ax.set_yticks(range(len(items)), [it[0] for it in items], fontsize=7)
+        ax.set_ylim(-0.7, len(items) - 0.3)
+        ax.invert_yaxis()
+        if log:
+            ax.set_xscale("log")
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.set_title(title, fontsize=9)
+        ax.grid(axis="x", alpha=0.3)
+
+    ax = fig.add_subplot(1, 3, 1)
+    panel(ax, [("certified, any placement", fr["certified_any_placement"], "certified"),
+               ("certified, random bursts", fr["certified_random_bursts"], "certified"),
+               ("adversary (search)", fr["adversarial"]["value"], "adversary"),
+               ("random DoS", fr["random"]["value"], "random"),
+               ("unquantized, adversary", fr["unquantized_adversarial"]["value"], "unquantized"),
+               ("unquantized, random", fr["unquantized_random"]["value"], "unquantized")],
+          f"tolerable jammed fraction (R = {data['R']})", "J / steps")
+    ax = fig.add_subplot(1, 3, 2)
+    panel(ax, [("Theorem 1", bi["theorem1_bits"], "certified"),
+               ("adversary, no saturation", bi["adversarial_no_saturation"]["bits"], "adversary"),
+               ("random, no saturation", bi["random_no_saturation"]["bits"], "random"),
+               ("adversary, consensus", bi["adversarial"]["bits"], "adversary"),
+               ("random, consensus", bi["random"]["bits"], "random"),
+               ("data-rate floor (bits/sample)", bi["data_rate_floor_bits_per_sample"], "floor")],
+          f"bits per component ({bi['budget_jammed']} jammed)", "bits", log=True)
+    ax = fig.add_subplot(1, 3, 3)
+    ci = g2["certified_interval"]
+    items = [("ρ(A): paper's γ2 > ρ(A)", g2["rho_A"], "certified"),
+             ("Lemma 3 + Thm 1: lower end", ci[0] if ci else None, "certified"),
+             ("Lemma 3 + Thm 1: upper end", ci[1] if ci else None, "certified"),
+             ("adversary (search)", g2["adversarial"]["value"], "adversary"),
+             ("random DoS", g2["random"]["value"], "random")]
+    panel(ax, items, f"smallest γ2 that works ({g2['budget_jammed']} jammed)", "γ2")
+    fig.suptitle(f"{data['example']}: certified bounds vs measured (search effort in bracket.json)", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def write_bracket(out, *, effort="default", figure_format: str = "png", dpi: float = 150, example=None,
+                  figure: bool = True) -> dict:
+    """Run the bracket and write ``bracket.md``, ``bracket.json`` and ``bracket.<format>`` to ``out``."""
+    out = Path(out)
+    data = run_bracket(example, effort=effort)
+    name = None
+    if figure:
+        name = f"bracket.{figure_format}"
+        bracket_figure(data).savefig(out / name, dpi=dpi, format=figure_format)
+    (out / "bracket.md").write_text(to_markdown(data, name))
+    (out / "bracket.json").write_text(json.dumps(_json_ready(data), indent=2, allow_nan=False) + "\n")
+    return data
+
+
+def _json_ready(obj):
+    if isinstance(obj, dict):
+        return {str(k): _json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_ready(v) for v in obj]
+    if isinstance(obj, (np.bool_, bool)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(obj, np.ndarray):
+        return _json_ready(obj.tolist())
+    return obj
