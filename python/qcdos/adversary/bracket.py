@@ -44,7 +44,7 @@ from ..batch import simulate_many
 from ..errors import ConfigError
 from .budget import Budget
 from .objectives import OBJECTIVES, objective_label
-from .search import Effort, clopper_pearson, attack, compare_random
+from .search import Effort, attack, clopper_pearson, compare_random, evaluate_masks
 
 __all__ = ["BracketEffort", "EFFORTS", "run_bracket", "write_bracket", "bracket_figure"]
 
@@ -105,11 +105,13 @@ class _Evaluator:
 
     def random(self, key, scenario, J, mode="shared", no_overflow=False):
         masks = self.budget(J).random_masks(range(self.effort.seeds), burst=self.burst)
-        sm = simulate_many(scenario, masks, self.steps, mode=mode, threads=self.threads, progress=False)
         self.simulations += len(masks)
-        ok = np.asarray(sm["consensus"], bool)
-        if no_overflow:
-            ok = np.asarray(sm["overflow_count"]) == 0
+        if no_overflow:  # saturation at the instants whose encoder input is resolved, as the attack counts it
+            _, _, d = evaluate_masks([scenario], masks, self.steps, "saturation", mode, threads=self.threads)
+            ok = np.asarray(d["overflows"]) == 0
+        else:
+            sm = simulate_many(scenario, masks, self.steps, mode=mode, threads=self.threads, progress=False)
+            ok = np.asarray(sm["consensus"], bool)
         k, n = int(ok.sum()), len(ok)
         lo, hi = clopper_pearson(k, n, self.confidence)
         ev = {"J": J, "successes": k, "runs": n, "p": k / n, "ci": [lo, hi], "passes": k / n >= self.target}
