@@ -78,3 +78,18 @@ def test_measured_thresholds_carry_their_evidence(bracket):
         assert b[key]["R"] is not None and b[key]["bits"] == math.ceil(math.log2(2 * b[key]["R"] + 1))
     assert b["data_rate_floor_bits_per_sample"] == pytest.approx(0.348, abs=1e-3)
     assert data["attacks"] > 0 and data["evaluations"]["R_adversarial"]
+
+
+def test_forced_saturation_is_a_real_schedule(bracket):
+    _, data = bracket
+    ex = paper_general()
+    sat = data["rows"]["jammed_fraction"]["forced_saturation"]
+    assert sat["without_dos"]["successes"] == 0  # no DoS: no (resolved) saturation
+    mask = np.zeros(data["steps"] + 1, bool)
+    mask[sat["at"]["jammed"]] = True
+    assert mask.sum() <= sat["adversary_jammed"]
+    from qcdos.adversary import scores
+
+    trace = qcdos.simulate(ex.scenario, mask, data["steps"], mode="shared")
+    peak, _, d = scores("saturation", [trace], ex.scenario)
+    assert d["overflows"][0] >= 1 and peak[0] == pytest.approx(sat["at"]["worst_peak"], rel=1e-12) and peak[0] > 1

@@ -135,6 +135,15 @@ class _Evaluator:
         return ev
 
 
+def _negate(e: dict) -> dict:
+    """An evaluation read the other way round ("passes" = the attack or random DoS saturated an encoder;
+    for random DoS ``p`` becomes the saturated fraction)."""
+    e = dict(e, passes=not e["passes"])
+    if "p" in e:
+        e.update(p=1 - e["p"], ci=[1 - e["ci"][1], 1 - e["ci"][0]], successes=e["runs"] - e["successes"])
+    return e
+
+
 def _last_passing(evaluate, lo, hi):
     """Largest integer in [lo, hi] that passes (bisection; passing assumed at small values)."""
     e_lo = evaluate(lo)
@@ -256,6 +265,15 @@ def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed
     for key, mode in (("adversarial", "shared"), ("unquantized_adversarial", "unquantized")):
         J, at, beyond = _last_passing(lambda J, m=mode, k=key: ev.adversary(k, sc, J, m), 0, Jmax)
         frac[key] = {"value": None if J is None else J / steps, "at": at, "beyond": beyond}
+    # The smallest budget at which the attacker forces an encoder overflow (at instants whose input is
+    # resolved), and how often random DoS of that budget saturates.
+    J, at, beyond = _first_passing(lambda J: _negate(ev.adversary("saturation_budget", sc, J, objective="saturation")),
+                                   1, Jmax)
+    sat = {"adversary_jammed": J, "adversary_fraction": None if J is None else J / steps, "at": at, "beyond": beyond,
+           "without_dos": _negate(ev.random("saturation_without_dos", sc, 0, no_overflow=True))}
+    if J is not None:
+        sat["random_at_that_budget"] = _negate(ev.random("saturation_budget_random", sc, J, no_overflow=True))
+    frac["forced_saturation"] = sat
     rows["jammed_fraction"] = frac
 
     # ---------------------------------------------------------------- bits per component
@@ -333,6 +351,16 @@ def _rand_ci(e):
     return f"P = {e['p']:.2f} [{e['ci'][0]:.2f}, {e['ci'][1]:.2f}] at J = {e['J']}"
 
 
+def _sat_random(sat: dict) -> str:
+    r = sat.get("random_at_that_budget")
+    if not r:
+        return "—"
+    w = sat["without_dos"]
+    return (f"at {r['J']} jammed: {r['successes']} of {r['runs']} draws saturate "
+            f"(P = {r['p']:.2f} [{r['ci'][0]:.2f}, {r['ci'][1]:.2f}]); without DoS: "
+            f"{'saturates' if w['successes'] else 'no saturation'}")
+
+
 def to_markdown(data: dict, figure: str | None = None) -> str:
     """The bracket's report (markdown)."""
     r = data["rows"]
@@ -368,6 +396,9 @@ def to_markdown(data: dict, figure: str | None = None) -> str:
              f"| tolerable jammed fraction J/{steps} | {_f(fr['certified_any_placement'])} any placement, "
              f"{_f(fr['certified_random_bursts'])} random bursts (and R ≥ R_required) | {rnd(fr['random'])} | "
              f"{adv(fr['adversarial'])} | {rnd(fr['unquantized_random'])} | {adv(fr['unquantized_adversarial'])} |",
+             f"| smallest budget forcing saturation (R = {data['R']}) | — | "
+             f"{_sat_random(fr['forced_saturation'])} | **{_f(fr['forced_saturation']['adversary_jammed'])}** jammed "
+             f"instants (peak {_f((fr['forced_saturation']['at'] or {}).get('worst_peak'))}) | — | — |",
              f"| minimal R (bits/component), {bi['budget_jammed']} jammed | R ≥ {_f(bi['theorem1_R_required'])} "
              f"({_f(bi['theorem1_bits'])} bits); data-rate floor {bi['data_rate_floor_bits_per_sample']:.3f} bits/sample | "
              f"R = {_f(bi['random']['R'])} ({_f(bi['random']['bits'])} bits; {_rand_ci(bi['random']['at'])}) | "
