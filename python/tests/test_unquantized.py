@@ -117,3 +117,22 @@ def test_batch_summaries_equal_simulate_and_refusals():
         qcdos.simulate(ex.scenario, None, 10, mode="unquantized", link_loss=0.1)
     with pytest.raises(ConfigError, match="jammed"):
         simulate_unquantized_reference(ex.scenario, np.ones(11, bool))
+
+
+def test_a_study_selects_the_unquantized_baseline_on_the_same_masks(tmp_path):
+    pytest.importorskip("pandas")
+    from pathlib import Path
+
+    from qcdos.study import parse_study, run_study
+
+    examples = Path(__file__).resolve().parents[2] / "examples"
+    data = {"name": "u", "scenario": "paper_general.toml", "study": {"steps": 60, "seeds": 8},
+            "grid": {"R": [1, 5]}, "dos": {"family": "fraction", "fraction": [0.3], "burst": 2.0}}
+    quantized = run_study(parse_study(data, "u.toml", base_dir=examples), tmp_path / "q", progress=False).table
+    data["study"]["mode"] = "unquantized"
+    exact = run_study(parse_study(data, "u.toml", base_dir=examples), tmp_path / "u", progress=False).table
+    assert (exact["overflow_count"] == 0).all() and (quantized.loc[quantized["R"] == 1, "overflow_count"] > 0).any()
+    # Same DoS masks in both; without a quantizer R plays no part.
+    assert list(exact["dos_jammed_fraction"]) == list(quantized["dos_jammed_fraction"])
+    r1, r5 = exact[exact["R"] == 1], exact[exact["R"] == 5]
+    assert list(r1["disagreement_final"]) == list(r5["disagreement_final"])
