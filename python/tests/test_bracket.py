@@ -36,6 +36,12 @@ def test_files_and_report_state_the_comparison_with_numbers(bracket):
             <= o["random"]["reached_ci"][1] <= 1
         assert o["candidates"] > 0 and o["simulations"] >= o["candidates"]
     assert "not a proof" in md and "tight" not in md.lower()
+    for obj in ("disagreement", "saturation", "time"):
+        o = data["objectives"][obj]
+        assert o["replay_identical"] and (out / o["saved"]).exists()
+        from qcdos.adversary import load_schedule
+
+        assert list(np.flatnonzero(load_schedule(out / o["saved"]))) == o["jammed"]
 
 
 def test_certified_fraction_and_bits(bracket):

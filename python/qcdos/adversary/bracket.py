@@ -226,7 +226,9 @@ def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed
     -------
     dict
         ``rows`` (the table), ``objectives`` (adversary vs random), ``evaluations``
-        and ``effort``, JSON-ready.
+        and ``effort``, JSON-ready, and ``worst_results``: the
+        :class:`~qcdos.adversary.AttackResult` of every objective (not JSON;
+        :func:`write_bracket` saves their schedules).
     """
     from ..design import analyze
     from ..dos import DosSchedule
@@ -312,9 +314,11 @@ def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed
 
     # ---------------------------------------------------------------- objectives at the budget
     objectives = {}
+    worst = {}
     budget = Budget.fraction(jammed / steps, steps, dt)
     for obj in OBJECTIVES:
         res = attack(sc, budget, obj, effort=effort.attack, C_x0=ex.C_x0)
+        worst[obj] = res
         ev.attacks += 1
         ev.simulations += res.simulations
         rnd = compare_random(res, sc, effort.objective_seeds, burst=burst, C_x0=ex.C_x0, confidence=confidence)
@@ -326,7 +330,7 @@ def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed
     return {"example": ex.name, "steps": steps, "R": sc.R, "burst": burst, "target": target,
             "confidence": confidence, "effort": _plain_effort(effort), "rows": rows, "objectives": objectives,
             "evaluations": ev.log, "attacks": ev.attacks, "simulations": ev.simulations,
-            "seconds": time.perf_counter() - t0}
+            "seconds": time.perf_counter() - t0, "worst_results": worst}
 
 
 def _plain_effort(e: BracketEffort) -> dict:
@@ -420,6 +424,10 @@ def to_markdown(data: dict, figure: str | None = None) -> str:
         lines.append(f"| {obj} ({o['label']}) | {_f(o['adversary'])} | {_f(rr['mean'])} [{_f(rr['mean_ci'][0])}, "
                      f"{_f(rr['mean_ci'][1])}] | {_f(rr['max'])} | {rr['reached']}/{rr['seeds']} "
                      f"[{rr['reached_ci'][0]:.3f}, {rr['reached_ci'][1]:.3f}] | {_f(rr['margin_over_max'])} | {verdict} |")
+    saved = [f"`{o['saved']}` ({'replays bit for bit' if o.get('replay_identical') else 'NOT identical'})"
+             for o in data["objectives"].values() if "saved" in o]
+    if saved:
+        lines += ["", "Worst schedules, saved and replayed with qcdos.simulate: " + ", ".join(saved) + "."]
     lines += ["", "Disagreement scores are log10 of the ratio D(k*)/D(0); saturation scores the peak "
               "|χ|/((2R+1)σ) (above 1: an encoder saturated); time is in instants (steps + 1: never within the horizon).",
               "", "Adversarial numbers come from a search, not a proof: a schedule the search did not find may do "
@@ -487,9 +495,26 @@ def bracket_figure(data: dict):
 
 def write_bracket(out, *, effort="default", figure_format: str = "png", dpi: float = 150, example=None,
                   figure: bool = True) -> dict:
-    """Run the bracket and write ``bracket.md``, ``bracket.json`` and ``bracket.<format>`` to ``out``."""
+    """Run the bracket and write ``bracket.md``, ``bracket.json``, ``bracket.<format>`` and the worst
+    schedule of every objective (``worst_<objective>.toml``, replayed and checked) to ``out``."""
+    from ..examples import paper_general
+    from .files import load_schedule, save_schedule
+    from .search import replay
+
     out = Path(out)
     data = run_bracket(example, effort=effort)
+    sc = (example or paper_general()).scenario
+    # The worst schedule of every objective, saved, read back and replayed with qcdos.simulate: it must
+    # give the batch run's trace bit for bit.
+    for obj, res in data.pop("worst_results").items():
+        path = out / f"worst_{obj}.toml"
+        save_schedule(res, path)
+        mask = load_schedule(path)
+        batch = simulate_many(sc, mask[None, :], res.steps, mode=res.mode, summary=False, threads=1)[0]
+        identical = bool(np.array_equal(mask, res.mask) and replay(res, sc).equals(batch))
+        data["objectives"][obj].update(saved=path.name, replay_identical=identical)
+        if not identical:
+            raise RuntimeError(f"the saved worst schedule {path} does not replay identically")
     name = None
     if figure:
         name = f"bracket.{figure_format}"
