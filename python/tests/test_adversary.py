@@ -183,3 +183,20 @@ def test_cli_attack_writes_and_replays(tmp_path, capsys):
 def test_shipped_attack_files_load(path):
     spec = load_attack(path)
     assert spec.budget.steps == spec.steps and spec.example.scenario.N >= 4
+
+
+def test_objectives_match_hand_computed_values():
+    # Time to consensus of an unquantized scalar pair without DoS: D(k)/D(0) = a (a - 2K)^(k-1)
+    # (test_unquantized.py derives it) = 1.1 * 0.5^(k-1), first below 1e-2 at k = 8, and stays there.
+    pair = Scenario(A=1.1, B=1.0, C=1.0, K=0.3, F=None, laplacian=[[1.0, -1.0], [-1.0, 1.0]], x0=[1.0, -1.0],
+                    gamma1=0.8, gamma2=1.2, theta0=1.0, sigma=0.5, R=3, delta_t=0.1)
+    tr = qcdos.simulate(pair, np.zeros(21, bool), 20, mode="unquantized")
+    t, _, d = scores("time", [tr], pair)
+    assert t[0] == 8 and d["ratio"][0] == pytest.approx(1.1 * 0.5 ** 19, rel=1e-9)
+    # Saturation of the planted pair under the burst at k = 1, 2: u = 0 and theta = theta0 gamma2^2 = 1
+    # until k = 3, so chi(3) = a^3 x0_1 / 1 = 1.2^3 * 3 and the peak is 5.184 / ((2R + 1) sigma) = 1.152.
+    sc = planted_pair()
+    m = np.zeros(PLANT_STEPS + 1, bool)
+    m[[1, 2]] = True
+    peak, overflows, _ = scores("saturation", [qcdos.simulate(sc, m, PLANT_STEPS, mode="shared")], sc)
+    assert peak[0] == pytest.approx(1.2 ** 3 * 3 / 4.5, rel=1e-12) and overflows[0] >= 1
