@@ -323,7 +323,8 @@ def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed
         ev.simulations += res.simulations
         rnd = compare_random(res, sc, effort.objective_seeds, burst=burst, C_x0=ex.C_x0, confidence=confidence)
         ev.simulations += effort.objective_seeds
-        objectives[obj] = {"label": objective_label(obj), "adversary": res.score, "jammed": res.jammed_instants,
+        objectives[obj] = {"label": objective_label(obj), "adversary": res.score, "no_dos": res.no_dos_score,
+                           "jammed": res.jammed_instants,
                            "details": res.details, "candidates": res.candidates, "simulations": res.simulations,
                            "seconds": res.seconds, "random": rnd, "beats_random": bool(res.score > rnd["max"]),
                            "beats_random_mean": bool(res.score > rnd["mean_ci"][1])}
@@ -415,13 +416,13 @@ def to_markdown(data: dict, figure: str | None = None) -> str:
              f" (level {_f(g2['certified_for_level'])}) | {_f(g2['random']['value'])} "
              f"({_rand_ci(g2['random']['at'])}) | {_f(g2['adversarial']['value'])} | — | — |", "",
              f"## Adversary vs random DoS at equal budget ({bi['budget_jammed']} of {steps} instants jammed)", "",
-             "| objective | adversary | random: mean [95 % CI] | random: max | random reaching the adversary | margin over the best random | verdict |",
-             "|---|---|---|---|---|---|---|"]
+             "| objective | no DoS | adversary | random: mean [95 % CI] | random: max | random reaching the adversary | margin over the best random | verdict |",
+             "|---|---|---|---|---|---|---|---|"]
     for obj, o in data["objectives"].items():
         rr = o["random"]
         verdict = ("beats every random draw" if o["beats_random"] else
                    "beats the random mean, not the best draw" if o["beats_random_mean"] else "does not beat random DoS")
-        lines.append(f"| {obj} ({o['label']}) | {_f(o['adversary'])} | {_f(rr['mean'])} [{_f(rr['mean_ci'][0])}, "
+        lines.append(f"| {obj} ({o['label']}) | {_f(o.get('no_dos'))} | {_f(o['adversary'])} | {_f(rr['mean'])} [{_f(rr['mean_ci'][0])}, "
                      f"{_f(rr['mean_ci'][1])}] | {_f(rr['max'])} | {rr['reached']}/{rr['seeds']} "
                      f"[{rr['reached_ci'][0]:.3f}, {rr['reached_ci'][1]:.3f}] | {_f(rr['margin_over_max'])} | {verdict} |")
     saved = [f"`{o['saved']}` ({'replays bit for bit' if o.get('replay_identical') else 'NOT identical'})"

@@ -19,6 +19,9 @@ An attack file names a scenario file and adds three tables::
     population = 512
     generations = 6
     x0_samples = 8                    # open loop only
+    local_steps = 2                   # steepest-ascent steps at the end
+    burst_stride = 1                  # single bursts start every ... instants
+    periodic = true                   # run the periodic stage
 
     [random]                          # random DoS at the same budget, for comparison
     seeds = 200
@@ -48,7 +51,7 @@ __all__ = ["AttackSpec", "load_attack", "run_attack_file", "save_schedule", "loa
 
 _TOP = {"scenario", "name", "steps", "mode", "budget", "attack", "random", "description"}
 _ATTACK = {"objective", "closed_loop", "seed", "max_period", "population", "generations", "elite", "x0_samples",
-           "threads", "threshold", "periodic", "burst_stride"}
+           "threads", "threshold", "periodic", "burst_stride", "local_steps"}
 
 
 @dataclass
@@ -115,7 +118,7 @@ def load_attack(path) -> AttackSpec:
     if not isinstance(closed, bool):
         raise ConfigError("attack.closed_loop", f"{path}: expected true or false, got {closed!r}")
     kw = {k: a[k] for k in ("max_period", "population", "generations", "elite", "x0_samples", "seed", "threads",
-                            "periodic", "burst_stride") if k in a}
+                            "periodic", "burst_stride", "local_steps") if k in a}
     if not isinstance(kw.get("periodic", True), bool):
         raise ConfigError("attack.periodic", f"{path}: expected true or false, got {kw['periodic']!r}")
     effort = Effort(**kw)
@@ -220,6 +223,8 @@ def run_attack_file(path, out) -> dict:
              f"on the scenario's x0: ratio {_fmt(result.details['ratio'])}, peak |chi|/((2R+1)sigma) "
              f"{_fmt(result.details['peak'])}, overflows {int(result.details['overflows'])}, "
              f"time to consensus {int(result.details['time'])} instants",
+             f"* without any DoS the same objective scores {_fmt(result.no_dos_score)}: the attack adds "
+             f"{_fmt(result.score - result.no_dos_score)}",
              f"* jammed instants ({len(result.jammed_instants)}): {result.jammed_instants}",
              f"* measured by qcdos.dos: {result.verification}",
              f"* best periodic: {result.periodic.get('best')} with score {_fmt(result.periodic.get('score', float('nan')))} "

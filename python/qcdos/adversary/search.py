@@ -137,6 +137,9 @@ class AttackResult:
         Distinct masks scored.
     seconds : float
         Wall time of the search.
+    no_dos_score : float
+        The objective without any DoS, on the same initial states (what the
+        attack adds is ``score - no_dos_score``).
     """
 
     mask: np.ndarray
@@ -155,6 +158,7 @@ class AttackResult:
     seconds: float
     effort: Effort
     steps: int
+    no_dos_score: float = float("nan")
     random: dict = field(default_factory=dict)
 
     @property
@@ -167,7 +171,8 @@ class AttackResult:
 
         return {"objective": self.objective, "mode": self.mode, "closed_loop": self.closed_loop,
                 "budget": self.budget.to_dict(), "steps": self.steps, "score": float(self.score),
-                "secondary": float(self.secondary), "jammed": self.jammed_instants,
+                "secondary": float(self.secondary), "no_dos_score": float(self.no_dos_score),
+                "jammed": self.jammed_instants,
                 "details": {k: _plain(v) for k, v in self.details.items()},
                 "verification": {k: _plain(v) for k, v in self.verification.items()},
                 "periodic": {k: _plain(v) for k, v in self.periodic.items()},
@@ -432,6 +437,8 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
         return evaluate_masks(ens, masks, steps, objective, mode, threads=effort.threads, threshold=threshold)
 
     pool = _Scored()
+    # The score without any DoS, on the same initial states: what the attack adds is the difference.
+    no_dos = pool.score(np.zeros((1, steps + 1), bool), evaluate, len(ens))[0]
     pmasks, plabels = periodic_candidates(budget, effort.max_period, effort.burst_stride) if effort.periodic else (
         np.zeros((0, steps + 1), bool), [])
     pids = pool.score(pmasks, evaluate, len(ens)) if len(pmasks) else np.zeros(0, np.int64)
@@ -440,12 +447,10 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
         best_p = pool.rank(pids)[0]
         where = int(np.flatnonzero(pids == best_p)[0])
         periodic.update(best=plabels[where], score=pool.primary[best_p])
-    ranked = pool.rank(pids) if len(pids) else np.zeros(0, np.int64)
+    ranked = pool.rank(np.concatenate(([no_dos], pids)))
     history = [pool.primary[ranked[0]]] if len(ranked) else []
 
     rng = np.random.default_rng(effort.seed)
-    if effort.generations == 0 and not len(ranked):
-        raise ConfigError("attack.generations", "with periodic = false the search needs generations >= 1")
     if effort.generations > 0:
         init = [pool.masks[i] for i in ranked[: effort.population // 4]]
         extra = []
@@ -505,6 +510,7 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
                         budget=budget, score=pool.primary[best], secondary=pool.secondary[best],
                         details={k: float(v[0]) for k, v in own.items()}, verification=verification,
                         periodic=periodic, history=history, simulations=pool.simulations + 1,
+                        no_dos_score=pool.primary[no_dos],
                         candidates=len(pool.masks), seconds=time.perf_counter() - t0, effort=effort, steps=steps)
 
 
