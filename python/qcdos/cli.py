@@ -39,8 +39,14 @@ report.md, report.json and report.html (figures inline): every number the paper'
 Section IV prints beside the computed one with a verdict, then per example the DoS
 statistics, measured outcome, design numbers and why the run ends as it does.
 
+`qcdos reproduce bracket` (also part of `all`) writes bracket.md, bracket.json and
+bracket.<format>: the general example's tolerable DoS, bits and gamma2, certified
+(Lemma 3 / Theorem 1) beside random DoS, the adversarial search and the unquantized
+baseline (docs/adversary.md; --effort reduced|default|full).
+
 example:
   qcdos reproduce all --out results/ --seed 0 --format svg
+  qcdos reproduce bracket --out bracket/ --effort full
 """
 
 _RUN_EPILOG = """\
@@ -51,6 +57,18 @@ report.json and report.html.
 
 example:
   qcdos run examples/paper_general_strong_dos.toml --out strong/ --format pdf
+"""
+
+_ATTACK_EPILOG = """\
+Searches for the worst admissible DoS schedule of an attack file (a scenario file,
+a [budget]: jammed fraction or the paper's eta, tau_D, kappa, T, and an [attack]
+objective: disagreement, saturation or time): periodic families exhaustively, then an
+evolutionary search on the batch simulator; compares it with random DoS at the same
+budget, saves worst.toml / worst.npz, replays it and writes report.md / report.json.
+A search, not a proof (docs/adversary.md).
+
+example:
+  qcdos attack examples/attack_paper_general.toml --out attack/
 """
 
 _DESIGN_EPILOG = """\
@@ -77,8 +95,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="reproduce the paper's numerical examples (figures + report)",
                        description="Reproduce the paper's Section IV examples.", epilog=_REPRODUCE_EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    r.add_argument("which", nargs="?", default="all", choices=["general", "scalar", "all"],
-                   help="which example (default: all)")
+    r.add_argument("which", nargs="?", default="all", choices=["general", "scalar", "bracket", "all"],
+                   help="which example, or the bracket of certified vs measured DoS tolerance (qcdos.adversary); "
+                        "all: the two examples and the bracket (default: all)")
+    r.add_argument("--effort", default="default", choices=["reduced", "default", "full"],
+                   help="search effort of the bracket (default: %(default)s; full: see docs/adversary.md)")
     r.add_argument("--out", default="qcdos-reproduce", type=Path, help="output directory (default: %(default)s)")
     r.add_argument("--seed", default=0, type=int, help="seed of the random DoS generator (default: 0)")
     _figure_options(r)
@@ -96,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog=_DESIGN_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     d.add_argument("config", type=Path, help="scenario file (TOML)")
     d.add_argument("--json", action="store_true", help="print JSON instead of the table")
+
+    a = sub.add_parser("attack", help="search for the worst DoS schedule within a budget (qcdos.adversary)",
+                       description="Adversarial DoS search for an attack file.", epilog=_ATTACK_EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    a.add_argument("config", type=Path, help="attack file (TOML)")
+    a.add_argument("--out", default=None, type=Path, help="output directory (default: ./<name>)")
 
     from .study.cli import register as register_study  # implemented in qcdos.study
 
@@ -198,6 +225,17 @@ def _cmd_reproduce(args) -> int:
     keys = ["general", "scalar"] if args.which == "all" else [args.which]
     plot.figure_class()  # fail early (exit 2) when matplotlib is missing
     out = _prepare_out(args.out)
+    if args.which in ("bracket", "all"):
+        from .adversary.bracket import write_bracket
+
+        data = write_bracket(out, effort=args.effort, figure_format=args.figure_format, dpi=args.dpi)
+        frac = data["rows"]["jammed_fraction"]
+        print(f"bracket: tolerable jammed fraction certified {frac['certified_any_placement']:g} (any placement), "
+              f"random {frac['random']['value']}, adversary {frac['adversarial']['value']}, unquantized random "
+              f"{frac['unquantized_random']['value']} ({data['attacks']} attacks, {data['seconds']:.0f} s); "
+              f"wrote bracket.md, bracket.json, bracket.{args.figure_format} to {out}")
+        if args.which == "bracket":
+            return 0
     reports, figures = {}, {}
     for key in _progress(keys, "examples"):
         make, fig_fn = makers[key]
@@ -252,6 +290,21 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _cmd_attack(args) -> int:
+    from .adversary.files import load_attack, run_attack_file
+
+    spec = load_attack(args.config)
+    out = _prepare_out(args.out or Path(spec.name))
+    data = run_attack_file(args.config, out)
+    a, r = data["attack"], data["attack"]["random"]
+    print(f"{spec.name}: worst {a['objective']} score {a['score']:.6g} ({len(a['jammed'])} jammed instants, "
+          f"{a['candidates']} schedules scored in {a['seconds']:.1f} s); random DoS at the same budget: "
+          f"max {r['max']:.6g}, mean {r['mean']:.6g} over {r['seeds']} seeds")
+    print(f"wrote worst.toml, worst.npz (replayed identically: {data['replay_identical']}), report.md, "
+          f"report.json to {out}")
+    return 0
+
+
 def _cmd_design(args) -> int:
     from .config import load_config
     from .design import analyze
@@ -268,7 +321,7 @@ def main(argv=None) -> int:
 
     args = build_parser().parse_args(argv)
     try:
-        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design,
+        return {"reproduce": _cmd_reproduce, "run": _cmd_run, "design": _cmd_design, "attack": _cmd_attack,
                 "study": lambda a: a.handler(a)}[args.command](args)
     except PlotUnavailableError as exc:
         print(f"qcdos: {exc}", file=sys.stderr)
