@@ -59,11 +59,13 @@ def _check_run(sc, mask, steps):
     import qcdos
 
     tr = qcdos.simulate(sc, mask, steps, mode="shared")
-    for fn in (peer.run, peer.run_parallel):
-        r = fn(sc, mask)
+    problem = peer.prepare(sc)
+    variants = {"serial": lambda: peer.run(problem, mask), "prange": lambda: peer.run_parallel(problem, mask, min_agents=1)}
+    for label, fn in variants.items():
+        r = fn()
         for name in ("x", "z", "theta", "overflow"):
             if not np.array_equal(r[name], getattr(tr, name)):
-                raise AssertionError(f"numba peer ({fn.__name__}) differs from qcdos in {name} on {sc.name}")
+                raise AssertionError(f"numba peer ({label}) differs from qcdos in {name} on {sc.name}")
 
 
 def single_run_case(label, sc, steps, repeats, record):
@@ -75,11 +77,12 @@ def single_run_case(label, sc, steps, repeats, record):
     record_all = record == "all"  # x-only runs: neither side keeps z
     check_steps = min(steps, 50)
     _check_run(sc, mask[:check_steps + 1], check_steps)
+    problem = peer.prepare(sc)  # converted once, as a user would: the timed calls run the kernel only
     fns = {
         "qcdos_1thread": lambda: qcdos.simulate(sc, mask, steps, mode="shared", threads=1, record=record),
-        "numba_serial": lambda: peer.run(sc, mask, record_all),
+        "numba_serial": lambda: peer.run(problem, mask, record_all),
         "qcdos_threads": lambda: qcdos.simulate(sc, mask, steps, mode="shared", record=record),
-        "numba_prange": lambda: peer.run_parallel(sc, mask, record_all),
+        "numba_prange": lambda: peer.run_parallel(problem, mask, record_all),
     }
     per = sc.N * steps * 1e-9  # ns per agent-instant
     times = _interleaved(fns, repeats)
@@ -98,17 +101,22 @@ def batch_case(label, repeats, runs=1000):
     steps = ex.steps
     draws = [qcdos.random_schedule(10.0, 15, 1.9, seed, delta_t=ex.scenario.delta_t) for seed in range(runs)]
     masks = np.array([d.jammed(steps, ex.scenario.delta_t) for d in draws])
-    ref = qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared")
+    ref = qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared")  # the per-run path, as reference
+    fast = qcdos.simulate_many(ex.scenario, masks, steps, mode="shared")  # the array path that is timed
+    for name in qcdos.batch.SUMMARY_FIELDS:
+        if not np.array_equal(np.asarray(fast[name]), np.asarray(ref[name])):
+            raise AssertionError(f"simulate_many with a 2-D mask array differs from the per-run path in {name}")
+    problem = peer.prepare(ex.scenario)
     for parallel in (False, True):
-        got = peer.run_batch(ex.scenario, masks, parallel=parallel)
+        got = peer.run_batch(problem, masks, parallel=parallel)
         for name in peer.BATCH_FIELDS:
             if not np.array_equal(got[name], np.asarray(ref[name])):
                 raise AssertionError(f"numba batch (parallel={parallel}) differs from simulate_many in {name}")
     fns = {
-        "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared", threads=1),
-        "numba_serial": lambda: peer.run_batch(ex.scenario, masks),
-        "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared"),
-        "numba_prange": lambda: peer.run_batch(ex.scenario, masks, parallel=True),
+        "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared", threads=1),
+        "numba_serial": lambda: peer.run_batch(problem, masks),
+        "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared"),
+        "numba_prange": lambda: peer.run_batch(problem, masks, parallel=True),
     }
     times = _interleaved(fns, repeats)
     row = {"case": label, "unit": "runs/s"}
@@ -135,8 +143,8 @@ def cases(quick=False):
         label = f"N = {N:.0e}, {steps} instants, record=('x',)".replace("e+0", "e")
         out.append((label, lambda r, N=N, steps=steps, label=label, K=K: single_run_case(
             label, oscillator(N, K=K if N > 10**4 else None), steps, r, ("x",))))
-    out.append(("1000 runs of paper_general, simulate_many", lambda r: batch_case(
-        "1000 runs of paper_general, simulate_many", r)))
+    out.append(("1000 runs of paper_general, simulate_many(2-D mask array)", lambda r: batch_case(
+        "1000 runs of paper_general, simulate_many(2-D mask array)", r)))
     return out
 
 
