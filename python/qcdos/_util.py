@@ -15,6 +15,8 @@ Contents
     a report number formatted with a format spec; the JSON strings pass through
 ``check_steps``, ``check_choice``, ``check_threads``, ``dos_mask_and_intervals``, ``WIRES``, ``STORAGES``
     argument checks shared by :func:`qcdos.simulate` and :func:`qcdos.simulate_many`
+``dos_real``, ``dos_int``, ``dos_delta_t``, ``dos_window``, ``dos_rng``, ``dos_steps_for``, ``GRID_TOL``
+    argument checks of the DoS modules (:mod:`qcdos.dos_schedule`, :mod:`qcdos.dos_generators`)
 """
 
 from __future__ import annotations
@@ -190,3 +192,74 @@ def dos_mask_and_intervals(dos, steps: int, delta_t: float) -> tuple[np.ndarray,
     # DosSchedule.from_steps reproduces the mask exactly (checked again in C++).
     intervals = DosSchedule.from_steps(arr, delta_t).intervals
     return arr.copy(), intervals
+
+
+# --------------------------------------------------------------------------- DoS arguments (qcdos.dos_*)
+
+#: Tolerance, in units of Delta, for comparing an instant k*Delta with an interval end.
+GRID_TOL = 1e-9
+
+# Memory estimates checked against qcdos.limits before allocating (measured
+# peaks with tracemalloc, rounded up): a schedule keeps starts and lengths and
+# builds a few same-sized temporaries (sorting, validity masks); jammed() builds
+# the bool mask plus an int64 difference array and its cumulative sum
+# (limits.MASK_BYTES_PER_INSTANT); the random generator also holds its Dirichlet draws.
+DOS_BYTES_PER_INTERVAL = 80
+DOS_GENERATOR_BYTES_PER_INTERVAL = 120
+
+
+def dos_real(field: str, value, *, minimum: float | None = None, strict: bool = False,
+          allow_inf: bool = False) -> float:
+    """Validated float; ``minimum`` with ``strict`` means ``> minimum`` else ``>=``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(field, f"expected a real number, got {value!r}")
+    v = float(value)
+    if math.isnan(v) or (math.isinf(v) and not allow_inf):
+        raise ConfigError(field, f"must be finite, got {value!r}")
+    if minimum is not None:
+        if strict and not v > minimum:
+            raise ConfigError(field, f"must be > {minimum:g}, got {value!r}")
+        if not strict and not v >= minimum:
+            raise ConfigError(field, f"must be >= {minimum:g}, got {value!r}")
+    return v
+
+
+def dos_int(field: str, value, *, minimum: int = 0) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ConfigError(field, f"expected an integer, got {value!r}")
+    v = int(value)
+    if v < minimum:
+        raise ConfigError(field, f"must be >= {minimum}, got {v}")
+    return v
+
+
+def dos_delta_t(value) -> float:
+    return dos_real("delta_t", value, minimum=0.0, strict=True)
+
+
+def dos_window(tau, t) -> tuple[float, float]:
+    tau = dos_real("tau", tau)
+    t = dos_real("t", t)
+    if t < tau:
+        raise ConfigError("t", f"window end t={t!r} is before its start tau={tau!r}")
+    return tau, t
+
+
+def dos_rng(rng) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (numbers.Integral, np.random.SeedSequence)) and not isinstance(rng, bool):
+        if isinstance(rng, numbers.Integral) and int(rng) < 0:
+            raise ConfigError("rng", f"seed must be >= 0, got {rng!r}")
+        return np.random.default_rng(rng)
+    raise ConfigError(
+        "rng", f"pass an int seed or a numpy.random.Generator (reproducibility), got {rng!r}"
+    )
+
+
+def dos_steps_for(horizon: float, delta_t: float) -> int:
+    """Number of instants k >= 1 with k*Delta <= horizon (same tolerance as jammed())."""
+    ratio = horizon / delta_t
+    if not math.isfinite(ratio):  # horizon = 1e300, delta_t = 1e-300: not an OverflowError
+        raise ConfigError("horizon", f"{horizon!r} s holds more instants of {delta_t!r} s than can be counted")
+    return int(math.floor(ratio + GRID_TOL))
