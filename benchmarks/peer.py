@@ -38,16 +38,27 @@ def _mask(steps):
     return m
 
 
+#: Variants that run on the calling thread only: timed by that thread's CPU time
+#: (time.thread_time), which a busy shared machine does not inflate by
+#: descheduling the process; the multi-threaded variants are timed by the wall clock.
+SERIAL = ("qcdos_1thread", "numba_serial")
+
+
 def _interleaved(fns, repeats):
-    """Times of each function, taking turns within every repeat."""
-    times = {name: [] for name in fns}
+    """Times of each function, taking turns within every repeat: thread CPU time
+    for the :data:`SERIAL` variants, wall time for the others (both are kept in
+    ``wall`` / ``cpu``)."""
+    wall = {name: [] for name in fns}
+    cpu = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             result = fn()
-            times[name].append(time.perf_counter() - t)
+            cpu[name].append(time.thread_time() - c)
+            wall[name].append(time.perf_counter() - t)
             del result
-    return times
+    times = {name: (cpu[name] if name in SERIAL else wall[name]) for name in fns}
+    return times, wall
 
 
 def _stats(ts, per):
@@ -85,8 +96,9 @@ def single_run_case(label, sc, steps, repeats, record):
         "numba_prange": lambda: peer.run_parallel(problem, mask, record_all),
     }
     per = sc.N * steps * 1e-9  # ns per agent-instant
-    times = _interleaved(fns, repeats)
-    row = {"case": label, "unit": "ns/agent-instant", **{k: _stats(v, per) for k, v in times.items()}}
+    times, wall = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "ns/agent-instant", **{k: _stats(v, per) for k, v in times.items()},
+           "wall": {k: _stats(v, per) for k, v in wall.items()}}
     row["ratio_serial"] = row["qcdos_1thread"]["median"] / row["numba_serial"]["median"]
     row["ratio_parallel"] = row["qcdos_threads"]["median"] / row["numba_prange"]["median"]
     return row
@@ -118,8 +130,8 @@ def batch_case(label, repeats, runs=1000):
         "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared"),
         "numba_prange": lambda: peer.run_batch(problem, masks, parallel=True),
     }
-    times = _interleaved(fns, repeats)
-    row = {"case": label, "unit": "runs/s"}
+    times, wall = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "runs/s", "wall": {k: {"median": runs / statistics.median(v)} for k, v in wall.items()}}
     for k, v in times.items():
         row[k] = {"median": runs / statistics.median(v), "min": runs / max(v), "max": runs / min(v)}
     # Ratio of times (qcdos / numba), as for the other rows.
@@ -148,6 +160,11 @@ def cases(quick=False):
     return out
 
 
+NOTE = ("ratio = qcdos time / numba time (<= 0.5 is the target: qcdos at least 2x faster); medians, (min-max) over "
+        "interleaved repeats; 1-thread/serial columns in thread CPU time, threads/prange columns in wall time; "
+        "every numba result checked bit for bit first")
+
+
 def table(rows):
     lines = ["| case | qcdos 1 thread | numba serial | ratio | qcdos threads | numba prange | ratio | target |",
              "|---|---|---|---|---|---|---|---|"]
@@ -172,8 +189,7 @@ def main(argv=None):
     for label, fn in cases(args.quick):
         print(f"... {label}", file=sys.stderr, flush=True)
         rows.append(fn(args.repeats))
-    print("ratio = qcdos time / numba time (<= 0.5 is the target: qcdos at least 2x faster); "
-          "medians, (min-max) over interleaved repeats; every numba result checked bit for bit first")
+    print(NOTE)
     print(table(rows))
     if args.json:
         with open(args.json, "w") as f:

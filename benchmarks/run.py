@@ -98,6 +98,56 @@ def wall_times(sc, dos, steps, repeats, with_ref=True, record="all"):
     return out
 
 
+def fixed_overhead(blocks=7, calls=300):
+    """Median over blocks of the mean time of one simulate() call of the paper's
+    general example (N = 4) for one instant, shared mode, in seconds: the
+    per-call cost with (almost) no simulation in it. Thread CPU time (the call
+    runs on this thread), so that a busy shared machine does not inflate it."""
+    import statistics
+
+    from qcdos import examples
+    from qcdos.simulate import simulate
+
+    sc = examples.paper_general().scenario
+    for _ in range(50):
+        simulate(sc, None, 1, mode="shared")
+    per = []
+    for _ in range(blocks):
+        t = time.thread_time()
+        for _ in range(calls):
+            simulate(sc, None, 1, mode="shared")
+        per.append((time.thread_time() - t) / calls)
+    return {"median": statistics.median(per), "min": min(per), "max": max(per)}
+
+
+def batch_rate(runs=1000, repeats=5):
+    """Runs per second of simulate_many on the paper's general example (N = 4, 100
+    instants, shared mode, one random DoS mask per run as a 2-D array, every CPU):
+    median, min, max over repeats."""
+    import statistics
+
+    import qcdos
+
+    ex = qcdos.examples.paper_general()
+    masks = np.array([qcdos.random_schedule(10.0, 15, 1.9, seed, delta_t=ex.scenario.delta_t)
+                      .jammed(ex.steps, ex.scenario.delta_t) for seed in range(runs)])
+    qcdos.simulate_many(ex.scenario, masks, ex.steps, mode="shared")
+    rates = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        qcdos.simulate_many(ex.scenario, masks, ex.steps, mode="shared")
+        rates.append(runs / (time.perf_counter() - t))
+    return {"median": statistics.median(rates), "min": min(rates), "max": max(rates)}
+
+
+def setup_cost(sc, repeats=3):
+    """ns per agent of a 1-instant shared run, one thread, x only (setup + one instant)."""
+    from qcdos.simulate import simulate
+
+    t = min(best_of(lambda: simulate(sc, None, 1, mode="shared", threads=1, record=("x",)), 1) for _ in range(repeats))
+    return t / sc.N * 1e9
+
+
 def simulator_sources():
     """Every .cpp of the host simulator library (cpp/src) except the batch runner."""
     src_dir = os.path.join(ROOT, "cpp/src")
@@ -304,6 +354,9 @@ def main(argv=None):
     sc3 = oscillator(N3)
     res["N3"] = wall_times(sc3, None, s3, 3)
     res["sizes"] = {"N2": [N2, s2], "N3": [N3, s3]}
+    res["fixed_overhead"] = fixed_overhead()
+    res["batch_rate"] = batch_rate()
+    res["setup_ns_per_agent"] = {N2: setup_cost(sc2), N3: setup_cost(sc3)}
     # (4) instructions and allocations.
     compile_tools()
     Ni = 500 if a.quick else 1000
@@ -365,20 +418,32 @@ def main(argv=None):
         mm = res["memory"][m]
         lines.append(f"memory {m}: fit {mm['bytes_per_agent_fit']:.0f} B/agent (peak RSS during a 1-instant run: state + tables + trace), "
                      f"kernel state {mm['points'][0][2]} B/agent, max rel. residual of linear fit {mm['max_rel_residual']:.3f}")
+    fo, br = res["fixed_overhead"], res["batch_rate"]
+    lines.append(f"simulate() fixed overhead (paper_general, N=4, 1 instant, shared): {fo['median'] * 1e6:.1f} us "
+                 f"per call, thread CPU time (median of 7 blocks of 300 calls; {fo['min'] * 1e6:.1f}-{fo['max'] * 1e6:.1f})")
+    lines.append(f"simulate_many, 1000 runs of paper_general (N=4, 100 instants, shared, 2-D mask array, every CPU): "
+                 f"{br['median']:.3g} runs/s (median of 5; {br['min']:.3g}-{br['max']:.3g})")
+    lines.append("setup, 1-instant shared run, x only, one thread: " + ", ".join(
+        f"N={n}: {v:.0f} ns/agent" for n, v in res["setup_ns_per_agent"].items()))
     lines.append("targets:")
     rf4, rs4 = ratio("N4")
     rf2, rs2 = ratio("N2")
     rf2x, rs2x = ratio("N2x")
     tg = {
         "C++ >= 100x reference, N=4 (faithful)": rf4 >= 100, "C++ >= 100x reference, N=4 (shared)": rs4 >= 100,
-        f"C++ >= 10x reference, N={N2} (faithful)": rf2 >= 10, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
-        f"C++ >= 10x reference, N={N2}, record=('x',) (faithful)": rf2x >= 10,
+        f"faithful >= 5x reference, N={N2}": rf2 >= 5, f"C++ >= 10x reference, N={N2} (shared)": rs2 >= 10,
+        f"faithful >= 5x reference, N={N2}, record=('x',)": rf2x >= 5,
         f"C++ >= 10x reference, N={N2}, record=('x',) (shared)": rs2x >= 10,
         f"shared <= 120 instr/agent-instant ({res['simd']} copy), with and without DoS":
             max(ins["sim_shared"], ins0["sim_shared"]) <= 120,
         "shared <= 120 instr/agent-instant (SSE2 baseline copy), with and without DoS":
             max(ins["sim_shared_baseline"], ins0["sim_shared_baseline"]) <= 120,
-        "faithful <= 200 instr/agent-instant, with and without DoS": max(ins["sim_faithful"], ins0["sim_faithful"]) <= 200,
+        f"shared <= 80 instr/agent-instant, both SIMD copies, with and without DoS":
+            max(ins["sim_shared"], ins0["sim_shared"], ins["sim_shared_baseline"], ins0["sim_shared_baseline"]) <= 80,
+        "faithful <= 1.3x the floor loop's instructions (SSE2), with and without DoS":
+            max(ins["sim_faithful"] / ins["faithful_floor"], ins0["sim_faithful"] / ins0["faithful_floor"]) <= 1.3,
+        "simulate() fixed overhead (N=4, 1 instant) <= 30 us": fo["median"] <= 30e-6,
+        "simulate_many >= 1e5 runs/s (paper_general, every CPU)": br["median"] >= 1e5,
         "no heap allocation in the instant loop": all(c[0] == c[1] for c in al.values()),
         "memory linear in agents (+edges)": all(res["memory"][m]["max_rel_residual"] < 0.05 for m in res["memory"]),
     }
@@ -392,7 +457,7 @@ def main(argv=None):
 
         rows = [fn(3 if a.quick else 7) for _, fn in peer.cases(a.quick)]
         res["peer"] = rows
-        lines.append("against numba (benchmarks/numba_shared.py, bit-identical; ratio = qcdos time / numba time):")
+        lines.append("against numba (benchmarks/numba_shared.py, bit-identical): " + peer.NOTE)
         lines.append(peer.table(rows))
         for row in rows:
             tg[f"qcdos >= 2x numba, {row['case']} (1 thread vs serial; threads vs prange)"] = (

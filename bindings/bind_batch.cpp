@@ -7,6 +7,9 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -33,6 +36,49 @@ struct Keep {
   }
 };
 
+/// The summary fields of every run as NumPy arrays (keys as RunSummary's members).
+py::dict summary_dict(const std::vector<qcdos::host::RunSummary>& sums) {
+  const py::ssize_t R = static_cast<py::ssize_t>(sums.size());
+  py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R), dres(R);
+  py::array_t<std::int64_t> mx(R), ov(R), ovfirst(R), lostfrom(R), lastres(R), nonfin(R);
+  py::array_t<bool> cons(R), lostfinal(R), every(R);
+  for (std::size_t r = 0; r < sums.size(); ++r) {
+    const auto& s = sums[r];
+    d0.mutable_data()[r] = s.disagreement0;
+    df.mutable_data()[r] = s.disagreement_final;
+    ratio.mutable_data()[r] = s.ratio;
+    tmin.mutable_data()[r] = s.theta_min;
+    tmax.mutable_data()[r] = s.theta_max;
+    mx.mutable_data()[r] = s.max_index;
+    ov.mutable_data()[r] = s.overflow_count;
+    cons.mutable_data()[r] = s.consensus;
+    ovfirst.mutable_data()[r] = s.overflow_first;
+    lostfrom.mutable_data()[r] = s.resolution_lost_from;
+    lostfinal.mutable_data()[r] = s.resolution_lost_final;
+    lastres.mutable_data()[r] = s.last_resolved;
+    dres.mutable_data()[r] = s.disagreement_resolved;
+    nonfin.mutable_data()[r] = s.nonfinite_from;
+    every.mutable_data()[r] = s.every_instant;
+  }
+  py::dict sd;
+  sd["disagreement0"] = d0;
+  sd["disagreement_final"] = df;
+  sd["ratio"] = ratio;
+  sd["max_index"] = mx;
+  sd["overflow_count"] = ov;
+  sd["theta_min"] = tmin;
+  sd["theta_max"] = tmax;
+  sd["consensus"] = cons;
+  sd["overflow_first"] = ovfirst;
+  sd["resolution_lost_from"] = lostfrom;
+  sd["resolution_lost_final"] = lostfinal;
+  sd["last_resolved"] = lastres;
+  sd["disagreement_resolved"] = dres;
+  sd["nonfinite_from"] = nonfin;
+  sd["every_instant"] = every;
+  return sd;
+}
+
 template <class Scalar>
 py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsigned threads, double threshold,
              const qcdos::bindings::RecordFields& record) {
@@ -54,51 +100,87 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
   for (std::size_t r = 0; r < runs; ++r)
     if (reports[r].status != qcdos::host::SimStatus::ok)
       qcdos::bindings::raise_status(reports[r], "scenarios", "scenarios", "run " + std::to_string(r) + ": ");
-  const py::ssize_t R = static_cast<py::ssize_t>(runs);
-  py::array_t<double> d0(R), df(R), ratio(R), tmin(R), tmax(R), dres(R);
-  py::array_t<std::int64_t> mx(R), ov(R), ovfirst(R), lostfrom(R), lastres(R), nonfin(R);
-  py::array_t<bool> cons(R), lostfinal(R), every(R);
   py::list metas;
-  for (std::size_t r = 0; r < runs; ++r) {
-    const auto& s = sums[r];
-    d0.mutable_data()[r] = s.disagreement0;
-    df.mutable_data()[r] = s.disagreement_final;
-    ratio.mutable_data()[r] = s.ratio;
-    tmin.mutable_data()[r] = s.theta_min;
-    tmax.mutable_data()[r] = s.theta_max;
-    mx.mutable_data()[r] = s.max_index;
-    ov.mutable_data()[r] = s.overflow_count;
-    cons.mutable_data()[r] = s.consensus;
-    ovfirst.mutable_data()[r] = s.overflow_first;
-    lostfrom.mutable_data()[r] = s.resolution_lost_from;
-    lostfinal.mutable_data()[r] = s.resolution_lost_final;
-    lastres.mutable_data()[r] = s.last_resolved;
-    dres.mutable_data()[r] = s.disagreement_resolved;
-    nonfin.mutable_data()[r] = s.nonfinite_from;
-    every.mutable_data()[r] = s.every_instant;
-    metas.append(qcdos::bindings::meta_of(reports[r]));
-  }
-  py::dict sd;
-  sd["disagreement0"] = d0;
-  sd["disagreement_final"] = df;
-  sd["ratio"] = ratio;
-  sd["max_index"] = mx;
-  sd["overflow_count"] = ov;
-  sd["theta_min"] = tmin;
-  sd["theta_max"] = tmax;
-  sd["consensus"] = cons;
-  sd["overflow_first"] = ovfirst;
-  sd["resolution_lost_from"] = lostfrom;
-  sd["resolution_lost_final"] = lostfinal;
-  sd["last_resolved"] = lastres;
-  sd["disagreement_resolved"] = dres;
-  sd["nonfinite_from"] = nonfin;
-  sd["every_instant"] = every;
+  for (std::size_t r = 0; r < runs; ++r) metas.append(qcdos::bindings::meta_of(reports[r]));
+  py::dict sd = summary_dict(sums);
   py::dict result;
   result["summary"] = sd;
   result["meta"] = metas;
   result["traces"] = summary ? py::object(py::none()) : py::object(traces);
   return result;
+}
+
+/// One run's problem from its dict (the keys simulate_many's tasks have); the
+/// converted arrays are kept alive by `keep`.
+qcdos::host::SimProblem problem_of(py::dict d, Keep& keep, std::size_t r, qcdos::host::SimMode m, double link_loss,
+                                   bool wire_bytes, bool force_dynamic) {
+  qcdos::host::SimProblem p;
+  auto A = as_array<double>(d["A"], "A", 2);
+  auto B = as_array<double>(d["B"], "B", 2);
+  auto C = as_array<double>(d["C"], "C", 2);
+  auto K = as_array<double>(d["K"], "K", 2);
+  p.n = static_cast<int>(A.shape(0));
+  p.w = static_cast<int>(B.shape(1));
+  p.v = static_cast<int>(C.shape(0));
+  if (A.shape(1) != p.n || B.shape(0) != p.n || C.shape(1) != p.n || K.shape(0) != p.w || K.shape(1) != p.n)
+    raise_config("scenarios", "run " + std::to_string(r) + ": inconsistent matrix shapes");
+  p.A = A.data();
+  p.B = B.data();
+  p.C = C.data();
+  p.K = K.data();
+  keep.arrays.push_back(A);
+  keep.arrays.push_back(B);
+  keep.arrays.push_back(C);
+  keep.arrays.push_back(K);
+  if (!d["F"].is_none()) {
+    auto F = as_array<double>(d["F"], "F", 2);
+    if (F.shape(0) != p.n || F.shape(1) != p.v) raise_config("scenarios", "F has the wrong shape");
+    p.F = F.data();
+    keep.arrays.push_back(F);
+  }
+  p.gamma1 = d["gamma1"].cast<double>();
+  p.gamma2 = d["gamma2"].cast<double>();
+  p.theta0 = d["theta0"].cast<double>();
+  p.sigma = d["sigma"].cast<double>();
+  const long long R = d["R"].cast<long long>();
+  if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("scenarios", "R out of range");
+  p.R = static_cast<std::int32_t>(R);
+  auto indptr = as_array<std::int64_t>(d["indptr"], "indptr", 1);
+  p.N = indptr.shape(0) - 1;
+  if (p.N < 1) raise_config("scenarios", "expected N >= 1 agents");
+  auto indices = as_array<std::int64_t>(d["indices"], "indices", 1);
+  auto weights = as_array<double>(d["weights"], "weights", 1);
+  const std::int64_t nnz = indptr.data()[p.N];
+  if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("scenarios", "indices/weights must have indptr[-1] entries");
+  p.indptr = indptr.data();
+  p.indices = indices.data();
+  p.weights = weights.data();
+  keep.arrays.push_back(indptr);
+  keep.arrays.push_back(indices);
+  keep.arrays.push_back(weights);
+  auto x0 = as_array<double>(d["x0"], "x0", 2);
+  if (x0.shape(0) != p.N || x0.shape(1) != p.n) raise_config("scenarios", "x0 has the wrong shape");
+  p.x0 = x0.data();
+  keep.arrays.push_back(x0);
+  p.steps = d["steps"].cast<long long>();
+  if (p.steps < 0) raise_config("steps", "expected an integer >= 0");
+  auto jammed = as_array<bool>(d["jammed"], "dos", 1);
+  if (jammed.shape(0) != p.steps + 1) raise_config("dos", "mask must have steps + 1 entries");
+  p.jammed = jammed.data();
+  keep.arrays.push_back(jammed);
+  auto intervals = as_array<double>(d["intervals"], "dos", 2);
+  if (intervals.shape(1) != 2) raise_config("dos", "intervals must have shape (Q, 2)");
+  p.intervals = intervals.data();
+  p.n_intervals = intervals.shape(0);
+  keep.arrays.push_back(intervals);
+  p.delta_t = d["delta_t"].cast<double>();
+  p.seed = d["seed"].cast<unsigned long long>();
+  p.mode = m;
+  p.link_loss = link_loss;
+  p.wire_bytes = wire_bytes;
+  p.force_dynamic = force_dynamic;
+  p.simd_baseline = qcdos::bindings::simd_baseline_requested();
+  return p;
 }
 
 py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss, bool wire_bytes,
@@ -112,79 +194,112 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
   if (mode == "faithful") m = qcdos::host::SimMode::faithful;
   else if (mode == "shared") m = qcdos::host::SimMode::shared;
   else raise_config("mode", "expected 'faithful' or 'shared'");
-  for (std::size_t r = 0; r < runs.size(); ++r) {
-    py::dict d = runs[r].cast<py::dict>();
-    qcdos::host::SimProblem p;
-    auto A = as_array<double>(d["A"], "A", 2);
-    auto B = as_array<double>(d["B"], "B", 2);
-    auto C = as_array<double>(d["C"], "C", 2);
-    auto K = as_array<double>(d["K"], "K", 2);
-    p.n = static_cast<int>(A.shape(0));
-    p.w = static_cast<int>(B.shape(1));
-    p.v = static_cast<int>(C.shape(0));
-    if (A.shape(1) != p.n || B.shape(0) != p.n || C.shape(1) != p.n || K.shape(0) != p.w || K.shape(1) != p.n)
-      raise_config("scenarios", "run " + std::to_string(r) + ": inconsistent matrix shapes");
-    p.A = A.data();
-    p.B = B.data();
-    p.C = C.data();
-    p.K = K.data();
-    keep.arrays.push_back(A);
-    keep.arrays.push_back(B);
-    keep.arrays.push_back(C);
-    keep.arrays.push_back(K);
-    if (!d["F"].is_none()) {
-      auto F = as_array<double>(d["F"], "F", 2);
-      if (F.shape(0) != p.n || F.shape(1) != p.v) raise_config("scenarios", "F has the wrong shape");
-      p.F = F.data();
-      keep.arrays.push_back(F);
-    }
-    p.gamma1 = d["gamma1"].cast<double>();
-    p.gamma2 = d["gamma2"].cast<double>();
-    p.theta0 = d["theta0"].cast<double>();
-    p.sigma = d["sigma"].cast<double>();
-    const long long R = d["R"].cast<long long>();
-    if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("scenarios", "R out of range");
-    p.R = static_cast<std::int32_t>(R);
-    auto indptr = as_array<std::int64_t>(d["indptr"], "indptr", 1);
-    p.N = indptr.shape(0) - 1;
-    if (p.N < 1) raise_config("scenarios", "expected N >= 1 agents");
-    auto indices = as_array<std::int64_t>(d["indices"], "indices", 1);
-    auto weights = as_array<double>(d["weights"], "weights", 1);
-    const std::int64_t nnz = indptr.data()[p.N];
-    if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("scenarios", "indices/weights must have indptr[-1] entries");
-    p.indptr = indptr.data();
-    p.indices = indices.data();
-    p.weights = weights.data();
-    keep.arrays.push_back(indptr);
-    keep.arrays.push_back(indices);
-    keep.arrays.push_back(weights);
-    auto x0 = as_array<double>(d["x0"], "x0", 2);
-    if (x0.shape(0) != p.N || x0.shape(1) != p.n) raise_config("scenarios", "x0 has the wrong shape");
-    p.x0 = x0.data();
-    keep.arrays.push_back(x0);
-    p.steps = d["steps"].cast<long long>();
-    if (p.steps < 0) raise_config("steps", "expected an integer >= 0");
-    auto jammed = as_array<bool>(d["jammed"], "dos", 1);
-    if (jammed.shape(0) != p.steps + 1) raise_config("dos", "mask must have steps + 1 entries");
-    p.jammed = jammed.data();
-    keep.arrays.push_back(jammed);
-    auto intervals = as_array<double>(d["intervals"], "dos", 2);
-    if (intervals.shape(1) != 2) raise_config("dos", "intervals must have shape (Q, 2)");
-    p.intervals = intervals.data();
-    p.n_intervals = intervals.shape(0);
-    keep.arrays.push_back(intervals);
-    p.delta_t = d["delta_t"].cast<double>();
-    p.seed = d["seed"].cast<unsigned long long>();
-    p.mode = m;
-    p.link_loss = link_loss;
-    p.wire_bytes = wire_bytes;
-    p.force_dynamic = force_dynamic;
-    p.simd_baseline = qcdos::bindings::simd_baseline_requested();
-    problems.push_back(p);
-  }
+  for (std::size_t r = 0; r < runs.size(); ++r)
+    problems.push_back(problem_of(runs[r].cast<py::dict>(), keep, r, m, link_loss, wire_bytes, force_dynamic));
   if (dtype == "float64") return run<double>(problems, summary, threads, threshold, record);
   if (dtype == "float32") return run<float>(problems, summary, threads, threshold, record);
   raise_config("dtype", "expected 'float64' or 'float32'");
+}
+
+/// Runs of one problem (`base`, a run dict) under many masks (rows of `masks`,
+/// runs × (steps+1) bool, or None) and/or seeds (`seeds`, runs uint64, or
+/// None): summaries only, as arrays; the per-run meta as arrays too (kernel,
+/// simd and threads are the same for every run: those of run 0).
+py::dict simulate_batch_masks(py::dict base, py::object masks_o, py::object seeds_o, std::size_t runs,
+                              const std::string& mode, double link_loss, bool wire_bytes, const std::string& dtype,
+                              bool force_dynamic, unsigned threads, double threshold) {
+  qcdos::host::SimMode m;
+  if (mode == "faithful") m = qcdos::host::SimMode::faithful;
+  else if (mode == "shared") m = qcdos::host::SimMode::shared;
+  else raise_config("mode", "expected 'faithful' or 'shared'");
+  if (dtype != "float64" && dtype != "float32") raise_config("dtype", "expected 'float64' or 'float32'");
+  Keep keep;
+  const qcdos::host::SimProblem p = problem_of(base, keep, 0, m, link_loss, wire_bytes, force_dynamic);
+  const bool* masks = nullptr;
+  if (!masks_o.is_none()) {
+    auto a = as_array<bool>(masks_o, "dos", 2);
+    if (static_cast<std::size_t>(a.shape(0)) != runs || a.shape(1) != p.steps + 1)
+      raise_config("dos", "masks must have shape (runs, steps + 1)");
+    masks = a.data();
+    keep.arrays.push_back(a);
+  }
+  const std::uint64_t* seeds = nullptr;
+  if (!seeds_o.is_none()) {
+    auto a = as_array<std::uint64_t>(seeds_o, "seeds", 1);
+    if (static_cast<std::size_t>(a.shape(0)) != runs) raise_config("seeds", "seeds must have one entry per run");
+    seeds = a.data();
+    keep.arrays.push_back(a);
+  }
+  std::vector<qcdos::host::SimReport> reports;
+  std::vector<qcdos::host::RunSummary> sums;
+  {
+    py::gil_scoped_release release;
+    qcdos::host::run_batch_masks(p, masks, seeds, runs, dtype == "float32", reports, sums, threads, threshold);
+  }
+  for (std::size_t r = 0; r < runs; ++r)
+    if (reports[r].status != qcdos::host::SimStatus::ok)
+      qcdos::bindings::raise_status(reports[r], "scenarios", "scenarios", "run " + std::to_string(r) + ": ");
+  const py::ssize_t R = static_cast<py::ssize_t>(runs);
+  py::array_t<std::int64_t> events(R), guard(R), rejected(R), theta_mm(R);
+  for (std::size_t r = 0; r < runs; ++r) {
+    events.mutable_data()[r] = static_cast<std::int64_t>(reports[r].dos_events);
+    guard.mutable_data()[r] = reports[r].zoom_guard_from;
+    rejected.mutable_data()[r] = reports[r].rejected_packets;
+    theta_mm.mutable_data()[r] = reports[r].theta_mismatches;
+  }
+  py::dict meta;
+  if (runs > 0) meta = qcdos::bindings::meta_of(reports[0]);
+  meta["dos_events"] = events;
+  meta["zoom_guard"] = guard;
+  meta["rejected_packets"] = rejected;
+  meta["theta_mismatches"] = theta_mm;
+  py::dict result;
+  result["summary"] = summary_dict(sums);
+  result["meta"] = meta;
+  return result;
+}
+
+/// mask_intervals as a NumPy (Q, 2) array: the intervals of DosSchedule.from_steps(mask, delta_t).
+py::array_t<double> mask_intervals(py::object mask_o, double delta_t) {
+  auto mask = as_array<bool>(mask_o, "dos", 1);
+  if (mask.shape(0) < 1) raise_config("dos", "a mask needs at least instant 0");
+  std::vector<double> iv;
+  qcdos::host::mask_intervals(mask.data(), mask.shape(0) - 1, delta_t, iv);
+  py::array_t<double> out({static_cast<py::ssize_t>(iv.size() / 2), py::ssize_t{2}});
+  std::copy(iv.begin(), iv.end(), out.mutable_data());
+  return out;
+}
+
+/// Trace.resolution_lost from the per-instant moments of x (hi, lo, mean: (S, n)
+/// each, as simulate_network returns them): the formula of
+/// qcdos.trace.resolution_lost (ulps = 64) in the working type, the same bits,
+/// without the dozen NumPy calls that formula costs on a short run.
+template <class Scalar>
+py::array_t<bool> resolution_from_moments(py::array_t<Scalar, py::array::c_style | py::array::forcecast> hi,
+                                          py::array_t<Scalar, py::array::c_style | py::array::forcecast> lo,
+                                          py::array_t<Scalar, py::array::c_style | py::array::forcecast> mean) {
+  if (hi.ndim() != 2 || lo.ndim() != 2 || mean.ndim() != 2 || lo.shape(0) != hi.shape(0) ||
+      mean.shape(0) != hi.shape(0) || lo.shape(1) != hi.shape(1) || mean.shape(1) != hi.shape(1))
+    raise_config("moments", "expected three (steps + 1, n) arrays");
+  const py::ssize_t S = hi.shape(0), n = hi.shape(1);
+  py::array_t<bool> lost(S);
+  const Scalar *h = hi.data(), *l = lo.data(), *m = mean.data();
+  bool* out = lost.mutable_data();
+  const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
+  auto nan_max = [](Scalar a, Scalar b) {  // np.maximum: NaN propagates
+    if (std::isnan(a) || std::isnan(b)) return std::numeric_limits<Scalar>::quiet_NaN();
+    return a < b ? b : a;
+  };
+  for (py::ssize_t k = 0; k < S; ++k) {
+    Scalar mag = 0, dev = 0;
+    for (py::ssize_t c = 0; c < n; ++c) {
+      const py::ssize_t e = k * n + c;
+      mag = nan_max(mag, nan_max(std::abs(h[e]), std::abs(l[e])));
+      dev = nan_max(dev, nan_max(static_cast<Scalar>(h[e] - m[e]), static_cast<Scalar>(m[e] - l[e])));
+    }
+    out[k] = (dev <= static_cast<Scalar>(scale * mag) && mag > 0) || !std::isfinite(mag);
+  }
+  return lost;
 }
 
 }  // namespace
@@ -195,4 +310,22 @@ void bind_batch(py::module_& m) {
         py::arg("summary") = true, py::arg("threads") = 0, py::arg("threshold") = 1e-2,
         py::arg("record") = py::make_tuple("xhat", "xtilde", "u", "z"),
         "Run many simulator problems on worker threads with the GIL released. Use qcdos.batch.simulate_many().");
+  m.def("simulate_batch_masks", &simulate_batch_masks, py::arg("base"), py::arg("masks"), py::arg("seeds"),
+        py::arg("runs"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0, py::arg("wire_bytes") = false,
+        py::arg("dtype") = "float64", py::arg("force_dynamic") = false, py::arg("threads") = 0,
+        py::arg("threshold") = 1e-2,
+        "Summaries of one problem under many DoS masks and/or seeds (arrays in, arrays out). Use "
+        "qcdos.batch.simulate_runs().");
+  m.def(
+      "resolution_from_moments",
+      [](py::array hi, py::array lo, py::array mean) {
+        // Dispatch on the dtype of x's moments (no cast: float32 flags must be computed in float32).
+        if (hi.dtype().is(py::dtype::of<float>())) return resolution_from_moments<float>(hi, lo, mean);
+        if (hi.dtype().is(py::dtype::of<double>())) return resolution_from_moments<double>(hi, lo, mean);
+        raise_config("moments", "expected float32 or float64 moments");
+      },
+      py::arg("hi"), py::arg("lo"), py::arg("mean"),
+      "Trace.resolution_lost from the per-instant max, min and mean of x (qcdos.trace.resolution_lost).");
+  m.def("mask_intervals", &mask_intervals, py::arg("mask"), py::arg("delta_t"),
+        "The (start, length) intervals of the runs of jammed instants of a mask (DosSchedule.from_steps).");
 }

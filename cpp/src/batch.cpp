@@ -72,6 +72,8 @@ struct Scratch {
   std::vector<std::int64_t> partial, sync, copies;
 
   std::vector<std::int64_t> z_max_abs, overflow_count;
+  SimProblem problem;             ///< run_batch_masks: the run being computed
+  std::vector<double> intervals;  ///< run_batch_masks: its intervals, from its mask row
 
   /// Summary recording. When the full x, z and overflow rows of the run fit in
   /// kSummaryTraceBudget they are kept for every instant (x̂, x̃ and u cycle
@@ -121,10 +123,12 @@ struct Scratch {
   }
 };
 
-template <class Scalar>
-void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<Scalar>>& outputs,
-           std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads, double threshold) {
-  const std::size_t runs = problems.size();
+/// Runs get(r, scratch) for r in 0..runs-1 on `threads` workers. `get` returns
+/// the run's problem; it may point into the worker's scratch (mask_runs).
+template <class Scalar, class GetProblem>
+void batch_of(std::size_t runs, GetProblem get, const std::vector<SimOutputs<Scalar>>& outputs,
+              std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
+              double threshold) {
   reports.assign(runs, SimReport{});
   summaries.assign(runs, RunSummary{});
   if (runs == 0) return;
@@ -144,7 +148,7 @@ void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs
     for (;;) {
       const std::size_t r = next.fetch_add(1, std::memory_order_relaxed);
       if (r >= runs) return;
-      const SimProblem& p = problems[r];
+      const SimProblem& p = get(r, scratch);
       if (own) {
         // bind() sizes the scratch rows from steps and N: check them first.
         SimReport checked = check_problem(p);
@@ -166,6 +170,36 @@ void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs
   pool.reserve(threads);
   for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
   for (auto& t : pool) t.join();
+}
+
+template <class Scalar>
+void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<Scalar>>& outputs,
+           std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads, double threshold) {
+  batch_of<Scalar>(problems.size(), [&](std::size_t r, Scratch<Scalar>&) -> const SimProblem& { return problems[r]; },
+                   outputs, reports, summaries, threads, threshold);
+}
+
+template <class Scalar>
+void batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
+                 std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
+                 double threshold) {
+  const std::vector<SimOutputs<Scalar>> none;
+  const std::size_t S = static_cast<std::size_t>(base.steps + 1);
+  batch_of<Scalar>(
+      runs,
+      [&](std::size_t r, Scratch<Scalar>& scratch) -> const SimProblem& {
+        SimProblem& p = scratch.problem;
+        p = base;
+        if (masks != nullptr) {
+          p.jammed = masks + r * S;
+          mask_intervals(p.jammed, base.steps, base.delta_t, scratch.intervals);
+          p.intervals = scratch.intervals.data();
+          p.n_intervals = static_cast<std::int64_t>(scratch.intervals.size() / 2);
+        }
+        if (seeds != nullptr) p.seed = seeds[r];
+        return p;
+      },
+      none, reports, summaries, threads, threshold);
 }
 
 }  // namespace
@@ -247,6 +281,29 @@ void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOut
                std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
                double threshold) {
   batch<float>(problems, outputs, reports, summaries, threads, threshold);
+}
+
+void mask_intervals(const bool* mask, std::int64_t steps, double delta_t, std::vector<double>& intervals) {
+  intervals.clear();
+  std::int64_t k = 1;
+  while (k <= steps) {
+    if (!mask[k]) {
+      ++k;
+      continue;
+    }
+    const std::int64_t k0 = k;
+    while (k <= steps && mask[k]) ++k;
+    // The products DosSchedule.from_steps computes (k0 * dt, (k_end - k0) * dt).
+    intervals.push_back(static_cast<double>(k0) * delta_t);
+    intervals.push_back(static_cast<double>(k - k0) * delta_t);
+  }
+}
+
+void run_batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
+                     bool single_precision, std::vector<SimReport>& reports, std::vector<RunSummary>& summaries,
+                     unsigned threads, double threshold) {
+  if (single_precision) batch_masks<float>(base, masks, seeds, runs, reports, summaries, threads, threshold);
+  else batch_masks<double>(base, masks, seeds, runs, reports, summaries, threads, threshold);
 }
 
 }  // namespace qcdos::host

@@ -2,8 +2,7 @@
 
 Every helper that more than one module needs lives here, so that no module
 imports another module's ``_private`` names. This module depends on NumPy and
-:mod:`qcdos.errors` only (and imports :mod:`qcdos.dos` lazily inside
-:func:`dos_mask_and_intervals`), so any module may import it cheaply.
+:mod:`qcdos.errors` only, so any module may import it cheaply.
 
 Contents
 --------
@@ -167,14 +166,14 @@ def check_threads(threads) -> int:
     return int(threads)
 
 
-def dos_mask_and_intervals(dos, steps: int, delta_t: float) -> tuple[np.ndarray, np.ndarray]:
+def dos_mask_and_intervals(dos, steps: int, delta_t: float) -> tuple[np.ndarray, np.ndarray | None]:
     """Per-instant mask (length steps+1) and (Q, 2) intervals in seconds of a DoS argument.
 
     ``dos`` is a :class:`~qcdos.dos.DosSchedule` (duck-typed), a boolean mask of
-    shape (steps+1,) or None (no DoS).
+    shape (steps+1,) or None (no DoS). For a mask the intervals are None: the
+    C++ callers derive them from the mask (``_core.mask_intervals``, the
+    intervals of ``DosSchedule.from_steps``), the reference model needs none.
     """
-    from .dos import DosSchedule  # local: dos.py is optional for the reference path
-
     if dos is None:
         return np.zeros(steps + 1, dtype=bool), np.zeros((0, 2))
     if hasattr(dos, "jammed") and hasattr(dos, "intervals") and not isinstance(dos, np.ndarray):
@@ -188,10 +187,7 @@ def dos_mask_and_intervals(dos, steps: int, delta_t: float) -> tuple[np.ndarray,
         raise ConfigError("dos", f"a boolean mask must have shape (steps+1,) = ({steps + 1},), got {arr.shape}")
     if arr[0]:
         raise ConfigError("dos", "mask[0] must be False: there is no transmission attempt at instant 0")
-    # The equivalent schedule gives the C++ event sweep its on/off transitions;
-    # DosSchedule.from_steps reproduces the mask exactly (checked again in C++).
-    intervals = DosSchedule.from_steps(arr, delta_t).intervals
-    return arr.copy(), intervals
+    return arr.copy(), None
 
 
 # --------------------------------------------------------------------------- DoS arguments (qcdos.dos_*)

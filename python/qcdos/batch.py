@@ -47,7 +47,7 @@ from ._util import STORAGES, WIRES, check_choice, check_steps, check_threads, do
 from .simulate import MODES
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
 
-__all__ = ["simulate_many", "summarize", "classify", "SUMMARY_FIELDS", "MEASURED_FIELDS", "VERDICT_FIELDS",
+__all__ = ["simulate_many", "simulate_runs", "summarize", "classify", "SUMMARY_FIELDS", "MEASURED_FIELDS", "VERDICT_FIELDS",
            "OUTCOMES", "CONSENSUS_THRESHOLD", "DIVERGENCE_RATIO"]
 
 #: Default threshold on the disagreement ratio below which a run has converged.
@@ -252,6 +252,155 @@ def _as_list(value, is_single) -> list | None:
     return None
 
 
+def _is_mask_array(obj) -> bool:
+    """A 2-D boolean array: one DoS mask per run (row)."""
+    return isinstance(obj, np.ndarray) and obj.ndim == 2 and obj.dtype == np.bool_
+
+
+def _is_single_dos(obj) -> bool:
+    return obj is None or _is_mask(obj) or (hasattr(obj, "jammed") and hasattr(obj, "intervals"))
+
+
+def _seed_array(seeds):
+    """None for one seed (validated by the caller), else a uint64 array of the per-run seeds."""
+    if isinstance(seeds, numbers.Integral) and not isinstance(seeds, bool):
+        return None
+    if isinstance(seeds, np.ndarray) and seeds.ndim == 1 and seeds.dtype.kind in "iu":
+        if seeds.size and seeds.dtype.kind == "i" and int(seeds.min()) < 0:
+            r = int(np.flatnonzero(seeds < 0)[0])
+            raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {seeds[r]!r}")
+        return np.ascontiguousarray(seeds, dtype=np.uint64)
+    seq = _as_list(seeds, lambda s: isinstance(s, numbers.Integral))
+    if seq is None:
+        raise ConfigError("seeds", f"expected an integer or a sequence of integers, got {seeds!r}")
+    for r, s in enumerate(seq):
+        if isinstance(s, (bool, np.bool_)) or not isinstance(s, numbers.Integral) or not 0 <= s < 2**64:
+            raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")
+    return np.array([int(s) for s in seq], dtype=np.uint64)
+
+
+def _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold, divergence,
+                allow_overflow, max_memory) -> dict:
+    """simulate_runs after the common argument checks: validation once for the
+    whole batch (vectorised), then one C++ call."""
+    from . import _core
+
+    scenario.check_precision(dt_)
+    masks = None
+    if _is_mask_array(dos):
+        masks = np.ascontiguousarray(dos)
+        if masks.shape[0] == 0:
+            raise ConfigError("dos", "expected at least one run")
+        if masks.shape[1] != steps + 1:
+            raise ConfigError("dos", f"run 0: a boolean mask must have shape (steps+1,) = ({steps + 1},), "
+                                     f"got rows of {masks.shape[1]}")
+        bad = np.flatnonzero(masks[:, 0])
+        if bad.size:
+            raise ConfigError("dos", f"run {int(bad[0])}: mask[0] must be False: there is no transmission "
+                                     "attempt at instant 0")
+        jammed, intervals = masks[0], np.zeros((0, 2))  # replaced per run in C++
+    else:
+        check_memory(MASK_BYTES_PER_INSTANT * (steps + 1), "steps", f"the DoS mask of {steps} instants", max_memory)
+        try:
+            jammed, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
+        except ConfigError as exc:
+            raise ConfigError("dos", f"run 0: {exc}") from exc
+        if intervals is None:
+            intervals = _core.mask_intervals(jammed, scenario.delta_t)
+    seed_arr = _seed_array(seeds)
+    if seed_arr is None:
+        if isinstance(seeds, bool) or not 0 <= seeds < 2**64:
+            raise ConfigError("seeds", f"run 0: expected an integer in [0, 2^64), got {seeds!r}")
+    if masks is not None and seed_arr is not None and seed_arr.size != masks.shape[0]:
+        raise ConfigError("seeds", f"list-valued arguments must have the same length, got "
+                                   f"{{'dos': {masks.shape[0]}, 'seeds': {seed_arr.size}}}")
+    runs = masks.shape[0] if masks is not None else seed_arr.size if seed_arr is not None else 1
+    if runs == 0:
+        raise ConfigError("seeds", "expected at least one run")
+    indptr, indices, weights = scenario.adjacency_lists()
+    base = dict(
+        A=np.ascontiguousarray(scenario.A, dtype=np.float64), B=np.ascontiguousarray(scenario.B, dtype=np.float64),
+        C=np.ascontiguousarray(scenario.C, dtype=np.float64),
+        F=None if scenario.F is None else np.ascontiguousarray(scenario.F, dtype=np.float64),
+        K=np.ascontiguousarray(scenario.K, dtype=np.float64), gamma1=float(scenario.gamma1),
+        gamma2=float(scenario.gamma2), theta0=float(scenario.theta0), sigma=float(scenario.sigma), R=int(scenario.R),
+        indptr=indptr, indices=indices, weights=weights, x0=np.ascontiguousarray(scenario.x0, dtype=np.float64),
+        delta_t=float(scenario.delta_t), steps=steps, jammed=np.ascontiguousarray(jammed, dtype=bool),
+        intervals=np.ascontiguousarray(intervals, dtype=np.float64), seed=0 if seed_arr is not None else int(seeds))
+    out = _core.simulate_batch_masks(base, masks, seed_arr, runs, mode=mode, link_loss=link_loss,
+                                     wire_bytes=(wire == "bytes"), dtype=dt_.name,
+                                     force_dynamic=(storage == "dynamic"), threads=int(threads),
+                                     threshold=float(threshold))
+    result = {k: out["summary"][k] for k in MEASURED_FIELDS}
+    result.update(classify(result, threshold, divergence, allow_overflow))
+    result["meta"] = out["meta"]
+    return result
+
+
+def simulate_runs(scenario: Scenario, steps: int, dos=None, *, seeds=0, mode: str = "faithful",
+                  link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
+                  threads: int | None = None, threshold: float = CONSENSUS_THRESHOLD,
+                  divergence: float = DIVERGENCE_RATIO, allow_overflow: bool = True, max_memory=None) -> dict:
+    """Summaries of many runs of one scenario: DoS masks and/or seeds as arrays in, arrays out.
+
+    The batch API for studies: every argument is checked once for the whole
+    batch (the masks with vectorised tests), each run's DoS timeline is
+    derived from its mask row in C++, and the runs are split across
+    ``threads`` C++ workers, each reusing its buffers from run to run. Every
+    value equals ``summarize(simulate(...))`` of the same run, bit for bit.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    steps : int
+        Instants after k = 0.
+    dos : 2-D array of bool, DosSchedule, 1-D boolean mask or None
+        A (runs, steps + 1) boolean array, one mask per run (``mask[:, 0]``
+        False), or one DoS for every run.
+    seeds : int or 1-D array_like of int
+        Per-link loss seed(s) in [0, 2^64): one for every run, or one per run.
+    mode, link_loss, dtype, wire, storage, threads, threshold, divergence, allow_overflow, max_memory
+        As in :func:`simulate_many`.
+
+    Returns
+    -------
+    dict
+        One array per run for every key of :data:`SUMMARY_FIELDS`, and
+        ``"meta"``: a dict with the simulator meta common to every run
+        (``kernel``, ``simd``, ``threads``, ...) and arrays ``dos_events``,
+        ``zoom_guard`` (-1: never), ``rejected_packets``,
+        ``theta_mismatches``.
+
+    Raises
+    ------
+    ConfigError
+        Naming the argument, as :func:`simulate_many`.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
+    steps = check_steps(steps)
+    mode = check_choice("mode", mode, MODES)
+    wire = check_choice("wire", wire, WIRES)
+    storage = check_choice("storage", storage, STORAGES)
+    threads = check_threads(threads)
+    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
+    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
+        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
+    link_loss = float(link_loss)
+    if mode == "shared" and link_loss > 0:
+        raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
+    if mode == "shared" and wire == "bytes":
+        raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+    if not (_is_mask_array(dos) or _is_single_dos(dos)):
+        raise ConfigError("dos", "expected a 2-D boolean array (one mask per run), a DosSchedule, a boolean "
+                                 f"mask or None, got {type(dos).__name__}")
+    dt_ = float_dtype(dtype)
+    res = _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold,
+                      divergence, allow_overflow, max_memory)
+    res["meta"].update(dtype=dt_.name, wire=wire)
+    return res
+
+
 def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "faithful",
                   link_loss: float = 0.0, dtype=np.float64, wire: str = "indices", storage: str = "auto",
                   summary: bool = True, threads: int | None = None,
@@ -329,6 +478,20 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
     dt_ = float_dtype(dtype)
 
+    if summary and isinstance(scenarios, Scenario) and (_is_mask_array(dos) or _is_single_dos(dos)) \
+            and (progress is False or (progress is None and not sys.stderr.isatty())):
+        # One scenario under one DoS or a 2-D mask array, and/or an array of
+        # seeds: the whole batch goes to C++ as arrays (no per-run Python).
+        res = _run_arrays(scenarios, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold,
+                          divergence, allow_overflow, max_memory)
+        meta = res.pop("meta")
+        per_run = ("dos_events", "zoom_guard", "rejected_packets", "theta_mismatches")
+        common = dict({k: v for k, v in meta.items() if k not in per_run}, dtype=dt_.name, wire=wire)
+        cols = [meta[k].tolist() for k in per_run]
+        res["meta"] = [dict(common, dos_events=e, zoom_guard=None if g < 0 else g, rejected_packets=rp,
+                            theta_mismatches=tm) for e, g, rp, tm in zip(*cols)]
+        return res
+
     scen_list = _as_list(scenarios, lambda s: isinstance(s, Scenario))
     dos_list = _as_list(dos, lambda d: d is None or _is_mask(d) or hasattr(d, "jammed"))
     seed_list = _as_list(seeds, lambda s: isinstance(s, numbers.Integral))
@@ -353,10 +516,14 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
             raise ConfigError("seeds", f"run {r}: expected an integer in [0, 2^64), got {s!r}")
     # Before any mask or trace exists: with summary=False every run's trace is
     # kept; either way each distinct DoS becomes a mask of steps+1 instants.
+    if progress is None:
+        progress = sys.stderr.isatty() and runs > threads
     masks = len({id(d) for d in dos_list}) * MASK_BYTES_PER_INSTANT * (steps + 1)
     traces = 0 if summary else sum(trace_bytes(s.N, s.n, s.w, steps, dt_.itemsize, record) for s in scen_list)
     check_memory(masks + traces, "steps", f"{runs} run(s) of {steps} instants"
                  + ("" if summary else " keeping their traces"), max_memory)
+
+    from . import _core
 
     mask_rows = mask_runs = None
     if isinstance(dos, np.ndarray) and dos.ndim == 2 and dos.dtype == np.bool_:
@@ -394,19 +561,17 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
                 mask, intervals = dos_mask_and_intervals(d, steps, base["delta_t"])
             except ConfigError as exc:
                 raise ConfigError("dos", f"run {r}: {exc}") from exc
+            if intervals is None:
+                intervals = _core.mask_intervals(mask, base["delta_t"])
             got = (np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64))
             dos_cache[key] = got
         tasks.append(dict(base, steps=steps, jammed=got[0], intervals=got[1], seed=int(seed_list[r])))
-
-    from . import _core
 
     def run(chunk):
         return _core.simulate_batch(chunk, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
                                     dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
                                     threads=int(threads), threshold=float(threshold), record=record)
 
-    if progress is None:
-        progress = sys.stderr.isatty() and len(tasks) > threads
     if progress:
         from tqdm import tqdm
 

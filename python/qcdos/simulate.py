@@ -21,6 +21,7 @@ always exactly the schedule's mask.
 from __future__ import annotations
 
 import numbers
+import weakref
 
 import numpy as np
 
@@ -30,7 +31,7 @@ from ._util import dos_mask_and_intervals
 from .errors import ConfigError
 from .limits import check_memory, trace_bytes
 from .scenario import Scenario
-from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolution_lost
+from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
 
 __all__ = ["simulate", "BACKENDS", "MODES"]
 
@@ -146,7 +147,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
         raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
-    scenario.check_precision(dt_)
+    _check_precision_once(scenario, dt_)
     threads = check_threads(threads)
     record = record_fields(record)
     # Before the DoS mask and the trace are allocated: a typo in steps or N must
@@ -175,21 +176,48 @@ def _reference(scenario, mask, steps, dt_, record) -> Trace:
     return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
 
 
+# Per scenario (immutable, compared by identity): the precision checks already
+# passed and the contiguous float64 arrays the compiled simulator takes, so that
+# a loop of short runs of one scenario pays for neither again (simulate's fixed
+# cost at N = 4 and one instant, see docs/performance.md).
+_PREPARED: "weakref.WeakKeyDictionary[Scenario, dict]" = weakref.WeakKeyDictionary()
+
+
+def _prepared(scenario: Scenario) -> dict:
+    got = _PREPARED.get(scenario)
+    if got is None:
+        indptr, indices, weights = scenario.adjacency_lists()
+        as64 = lambda m: None if m is None else np.ascontiguousarray(m, dtype=np.float64)  # noqa: E731
+        got = {"precision_ok": set(), "arrays": dict(
+            A=as64(scenario.A), B=as64(scenario.B), C=as64(scenario.C), F=as64(scenario.F), K=as64(scenario.K),
+            gamma1=scenario.gamma1, gamma2=scenario.gamma2, theta0=scenario.theta0, sigma=scenario.sigma,
+            R=scenario.R, indptr=indptr, indices=indices, weights=weights, x0=as64(scenario.x0))}
+        _PREPARED[scenario] = got
+    return got
+
+
+def _check_precision_once(scenario: Scenario, dt_: np.dtype) -> None:
+    ok = _prepared(scenario)["precision_ok"]
+    if dt_.name not in ok:
+        scenario.check_precision(dt_)
+        ok.add(dt_.name)
+
+
 def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
          record=OPTIONAL_FIELDS) -> Trace:
     from . import _core
 
-    indptr, indices, weights = scenario.adjacency_lists()
-    F = None if scenario.F is None else np.ascontiguousarray(scenario.F, dtype=np.float64)
+    if intervals is None:  # a mask: its runs of jammed instants, in C++
+        intervals = _core.mask_intervals(mask, scenario.delta_t)
     out = _core.simulate_network(
-        np.ascontiguousarray(scenario.A), np.ascontiguousarray(scenario.B), np.ascontiguousarray(scenario.C), F,
-        np.ascontiguousarray(scenario.K), scenario.gamma1, scenario.gamma2, scenario.theta0, scenario.sigma,
-        scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
-        np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
-        scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
-        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads, record=record)
+        **_prepared(scenario)["arrays"], steps=steps, jammed=np.ascontiguousarray(mask, dtype=bool),
+        intervals=np.ascontiguousarray(intervals, dtype=np.float64), delta_t=scenario.delta_t, mode=mode,
+        link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"), dtype=dt_.name,
+        force_dynamic=(storage == "dynamic"), threads=threads, record=record)
     meta = dict(out.pop("meta"))
-    out["resolution_lost"] = resolution_lost(out["x"], moments=out.pop("x_moments"))
+    # Trace.resolution_lost from the moments of x the simulator computed, in C++
+    # (qcdos.trace.resolution_lost's formula, the same bits).
+    out["resolution_lost"] = _core.resolution_from_moments(*out.pop("x_moments"))
     meta["dtype"] = dt_.name
     meta["wire"] = wire
     return Trace(**out, delta_t=scenario.delta_t, backend="cpp", mode=mode, meta=meta)

@@ -219,3 +219,126 @@ def test_2d_mask_fast_path_gives_the_schedules_intervals():
     with pytest.raises(ConfigError, match="run 3") as info:
         simulate_many(ex.scenario, bad, 100)
     assert info.value.field == "dos"
+
+
+# --------------------------------------------------------------------------- the array API (simulate_runs)
+
+from qcdos import _core  # noqa: E402
+from qcdos.batch import simulate_runs  # noqa: E402
+from qcdos.trace import resolution_lost  # noqa: E402
+
+
+def _mask_array(steps, runs, seed=3):
+    rng = np.random.default_rng(seed)
+    masks = rng.random((runs, steps + 1)) < rng.uniform(0.0, 0.7, (runs, 1))
+    masks[:, 0] = False
+    masks[1] = False  # one run without DoS
+    masks[2, -5:] = True  # one jammed up to the horizon
+    return masks
+
+
+def _same(a, b):
+    return a == b or (np.isnan(a) and np.isnan(b))
+
+
+@pytest.mark.parametrize("mode", ["faithful", "shared"])
+def test_simulate_runs_masks_equal_per_run_simulate_bit_for_bit(mode):
+    ex = examples.paper_general()
+    masks = _mask_array(ex.steps, 12)
+    got = simulate_runs(ex.scenario, ex.steps, masks, mode=mode, threads=2)
+    for r, m in enumerate(masks):
+        tr = simulate(ex.scenario, m, ex.steps, mode=mode)
+        exp = summarize(tr)
+        for key in SUMMARY_FIELDS:
+            assert _same(got[key][r], exp[key]), (r, key, got[key][r], exp[key])
+        assert got["meta"]["dos_events"][r] == tr.meta["dos_events"]
+    assert got["meta"]["kernel"] == tr.meta["kernel"] and got["meta"]["dtype"] == "float64"
+    assert set(got["outcome"]) <= {"converged", "saturated", "diverged", "resolution_lost", "not_converged"}
+    assert got["ratio"][1] < got["ratio"][np.argmax(masks.sum(axis=1))]  # no DoS beats the most jammed run
+
+
+def test_simulate_runs_seeds_equal_per_run_link_loss():
+    ex = examples.paper_general()
+    seeds = np.array([0, 1, 2, 2**64 - 1], dtype=np.uint64)
+    got = simulate_runs(ex.scenario, 40, ex.dos, seeds=seeds, link_loss=0.2, threads=2)
+    for r, s in enumerate(seeds):
+        exp = summarize(simulate(ex.scenario, ex.dos, 40, link_loss=0.2, seed=int(s)))
+        for key in SUMMARY_FIELDS:
+            assert _same(got[key][r], exp[key]), (r, key)
+    assert got["disagreement_final"][0] != got["disagreement_final"][1]  # the seeds matter
+
+
+def test_simulate_many_mask_array_path_equals_list_path():
+    ex = examples.paper_general()
+    masks = _mask_array(ex.steps, 9, seed=5)
+    fast = simulate_many(ex.scenario, masks, ex.steps, mode="shared", progress=False)
+    slow = simulate_many(ex.scenario, list(masks), ex.steps, mode="shared", progress=False)
+    for key in SUMMARY_FIELDS:
+        assert all(_same(a, b) for a, b in zip(fast[key], slow[key])), key
+    assert fast["meta"] == slow["meta"]
+
+
+def test_simulate_runs_float32_equals_simulate():
+    ex = examples.paper_general()
+    masks = _mask_array(30, 4, seed=9)
+    got = simulate_runs(ex.scenario, 30, masks, mode="shared", dtype=np.float32)
+    for r, m in enumerate(masks):
+        exp = summarize(simulate(ex.scenario, m, 30, mode="shared", dtype=np.float32))
+        for key in SUMMARY_FIELDS:
+            assert _same(got[key][r], exp[key]), (r, key)
+
+
+def test_simulate_runs_validates_the_whole_batch_once():
+    ex = examples.paper_general()
+    masks = _mask_array(20, 5)
+    bad = masks.copy()
+    bad[3, 0] = True
+    with pytest.raises(ConfigError, match="run 3: mask\\[0\\]") as e:
+        simulate_runs(ex.scenario, 20, bad)
+    assert e.value.field == "dos"
+    with pytest.raises(ConfigError, match="steps\\+1") as e:
+        simulate_runs(ex.scenario, 21, masks)
+    assert e.value.field == "dos"
+    with pytest.raises(ConfigError, match="same length") as e:
+        simulate_runs(ex.scenario, 20, masks, seeds=[1, 2])
+    assert e.value.field == "seeds"
+    with pytest.raises(ConfigError, match="run 1") as e:
+        simulate_runs(ex.scenario, 20, masks, seeds=np.array([1, -2, 3, 4, 5]))
+    assert e.value.field == "seeds"
+    with pytest.raises(ConfigError) as e:
+        simulate_runs(ex.scenario, 20, np.zeros((0, 21), bool))
+    assert e.value.field == "dos"
+    with pytest.raises(ConfigError) as e:
+        simulate_runs(ex.scenario, 20, masks, mode="shared", link_loss=0.1)
+    assert e.value.field == "link_loss"
+    with pytest.raises(ConfigError) as e:
+        simulate_runs("not a scenario", 20, masks)
+    assert e.value.field == "scenario"
+
+
+def test_mask_intervals_are_those_of_from_steps_bit_for_bit():
+    rng = np.random.default_rng(11)
+    for steps, dt in ((1, 0.1), (50, 0.1), (300, 0.037), (1000, 1e-3)):
+        for p in (0.0, 0.2, 0.5, 0.9):
+            m = rng.random(steps + 1) < p
+            m[0] = False
+            got = _core.mask_intervals(m, dt)
+            exp = DosSchedule.from_steps(m, dt).intervals
+            assert got.shape == exp.shape and np.array_equal(got, exp), (steps, dt, p)
+            assert np.array_equal(DosSchedule(got).jammed(steps, dt), m)
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_resolution_from_moments_equals_trace_resolution_lost(dtype):
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(40, 5, 2)).astype(dtype)
+    x[10:20] += dtype(1e18)  # common mode far above the disagreement: resolution lost
+    x[25, 1, 0] = np.nan
+    x[30, 2, 1] = np.inf
+    x[35:] = 0.0  # all zero: mag = 0, resolved
+    hi, lo = x.max(axis=1), x.min(axis=1)
+    mean = (np.cumsum(x, axis=1)[:, -1] / dtype(5)).astype(dtype)
+    got = _core.resolution_from_moments(hi, lo, mean)
+    exp = resolution_lost(x, moments=(hi, lo, mean))
+    assert got.dtype == bool and np.array_equal(got, exp)
+    assert got[10:20].all() and got[25] and got[30] and not got[35:].any() and not got[:10].any()

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..batch import SUMMARY_FIELDS, simulate_many
+from ..batch import SUMMARY_FIELDS, simulate_runs
 from ..dos_families import family_masks, mask_statistics
 from ..errors import ConfigError
 from .spec import Cell, StudySpec, canonical
@@ -90,8 +90,8 @@ def compute_cell(spec: StudySpec, cell: Cell, threads: int | None = None):
     pd = _pandas()
     sc = spec.scenario_for(cell.scenario)
     masks = family_masks(cell.family, cell.dos, spec.steps, sc.delta_t, list(cell.seeds))
-    res = simulate_many(sc, masks, spec.steps, mode=spec.mode, dtype=np.dtype(spec.dtype), threads=threads,
-                        progress=False, **spec.verdict)
+    res = simulate_runs(sc, spec.steps, np.asarray(masks, dtype=bool), mode=spec.mode, dtype=np.dtype(spec.dtype),
+                        threads=threads, **spec.verdict)
     st = mask_statistics(masks)
     cols = {name: [_cell_value(v)] * len(cell.seeds) for name, v in cell.params.items()}
     cols["seed"] = np.asarray(cell.seeds, dtype=np.int64)

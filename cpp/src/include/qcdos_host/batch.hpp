@@ -81,6 +81,20 @@ void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOut
                std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
                double threshold);
 
+/// Runs of one problem under many DoS masks and/or seeds: run r is `base` with
+/// jammed = masks + r·(steps+1) and its intervals derived from that row
+/// (mask_intervals), and seed = seeds[r]; either array may be nullptr (then
+/// base's mask / seed for every run). Summaries only (per-worker scratch
+/// buffers, reused from run to run). `single_precision`: float instead of double.
+void run_batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
+                     bool single_precision, std::vector<SimReport>& reports, std::vector<RunSummary>& summaries,
+                     unsigned threads, double threshold);
+
+/// The (start, length) pairs in seconds of the runs of jammed instants of
+/// mask[0..steps], appended to `intervals` (cleared first): the intervals of
+/// DosSchedule.from_steps(mask, delta_t), bit for bit (the same products).
+void mask_intervals(const bool* mask, std::int64_t steps, double delta_t, std::vector<double>& intervals);
+
 /// The summary of one recorded run (buffers as in SimOutputs).
 template <class Scalar>
 RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold);
