@@ -7,6 +7,11 @@ threads (``std::thread``), and each run calls the same
 ``qcdos::host::run_network`` as :func:`qcdos.simulate.simulate`, so a run's
 trace is bit-identical to the one ``simulate`` returns.
 
+:func:`simulate_runs` is the array API for studies: one scenario under a
+(runs, steps + 1) boolean mask array and/or an array of seeds, validated once
+for the whole batch and run in one C++ call, with every summary field returned
+as one array.
+
 With ``summary=True`` (default) no trace is kept: each worker runs into its
 own scratch buffers, reused from run to run, that hold two rows of per-agent
 data (instant 0 and the latest one) and per-instant scalars; the simulator
@@ -448,7 +453,10 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         take; None: ``QCDOS_MAX_MEMORY`` or 4 GiB (:mod:`qcdos.limits`).
 
     The number of runs is the common length of the list-valued arguments among
-    ``scenarios``, ``dos`` and ``seeds``; single values are broadcast.
+    ``scenarios``, ``dos`` and ``seeds``; single values are broadcast. One
+    scenario with a 2-D mask array or a single DoS (any ``seeds``), summaries
+    and no progress bar take the array path of :func:`simulate_runs` (the
+    whole batch in one C++ call); the results are the same.
 
     Raises
     ------
