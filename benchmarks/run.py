@@ -425,7 +425,6 @@ def main(argv=None):
                  f"{br['median']:.3g} runs/s (median of 5; {br['min']:.3g}-{br['max']:.3g})")
     lines.append("setup, 1-instant shared run, x only, one thread: " + ", ".join(
         f"N={n}: {v:.0f} ns/agent" for n, v in res["setup_ns_per_agent"].items()))
-    lines.append("targets:")
     rf4, rs4 = ratio("N4")
     rf2, rs2 = ratio("N2")
     rf2x, rs2x = ratio("N2x")
@@ -462,6 +461,7 @@ def main(argv=None):
         for row in rows:
             tg[f"qcdos >= 2x numba, {row['case']} (1 thread vs serial; threads vs prange)"] = (
                 row["ratio_serial"] <= peer.TARGET_RATIO and row["ratio_parallel"] <= peer.TARGET_RATIO)
+    lines.append("targets:")
     for k, v in tg.items():
         lines.append(f"  {k:76s} {ok(v)}")
     res["targets"] = tg
