@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'budget_masks', 'composition_masks', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'packet_size', 'periodic_masks', 'simulate_batch', 'simulate_network']
+__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'budget_masks', 'composition_masks', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'mask_intervals', 'packet_size', 'periodic_masks', 'resolution_from_moments', 'simulate_batch', 'simulate_batch_masks', 'simulate_network']
 class Quantizer:
     """
     The paper's uniform quantizer q_R with integer indices in [-R, R].
@@ -605,13 +605,25 @@ def composition_masks(steps: typing.SupportsInt | typing.SupportsIndex, jammed: 
     """
     Masks with exactly `jammed` jammed instants in `bursts` runs, uniform; one per seed. Use qcdos.dos_families.
     """
+def mask_intervals(mask: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    The (start, length) intervals of the runs of jammed instants of a mask (DosSchedule.from_steps).
+    """
 def periodic_masks(steps: typing.SupportsInt | typing.SupportsIndex, period: typing.SupportsInt | typing.SupportsIndex, on: typing.SupportsInt | typing.SupportsIndex, phase: typing.SupportsInt | typing.SupportsIndex, seeds: typing.Annotated[numpy.typing.ArrayLike, numpy.uint64]) -> numpy.typing.NDArray[numpy.bool]:
     """
     Periodic masks in instants (phase < 0: a random phase per seed). Use qcdos.dos_families.
     """
+def resolution_from_moments(hi: numpy.ndarray, lo: numpy.ndarray, mean: numpy.ndarray) -> numpy.typing.NDArray[numpy.bool]:
+    """
+    Trace.resolution_lost from the per-instant max, min and mean of x (qcdos.trace.resolution_lost).
+    """
 def simulate_batch(runs: list, mode: str = 'faithful', link_loss: typing.SupportsFloat | typing.SupportsIndex = 0.0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, summary: bool = True, threads: typing.SupportsInt | typing.SupportsIndex = 0, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.01, record: typing.Any = ('xhat', 'xtilde', 'u', 'z')) -> dict:
     """
     Run many simulator problems on worker threads with the GIL released. Use qcdos.batch.simulate_many().
+    """
+def simulate_batch_masks(base: dict, masks: typing.Any, seeds: typing.Any, runs: typing.SupportsInt | typing.SupportsIndex, mode: str = 'faithful', link_loss: typing.SupportsFloat | typing.SupportsIndex = 0.0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 0, threshold: typing.SupportsFloat | typing.SupportsIndex = 0.01) -> dict:
+    """
+    Summaries of one problem under many DoS masks and/or seeds (arrays in, arrays out). Use qcdos.batch.simulate_runs().
     """
 def simulate_network(A: typing.Any, B: typing.Any, C: typing.Any, F: typing.Any, K: typing.Any, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, theta0: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex, indptr: typing.Any, indices: typing.Any, weights: typing.Any, x0: typing.Any, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: str = 'faithful', link_loss: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 1, record: typing.Any = ('xhat', 'xtilde', 'u', 'z')) -> dict:
     """
