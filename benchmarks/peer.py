@@ -38,16 +38,27 @@ def _mask(steps):
     return m
 
 
+#: Variants that run on the calling thread only: timed by that thread's CPU time
+#: (time.thread_time), which a busy shared machine does not inflate by
+#: descheduling the process; the multi-threaded variants are timed by the wall clock.
+SERIAL = ("qcdos_1thread", "numba_serial")
+
+
 def _interleaved(fns, repeats):
-    """Times of each function, taking turns within every repeat."""
-    times = {name: [] for name in fns}
+    """Times of each function, taking turns within every repeat: thread CPU time
+    for the :data:`SERIAL` variants, wall time for the others (both are kept in
+    ``wall`` / ``cpu``)."""
+    wall = {name: [] for name in fns}
+    cpu = {name: [] for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.thread_time()
             result = fn()
-            times[name].append(time.perf_counter() - t)
+            cpu[name].append(time.thread_time() - c)
+            wall[name].append(time.perf_counter() - t)
             del result
-    return times
+    times = {name: (cpu[name] if name in SERIAL else wall[name]) for name in fns}
+    return times, wall
 
 
 def _stats(ts, per):
@@ -59,11 +70,13 @@ def _check_run(sc, mask, steps):
     import qcdos
 
     tr = qcdos.simulate(sc, mask, steps, mode="shared")
-    for fn in (peer.run, peer.run_parallel):
-        r = fn(sc, mask)
+    problem = peer.prepare(sc)
+    variants = {"serial": lambda: peer.run(problem, mask), "prange": lambda: peer.run_parallel(problem, mask, min_agents=1)}
+    for label, fn in variants.items():
+        r = fn()
         for name in ("x", "z", "theta", "overflow"):
             if not np.array_equal(r[name], getattr(tr, name)):
-                raise AssertionError(f"numba peer ({fn.__name__}) differs from qcdos in {name} on {sc.name}")
+                raise AssertionError(f"numba peer ({label}) differs from qcdos in {name} on {sc.name}")
 
 
 def single_run_case(label, sc, steps, repeats, record):
@@ -75,15 +88,17 @@ def single_run_case(label, sc, steps, repeats, record):
     record_all = record == "all"  # x-only runs: neither side keeps z
     check_steps = min(steps, 50)
     _check_run(sc, mask[:check_steps + 1], check_steps)
+    problem = peer.prepare(sc)  # converted once, as a user would: the timed calls run the kernel only
     fns = {
         "qcdos_1thread": lambda: qcdos.simulate(sc, mask, steps, mode="shared", threads=1, record=record),
-        "numba_serial": lambda: peer.run(sc, mask, record_all),
+        "numba_serial": lambda: peer.run(problem, mask, record_all),
         "qcdos_threads": lambda: qcdos.simulate(sc, mask, steps, mode="shared", record=record),
-        "numba_prange": lambda: peer.run_parallel(sc, mask, record_all),
+        "numba_prange": lambda: peer.run_parallel(problem, mask, record_all),
     }
     per = sc.N * steps * 1e-9  # ns per agent-instant
-    times = _interleaved(fns, repeats)
-    row = {"case": label, "unit": "ns/agent-instant", **{k: _stats(v, per) for k, v in times.items()}}
+    times, wall = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "ns/agent-instant", **{k: _stats(v, per) for k, v in times.items()},
+           "wall": {k: _stats(v, per) for k, v in wall.items()}}
     row["ratio_serial"] = row["qcdos_1thread"]["median"] / row["numba_serial"]["median"]
     row["ratio_parallel"] = row["qcdos_threads"]["median"] / row["numba_prange"]["median"]
     return row
@@ -98,20 +113,25 @@ def batch_case(label, repeats, runs=1000):
     steps = ex.steps
     draws = [qcdos.random_schedule(10.0, 15, 1.9, seed, delta_t=ex.scenario.delta_t) for seed in range(runs)]
     masks = np.array([d.jammed(steps, ex.scenario.delta_t) for d in draws])
-    ref = qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared")
+    ref = qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared")  # the per-run path, as reference
+    fast = qcdos.simulate_many(ex.scenario, masks, steps, mode="shared")  # the array path that is timed
+    for name in qcdos.batch.SUMMARY_FIELDS:
+        if not np.array_equal(np.asarray(fast[name]), np.asarray(ref[name])):
+            raise AssertionError(f"simulate_many with a 2-D mask array differs from the per-run path in {name}")
+    problem = peer.prepare(ex.scenario)
     for parallel in (False, True):
-        got = peer.run_batch(ex.scenario, masks, parallel=parallel)
+        got = peer.run_batch(problem, masks, parallel=parallel)
         for name in peer.BATCH_FIELDS:
             if not np.array_equal(got[name], np.asarray(ref[name])):
                 raise AssertionError(f"numba batch (parallel={parallel}) differs from simulate_many in {name}")
     fns = {
-        "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared", threads=1),
-        "numba_serial": lambda: peer.run_batch(ex.scenario, masks),
-        "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, list(masks), steps, mode="shared"),
-        "numba_prange": lambda: peer.run_batch(ex.scenario, masks, parallel=True),
+        "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared", threads=1),
+        "numba_serial": lambda: peer.run_batch(problem, masks),
+        "qcdos_threads": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared"),
+        "numba_prange": lambda: peer.run_batch(problem, masks, parallel=True),
     }
-    times = _interleaved(fns, repeats)
-    row = {"case": label, "unit": "runs/s"}
+    times, wall = _interleaved(fns, repeats)
+    row = {"case": label, "unit": "runs/s", "wall": {k: {"median": runs / statistics.median(v)} for k, v in wall.items()}}
     for k, v in times.items():
         row[k] = {"median": runs / statistics.median(v), "min": runs / max(v), "max": runs / min(v)}
     # Ratio of times (qcdos / numba), as for the other rows.
@@ -135,9 +155,14 @@ def cases(quick=False):
         label = f"N = {N:.0e}, {steps} instants, record=('x',)".replace("e+0", "e")
         out.append((label, lambda r, N=N, steps=steps, label=label, K=K: single_run_case(
             label, oscillator(N, K=K if N > 10**4 else None), steps, r, ("x",))))
-    out.append(("1000 runs of paper_general, simulate_many", lambda r: batch_case(
-        "1000 runs of paper_general, simulate_many", r)))
+    out.append(("1000 runs of paper_general, simulate_many(2-D mask array)", lambda r: batch_case(
+        "1000 runs of paper_general, simulate_many(2-D mask array)", r)))
     return out
+
+
+NOTE = ("ratio = qcdos time / numba time (<= 0.5 is the target: qcdos at least 2x faster); medians, (min-max) over "
+        "interleaved repeats; 1-thread/serial columns in thread CPU time, threads/prange columns in wall time; "
+        "every numba result checked bit for bit first")
 
 
 def table(rows):
@@ -164,8 +189,7 @@ def main(argv=None):
     for label, fn in cases(args.quick):
         print(f"... {label}", file=sys.stderr, flush=True)
         rows.append(fn(args.repeats))
-    print("ratio = qcdos time / numba time (<= 0.5 is the target: qcdos at least 2x faster); "
-          "medians, (min-max) over interleaved repeats; every numba result checked bit for bit first")
+    print(NOTE)
     print(table(rows))
     if args.json:
         with open(args.json, "w") as f:
