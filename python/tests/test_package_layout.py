@@ -88,7 +88,7 @@ def test_design_modules_import_scipy_only_inside_functions():
 
 
 #: The order of docs/architecture.md ("Parts and what each may import"), bottom up.
-LAYERS = ["errors", "limits", "_util", "_core", "agent", "dos", "dos_families", "scenario", "trace", "reference",
+LAYERS = ["errors", "limits", "_util", "_core", "agent", "dos", "dos_families", "scenario", "trace", "loss", "reference",
           "simulate", "batch", "design", "examples", "config", "report", "paper", "plot", "study", "cli", "__main__",
           "__init__"]
 
