@@ -21,6 +21,7 @@ always exactly the schedule's mask.
 from __future__ import annotations
 
 import numbers
+import re
 
 import numpy as np
 
@@ -29,15 +30,36 @@ from ._util import STORAGES, WIRES, available_cpus, check_choice, check_steps, c
 from ._util import dos_mask_and_intervals
 from .errors import ConfigError
 from .limits import check_memory, trace_bytes
+from .loss import IidLoss, realise
 from .scenario import Scenario
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, resolution_lost
 
-__all__ = ["simulate", "BACKENDS", "MODES"]
+__all__ = ["simulate", "BACKENDS", "MODES", "PACKET_PROFILES", "core_supports_drops"]
 
 BACKENDS = ("cpp", "reference")
 MODES = ("faithful", "shared")
+#: Packet profiles (docs/recovery.md): the verification window and the wire format of faithful mode.
+PACKET_PROFILES = ("full", "compact")
+#: Largest network configuration id of each profile.
+_CONFIG_ID_MAX = {"full": 65535, "compact": 15}
+
+
+def core_supports_drops() -> bool:
+    """Whether the compiled simulator takes a loss realisation (``_core.simulate_network(drops=...)``).
+
+    Builds of ``qcdos._core`` from before the loss-recovery protocol had only
+    ``link_loss``/``seed`` with their own generator; ``qcdos.simulate`` then
+    refuses lost packets on the C++ backend rather than mixing the two.
+    """
+    from . import _core
+
+    doc = getattr(_core.simulate_network, "__doc__", "") or ""
+    return re.search(r"\bdrops\s*[:=]", doc.split("\n\n")[0]) is not None
+
+
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
-             link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
+             link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, loss=None,
+             packet_profile: str = "full", config_id: int = 0, wire: str = "indices",
              storage: str = "auto", threads: int | None = None, record="all", max_memory=None) -> Trace:
     """Simulate a network of agents running the paper's scheme.
 
@@ -60,10 +82,26 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         decoded state per sender (valid under global DoS only); faster, and
         bit-identical to faithful mode.
     link_loss : float in [0, 1]
-        Out-of-model per-link loss: at every non-jammed instant each directed
-        link drops its packet with this probability. Faithful C++ mode only.
+        Out-of-model per-link loss: each directed link drops its packet of
+        each instant with this probability, i.e. ``loss=IidLoss(link_loss)``
+        realised with ``seed`` (:class:`qcdos.loss.IidLoss`). Faithful mode
+        and the reference model.
     seed : int
-        Seed of the per-link loss generator (``std::mt19937_64``).
+        Seed of the loss realisation (``numpy.random.default_rng(seed)``).
+    loss : LossModel or array_like of shape (M, 3), keyword-only
+        Lost packets beyond the DoS: a model of :mod:`qcdos.loss` (realised
+        once with ``seed``) or a drops array of rows ``(k, sender,
+        receiver)``. The same realisation goes to whichever backend runs, so
+        the C++ simulator and the reference model see the same lost packets.
+        Not together with ``link_loss > 0``. The agents run the loss-recovery
+        protocol of docs/recovery.md; ``Trace`` reports losses, stale links,
+        refreshes, recoveries and adoptions per instant and per link.
+    packet_profile : {"full", "compact"}, keyword-only
+        The packet format (docs/recovery.md): it sets the verification window
+        (256 or 16 instants) and, with ``wire="bytes"``, the bytes sent.
+    config_id : int, keyword-only
+        The network configuration id written into every packet (0..65535
+        full, 0..15 compact). It does not change the trace.
     dtype : {numpy.float64, numpy.float32}
         Working precision. The C++ backend runs float32 with run-time-size
         (Eigen::Dynamic) kernels only.
@@ -72,9 +110,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         CPU the process may run on, ``available_cpus()``), each a contiguous
         range of at least 512 agents;
         the trace is the same bit for bit for any count. Shared mode uses more
-        than one with the fixed-size double kernels only, faithful mode not
-        with ``link_loss`` (its random draws are taken in link order).
-        ``meta["threads"]`` says how many ran.
+        than one with the fixed-size double kernels only. ``meta["threads"]`` says how many ran.
     wire : {"indices", "bytes"}, keyword-only
         Faithful mode: hand each receiver the packet header and indices
         (``Agent.receive``), or serialise and parse real packet bytes with CRC
@@ -122,8 +158,10 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     ------
     ConfigError
         Naming the offending argument: ``scenario``, ``dos``, ``steps``,
-        ``backend``, ``mode``, ``link_loss``, ``seed``, ``dtype``, ``wire``,
-        ``storage``, ``record``; ``steps`` also when the trace would exceed
+        ``backend``, ``mode``, ``link_loss``, ``seed``, ``loss``,
+        ``packet_profile``, ``config_id``, ``dtype``, ``wire``, ``storage``,
+        ``record`` (``link_loss``/``loss`` also in shared mode, which has one
+        decoder copy per sender and so only the paper's global DoS); ``steps`` also when the trace would exceed
         the memory limit (the message gives the estimate and the limit).
 
     Notes
@@ -153,32 +191,53 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
     check_memory(trace_bytes(scenario.N, scenario.n, scenario.w, steps, dt_.itemsize, record), "steps",
                  f"the trace of {scenario.N} agents over {steps} instants", max_memory)
+    packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
+    if isinstance(config_id, bool) or not isinstance(config_id, numbers.Integral) \
+            or not 0 <= config_id <= _CONFIG_ID_MAX[packet_profile]:
+        raise ConfigError("config_id", f"expected an integer in 0..{_CONFIG_ID_MAX[packet_profile]} for the "
+                                       f"{packet_profile} profile, got {config_id!r}")
+    if loss is not None and link_loss > 0:
+        raise ConfigError("loss", "give either link_loss (i.i.d. loss) or a loss model/drops array, not both")
+    lossy_arg = "loss" if loss is not None else ("link_loss" if link_loss > 0 else None)
+    if lossy_arg is not None and backend == "cpp" and mode == "shared":
+        raise ConfigError(lossy_arg, "shared mode keeps one decoder copy per sender, valid only under "
+                                     "global DoS; lost packets need mode='faithful' or backend='reference'")
     mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
+    # The loss is realised once, here: both backends get the same array.
+    model = IidLoss(link_loss) if link_loss > 0 else loss
+    drops = realise(model, scenario, steps, int(seed), name=lossy_arg or "loss")
 
     if backend == "reference":
-        if link_loss > 0:
-            raise ConfigError("link_loss", "the reference model has only the paper's global DoS; use backend='cpp'")
-        trace = _reference(scenario, mask, steps, dt_, record)
+        trace = _reference(scenario, mask, steps, dt_, record, drops, packet_profile)
     else:
-        if mode == "shared" and link_loss > 0:
-            raise ConfigError("link_loss", "shared mode keeps one decoder copy per sender, valid only under "
-                                           "global DoS; per-link loss needs mode='faithful'")
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage, threads, record)
+        trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
+                     storage, threads, record, lossy_arg)
+    trace.meta.setdefault("packet_profile", packet_profile)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
-def _reference(scenario, mask, steps, dt_, record) -> Trace:
+def _reference(scenario, mask, steps, dt_, record, drops, packet_profile) -> Trace:
     from .reference import simulate_reference
 
-    return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
+    return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record, drops=drops,
+                              packet_profile=packet_profile)
 
 
-def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
-         record=OPTIONAL_FIELDS) -> Trace:
+def _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, config_id, dt_, wire, storage, threads=1,
+         record=OPTIONAL_FIELDS, lossy_arg=None) -> Trace:
     from . import _core
 
+    loss_kwargs = {}
+    if core_supports_drops():
+        loss_kwargs = dict(drops=np.ascontiguousarray(drops, dtype=np.int64), packet_profile=packet_profile,
+                           config_id=config_id)
+    elif drops.shape[0] or packet_profile != "full":
+        # An old build: its link_loss has another generator and another protocol.
+        raise ConfigError(lossy_arg or "packet_profile",
+                          "this build of qcdos._core predates the loss-recovery protocol (no drops= argument); "
+                          "use backend='reference' or rebuild")
     indptr, indices, weights = scenario.adjacency_lists()
     F = None if scenario.F is None else np.ascontiguousarray(scenario.F, dtype=np.float64)
     out = _core.simulate_network(
@@ -186,8 +245,8 @@ def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, sto
         np.ascontiguousarray(scenario.K), scenario.gamma1, scenario.gamma2, scenario.theta0, scenario.sigma,
         scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
         np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
-        scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
-        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads, record=record)
+        scenario.delta_t, mode=mode, wire_bytes=(wire == "bytes"),
+        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads, record=record, **loss_kwargs)
     meta = dict(out.pop("meta"))
     out["resolution_lost"] = resolution_lost(out["x"], moments=out.pop("x_moments"))
     meta["dtype"] = dt_.name

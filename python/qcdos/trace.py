@@ -7,7 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "record_fields", "resolution_lost", "sequential_mean"]
+__all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "RECOVERY_COUNTERS", "LINK_COUNTERS", "no_link_counts",
+           "link_counts", "record_fields", "resolution_lost", "sequential_mean"]
 
 #: Per-agent arrays a simulation may leave out (``simulate(record=...)``):
 #: they are then None in the :class:`Trace`. ``x`` and ``overflow`` and the
@@ -15,8 +16,39 @@ __all__ = ["Trace", "float_dtype", "OPTIONAL_FIELDS", "record_fields", "resoluti
 OPTIONAL_FIELDS = ("xhat", "xtilde", "u", "z")
 _ALWAYS_PER_AGENT = ("x", "overflow")
 
+#: Per-instant counters of the loss-recovery protocol (docs/recovery.md), int64 of shape (steps+1,):
+#: zero in every run with global DoS only.
+RECOVERY_COUNTERS = ("losses", "stale_links", "recoveries", "refreshes", "adoptions")
+#: Per-link totals over a run, int64 of shape (N, N) indexed [receiver, sender].
+LINK_COUNTERS = ("link_losses", "link_recoveries")
+
 _ARRAY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
-                 "partial_deliveries", "sync_mismatches", "resolution_lost", "copy_mismatches")
+                 "partial_deliveries", "sync_mismatches", "resolution_lost", "copy_mismatches") \
+    + RECOVERY_COUNTERS + ("theta_max", "theta_min") + LINK_COUNTERS
+
+
+def no_link_counts(N: int) -> np.ndarray:
+    """All-zero per-link counters of N agents, shape (N, N), int64, as a read-only view of one zero.
+
+    It costs no memory whatever N is; ``np.asarray(...).copy()`` gives a writable array.
+    """
+    return np.broadcast_to(np.zeros((), dtype=np.int64), (N, N))
+
+
+def link_counts(receivers: np.ndarray, senders: np.ndarray, counts: np.ndarray, N: int) -> np.ndarray:
+    """Per-link counters, (N, N) int64 indexed [receiver, sender], from counts per directed link.
+
+    All zero: the view of :func:`no_link_counts` (no N x N allocation).
+    """
+    if not np.any(counts):
+        return no_link_counts(N)
+    out = np.zeros((N, N), dtype=np.int64)
+    np.add.at(out, (receivers, senders), counts)
+    return out
+
+
+def _is_no_link_counts(a) -> bool:
+    return isinstance(a, np.ndarray) and a.ndim == 2 and a.strides == (0, 0) and a.size > 0 and a.flat[0] == 0
 
 
 def float_dtype(dtype) -> np.dtype:
@@ -71,7 +103,8 @@ class Trace:
     u : ndarray, shape (steps+1, N, w)
         Inputs; ``u[k]`` acts between instants k and k+1.
     theta : ndarray, shape (steps+1,)
-        Zoom scale theta(k).
+        Zoom scale theta(k) of agent 0 (its own scale theta_0; under global
+        DoS every agent's scale is the same).
     z : ndarray of int32, shape (steps+1, N, n)
         Indices each encoder produced at instant k, whether or not the packet
         got through; ``z[0] = 0``.
@@ -80,10 +113,13 @@ class Trace:
     overflow : ndarray of bool, shape (steps+1, N)
         Encoder of agent i saturated at k (|chi| > (2R+1) sigma).
     partial_deliveries : ndarray of int64, shape (steps+1,)
-        Number of agents that received some but not all neighbour packets at k
-        (only with out-of-model per-link loss).
+        Agents whose instant k was a success but with some neighbour slot kept
+        out of the control law (status ``partial_delivery``; only with lost
+        packets, docs/recovery.md).
     sync_mismatches : ndarray of int64, shape (steps+1,)
-        Packets rejected at k because the sender's sync byte differed.
+        Verification failures at k: packets whose epoch or last-success age
+        did not match the receiver's copy (a live or doubtful slot became
+        stale).
     resolution_lost : ndarray of bool, shape (steps+1,)
         The float type no longer resolves delta = x - mean relative to |x|
         (see :func:`resolution_lost`); delta there is rounding noise, so
@@ -95,7 +131,35 @@ class Trace:
         Decoder copies x~_j (held by a neighbour i of j) that differ bitwise
         from j's own encoder copy after instant k. Only the faithful C++
         simulator checks this (zero under the paper's global DoS); other
-        producers leave it at zero.
+        producers leave it at zero. With the loss-recovery protocol it counts,
+        after the close of k, the *live* slots whose copy (x~_j and theta_j,
+        bitwise) differs from sender j's own; the reference model checks this
+        too.
+    losses : ndarray of int64, shape (steps+1,)
+        Packets the loss model removed at k (drops at jammed instants are not
+        counted: nothing was delivered then anyway).
+    stale_links : ndarray of int64, shape (steps+1,)
+        (receiver, slot) pairs not ``live`` (``doubtful`` or ``stale``) after
+        the close of k.
+    recoveries : ndarray of int64, shape (steps+1,)
+        Pairs not live after k-1 and live after k.
+    refreshes : ndarray of int64, shape (steps+1,)
+        Agents whose packet of instant k was a refresh.
+    adoptions : ndarray of int64, shape (steps+1,)
+        Agents that adopted a larger theta at the close of k.
+    theta_max, theta_min : ndarray, shape (steps+1,)
+        Largest and smallest own scale theta_i(k) over the agents (equal to
+        ``theta`` under global DoS).
+    link_losses, link_recoveries : ndarray of int64, shape (N, N)
+        ``losses`` and ``recoveries`` per link over the run, indexed
+        [receiver, sender].
+
+    The protocol's fields are always present: a producer that does not pass
+    them (a file written before they existed) gets zeros, and ``theta`` for
+    ``theta_max``/``theta_min`` -- exactly what a run with global DoS only
+    records. Per-link counters that are all zero may be a read-only
+    zero-stride view (:func:`no_link_counts`), so that a trace of 10^5
+    agents does not hold two 10^5 x 10^5 arrays of zeros.
     """
 
     x: np.ndarray
@@ -114,9 +178,27 @@ class Trace:
     mode: str = ""
     meta: dict = field(default_factory=dict)
     copy_mismatches: np.ndarray | None = None
+    losses: np.ndarray | None = None
+    stale_links: np.ndarray | None = None
+    recoveries: np.ndarray | None = None
+    refreshes: np.ndarray | None = None
+    adoptions: np.ndarray | None = None
+    theta_max: np.ndarray | None = None
+    theta_min: np.ndarray | None = None
+    link_losses: np.ndarray | None = None
+    link_recoveries: np.ndarray | None = None
 
     def __post_init__(self):
         steps1 = self.x.shape[0]
+        for name in RECOVERY_COUNTERS:
+            if getattr(self, name) is None:
+                setattr(self, name, np.zeros(steps1, dtype=np.int64))
+        for name in ("theta_max", "theta_min"):
+            if getattr(self, name) is None:
+                setattr(self, name, np.array(self.theta, copy=True))
+        for name in LINK_COUNTERS:
+            if getattr(self, name) is None:
+                setattr(self, name, no_link_counts(self.x.shape[1]))
         if self.partial_deliveries is None:
             self.partial_deliveries = np.zeros(steps1, dtype=np.int64)
         if self.sync_mismatches is None:
@@ -207,7 +289,9 @@ class Trace:
         cannot hold raises ``TypeError`` naming its key, rather than being
         dropped or pickled.
         """
-        arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS if getattr(self, name) is not None}
+        # all-zero per-link counters are not written: from_npz restores them as zeros
+        arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS
+                  if getattr(self, name) is not None and not _is_no_link_counts(getattr(self, name))}
         np.savez_compressed(path, **arrays, delta_t=np.float64(self.delta_t),
                             backend=np.str_(self.backend), mode=np.str_(self.mode),
                             meta=np.str_(_meta_json(self.meta)))
@@ -228,7 +312,9 @@ class Trace:
 
         Compares the array fields only (x, xhat, xtilde, u, theta, z, jammed,
         overflow, partial_deliveries, sync_mismatches, resolution_lost,
-        copy_mismatches), not ``delta_t``, ``backend``, ``mode`` or ``meta``:
+        copy_mismatches and the loss-recovery fields losses, stale_links,
+        recoveries, refreshes, adoptions, theta_max, theta_min, link_losses,
+        link_recoveries), not ``delta_t``, ``backend``, ``mode`` or ``meta``:
         two producers (e.g. the C++ simulator and the reference model) agree
         when their arrays do, whatever they record about themselves. A field
         one trace did not record equals only a field the other did not record.
@@ -236,6 +322,10 @@ class Trace:
         def same(a, b):
             if a is None or b is None:
                 return a is None and b is None
+            zero_a, zero_b = _is_no_link_counts(a), _is_no_link_counts(b)
+            if zero_a or zero_b:  # without expanding an N x N view of zeros
+                other = b if zero_a else a
+                return np.shape(a) == np.shape(b) and (zero_a and zero_b or not np.any(other))
             return np.array_equal(a, b, equal_nan=True)
 
         return all(same(getattr(self, n), getattr(other, n)) for n in _ARRAY_FIELDS)

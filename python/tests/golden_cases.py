@@ -54,10 +54,13 @@ def _cases():
     for mode in ("faithful", "shared"):
         cases[f"ring_threads2_{mode}"] = (
             False, lambda m=mode: _run(ring, mode=m, threads=2))
-    # Out-of-model loss: changes on purpose when loss recovery lands.
+    # Out-of-model loss with the loss-recovery protocol (docs/recovery.md): i.i.d. loss realised by
+    # qcdos.loss.IidLoss(0.02) with seed 1 (packets lost at k = 11, 16, 30, 31, 43, 54, 77, 81), so the
+    # stored trace covers detection, refreshes, recoveries and adoptions. (Before the protocol this case
+    # was link_loss=0.002 with the C++ generator; IidLoss(0.002) with seed 1 loses nothing in 100 instants.)
     cases["paper_general_loss_faithful"] = (
         True, lambda: qcdos.simulate(_example("paper_general").scenario, None, 100,
-                                     link_loss=0.002, seed=1))
+                                     link_loss=0.02, seed=1))
     return cases
 
 

@@ -597,8 +597,12 @@ def test_caller_array_is_not_aliased():
     assert not t.jammed[2]
 
 
-def test_reference_never_imports_the_compiled_core():
-    src = pathlib.Path(__file__).parents[1] / "qcdos" / "reference.py"
+@pytest.mark.parametrize("module, allowed", [
+    ("reference.py", {"__future__", "numbers", "numpy", ".errors", ".loss", ".scenario", ".trace"}),
+    ("loss.py", {"__future__", "numbers", "numpy", ".errors", ".scenario"}),  # the reference's loss models
+])
+def test_reference_never_imports_the_compiled_core(module, allowed):
+    src = pathlib.Path(__file__).parents[1] / "qcdos" / module
     tree = ast.parse(src.read_text())
     imported = set()
     for node in ast.walk(tree):
@@ -606,5 +610,5 @@ def test_reference_never_imports_the_compiled_core():
             imported.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):
             imported.add("." * node.level + (node.module or ""))
-    assert imported <= {"__future__", "numbers", "numpy", ".errors", ".scenario", ".trace"}, imported
+    assert imported <= allowed, imported
     assert "_core" not in src.read_text().replace("qcdos._core", "")

@@ -14,7 +14,8 @@ from qcdos.dos import DosSchedule, periodic, random_schedule
 from qcdos.errors import ConfigError
 from qcdos.reference import simulate_reference
 from qcdos.scenario import Scenario
-from qcdos.simulate import simulate
+from qcdos.loss import IidLoss, ReceiverDown
+from qcdos.simulate import core_supports_drops, simulate
 
 # ----------------------------------------------------------------- scenarios
 
@@ -231,10 +232,11 @@ def test_threads_give_the_same_trace():
             assert f.meta["threads"] == threads
             assert f.equals(faithful)
             assert not f.copy_mismatches.any()
-    # per-link loss draws its random numbers in link order: one thread
-    lossy = [simulate(sc, dos, 60, mode="faithful", link_loss=0.01, seed=4, threads=t) for t in (1, 2)]
-    assert lossy[1].meta["threads"] == 1 and lossy[0].equals(lossy[1])
-    assert lossy[0].partial_deliveries.any()
+    # lost packets (realised in Python, the same array for any thread count)
+    if core_supports_drops():
+        lossy = [simulate(sc, dos, 60, mode="faithful", link_loss=0.01, seed=4, threads=t) for t in (1, 2)]
+        assert lossy[0].equals(lossy[1])
+        assert lossy[0].partial_deliveries.any() and lossy[0].losses.any()
     for bad in (0, 2**31, 1.5, True):
         with pytest.raises(ConfigError, match="threads"):
             simulate(sc, dos, 5, mode="shared", threads=bad)
@@ -339,109 +341,64 @@ def test_float32_runs_and_matches_reference_indices():
 
 # ----------------------------------------------------------------- per-link loss
 
-def test_link_loss_is_reported_not_silent():
+needs_drops = pytest.mark.skipif(not core_supports_drops(),
+                                 reason="qcdos._core.simulate_network has no drops= keyword (firmware side not merged)")
+BACKENDS_WITH_LOSS = ["reference", pytest.param("cpp", marks=needs_drops)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS_WITH_LOSS)
+def test_link_loss_is_reported_not_silent(backend):
     sc = paper_general()
-    t = simulate(sc, None, 200, link_loss=0.1, seed=5)
-    assert t.partial_deliveries.sum() > 0
-    assert t.sync_mismatches.sum() > 0
-    assert t.copy_mismatches.sum() > 0
-    assert t.meta["theta_mismatches"] > 0
-    # the first trouble is a partial delivery; stale copies (as soon as a lost
-    # packet carried a non-zero index) and sync mismatches follow it
-    first_partial = int(np.flatnonzero(t.partial_deliveries)[0])
-    assert np.flatnonzero(t.copy_mismatches)[0] >= first_partial
-    assert np.flatnonzero(t.sync_mismatches)[0] > first_partial
+    t = simulate(sc, None, 200, backend=backend, link_loss=0.1, seed=5)
+    drops = IidLoss(0.1).drops(sc, 200, seed=5)
+    assert t.losses.sum() == t.link_losses.sum() == len(drops)
+    np.testing.assert_array_equal(t.losses, np.bincount(drops[:, 0], minlength=201))
+    assert t.partial_deliveries.sum() > 0 and t.sync_mismatches.sum() > 0
+    assert t.recoveries.sum() == t.link_recoveries.sum() > 0 and t.refreshes.sum() > 0
+    # detection follows the first loss; every slot is live again at the end
+    assert np.flatnonzero(t.sync_mismatches)[0] > np.flatnonzero(t.losses)[0]
+    # link_loss=p, seed=s is the model IidLoss(p) realised with s, and the drops array itself
+    assert simulate(sc, None, 200, backend=backend, loss=IidLoss(0.1), seed=5).equals(t)
+    assert simulate(sc, None, 200, backend=backend, loss=drops).equals(t)
     # deterministic for a seed, different for another
-    assert simulate(sc, None, 200, link_loss=0.1, seed=5).equals(t)
-    assert not simulate(sc, None, 200, link_loss=0.1, seed=6).equals(t)
+    assert simulate(sc, None, 200, backend=backend, link_loss=0.1, seed=5).equals(t)
+    assert not simulate(sc, None, 200, backend=backend, link_loss=0.1, seed=6).equals(t)
 
 
-class _MT19937_64:
-    """std::mt19937_64 (Matsumoto and Nishimura's 64-bit Mersenne Twister, the
-    parameters the C++ standard fixes), written out to predict the simulator's
-    per-link loss draws independently of it."""
-
-    _MASK = (1 << 64) - 1
-
-    def __init__(self, seed: int):
-        self.mt = [seed & self._MASK]
-        for i in range(1, 312):
-            prev = self.mt[-1]
-            self.mt.append((6364136223846793005 * (prev ^ (prev >> 62)) + i) & self._MASK)
-        self.index = 312
-
-    def __call__(self) -> int:
-        if self.index >= 312:
-            upper, lower = 0xFFFFFFFF80000000, 0x7FFFFFFF
-            for i in range(312):
-                x = (self.mt[i] & upper) | (self.mt[(i + 1) % 312] & lower)
-                self.mt[i] = self.mt[(i + 156) % 312] ^ (x >> 1) ^ (0xB5026F5AA96619E9 if x & 1 else 0)
-            self.index = 0
-        x = self.mt[self.index]
-        self.index += 1
-        x ^= (x >> 29) & 0x5555555555555555
-        x ^= (x << 17) & 0x71D67FFFEDA60000
-        x ^= (x << 37) & 0xFFF7EEE000000000
-        return (x ^ (x >> 43)) & self._MASK
-
-
-def test_mt19937_64_model_matches_the_cpp_standard():
-    rng = _MT19937_64(5489)  # the default seed; [rand.predef]: the 10000th output
-    for _ in range(9999):
-        rng()
-    assert rng() == 9981545732273789042
-
-
-@pytest.mark.parametrize("seed", [0, 11, 2**40 + 3])
-def test_link_loss_draws_are_portable_mt19937_64(seed):
-    """docs/simulator.md: per-link loss draws std::mt19937_64(seed), one
-    (r >> 11) * 2^-53 per link in CSR (receiver, then sender) order at every
-    instant that is not jammed, and drops the link when the draw is below
-    link_loss. At instant 1 every agent is still in sync, so the partial
-    deliveries of that instant follow from the draws alone."""
-    N, loss = 40, 0.3
-    import networkx as nx
-
-    L = nx.laplacian_matrix(nx.circulant_graph(N, [1, 2])).astype(float).tocsr()  # ring with chords i±1, i±2
-    sc = dataclasses.replace(paper_general(), laplacian=L, x0=np.random.default_rng(1).uniform(-1, 1, (N, 2)))
-    indptr, _, _ = sc.adjacency_lists()
-
-    def predicted_partials(rng):
-        partial = 0
-        for i in range(N):
-            degree = int(indptr[i + 1] - indptr[i])
-            dropped = sum((rng() >> 11) * 2.0**-53 < loss for _ in range(degree))
-            partial += 0 < dropped < degree
-        return partial
-
-    t = simulate(sc, None, 1, mode="faithful", link_loss=loss, seed=seed)
-    partial = predicted_partials(_MT19937_64(seed))
-    assert partial > 0  # the draws did split some receivers
-    assert t.partial_deliveries[1] == partial
-    # A jammed instant draws nothing: with instant 1 jammed (every agent sees
-    # nothing, all still in sync), instant 2 takes the stream's first draws.
-    jam = np.array([False, True, False])
-    t2 = simulate(sc, jam, 2, mode="faithful", link_loss=loss, seed=seed)
-    assert t2.partial_deliveries[1] == 0 and t2.partial_deliveries[2] == partial
-
-
-def test_total_link_loss_equals_permanent_dos():
+@pytest.mark.parametrize("backend", BACKENDS_WITH_LOSS)
+def test_total_link_loss_equals_permanent_dos(backend):
     """link_loss = 1: no packet ever arrives, every agent sees a jammed instant."""
     sc = paper_general()
-    t = simulate(sc, None, 50, link_loss=1.0)
+    t = simulate(sc, None, 50, backend=backend, link_loss=1.0)
     jam = np.ones(51, bool)
     jam[0] = False
     r = simulate_reference(sc, jam, 50)
     assert not t.jammed.any()  # the channel model's DoS is off ...
-    assert not t.partial_deliveries.any() and not t.copy_mismatches.any()
+    assert not t.partial_deliveries.any() and not t.copy_mismatches.any() and not t.stale_links.any()
+    assert t.losses[1:].tolist() == [6] * 50
     for field in ("x", "xhat", "xtilde", "u", "theta", "z"):  # ... but the agents live in permanent DoS
         assert np.array_equal(getattr(t, field), getattr(r, field)), field
     assert np.array_equal(t.theta, 2.0 * np.cumprod(np.r_[1.0, np.full(50, 1.4)]))
 
 
-def test_link_loss_zero_equals_no_loss():
+@pytest.mark.parametrize("backend", BACKENDS_WITH_LOSS)
+def test_link_loss_zero_equals_no_loss(backend):
     sc = paper_general()
-    assert simulate(sc, None, 80, link_loss=0.0, seed=3).equals(simulate(sc, None, 80))
+    plain = simulate(sc, None, 80, backend=backend)
+    assert simulate(sc, None, 80, backend=backend, link_loss=0.0, seed=3).equals(plain)
+    assert simulate(sc, None, 80, backend=backend, loss=np.zeros((0, 3), np.int64)).equals(plain)
+    assert simulate(sc, None, 80, backend=backend, loss=IidLoss(0.0), packet_profile="compact").equals(plain)
+
+
+@needs_drops
+def test_faithful_mode_and_reference_lose_the_same_packets():
+    sc = paper_general()
+    model = IidLoss(0.05) | ReceiverDown(2, 30, 34)
+    for profile in ("full", "compact"):
+        f = simulate(sc, None, 80, loss=model, seed=9, packet_profile=profile)
+        r = simulate(sc, None, 80, backend="reference", loss=model, seed=9, packet_profile=profile)
+        assert f.equals(r), profile
+        assert f.losses.sum() > 0
 
 
 # ----------------------------------------------------------------- DoS handling
@@ -508,7 +465,18 @@ def test_cpp_refuses_intervals_that_disagree_with_mask():
     (dict(link_loss=1.5), "link_loss"),
     (dict(link_loss=-0.1), "link_loss"),
     (dict(link_loss=0.1, mode="shared"), "link_loss"),
-    (dict(link_loss=0.1, backend="reference"), "link_loss"),
+    (dict(loss=IidLoss(0.1), mode="shared"), "loss"),
+    (dict(loss=np.zeros((0, 3), np.int64), mode="shared"), "loss"),
+    (dict(loss=IidLoss(0.1), link_loss=0.1), "loss"),
+    (dict(loss="iid"), "loss"),
+    (dict(loss=[[1, 1, 2]]), "loss"),  # leaves 1 and 2 of the star are not linked
+    (dict(loss=[[11, 0, 1]]), "loss"),  # beyond steps
+    (dict(loss=[[1, 0, 1]], backend="reference", packet_profile="tiny"), "packet_profile"),
+    (dict(packet_profile="tiny"), "packet_profile"),
+    (dict(config_id=16, packet_profile="compact"), "config_id"),
+    (dict(config_id=65536), "config_id"),
+    (dict(config_id=-1), "config_id"),
+    (dict(config_id=True), "config_id"),
     (dict(seed=-1), "seed"),
     (dict(seed=1.5), "seed"),
     (dict(dtype=np.int32), "dtype"),
@@ -529,14 +497,15 @@ def test_argument_errors_name_the_argument(kwargs, field):
     assert exc.value.field == field
 
 
-def test_shared_mode_refuses_link_loss_in_cpp_too():
+@needs_drops
+def test_shared_mode_refuses_drops_in_cpp_too():
     sc = paper_general()
     ip, ix, wt = sc.adjacency_lists()
-    with pytest.raises(ConfigError, match="per-link loss needs mode='faithful'") as exc:
+    with pytest.raises(ConfigError) as exc:
         _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R,
                                ip, ix, wt, sc.x0, 10, np.zeros(11, bool), np.zeros((0, 2)), sc.delta_t,
-                               mode="shared", link_loss=0.2)
-    assert exc.value.field == "link_loss"
+                               mode="shared", drops=np.array([[1, 0, 1]], np.int64))
+    assert exc.value.field == "drops"
 
 
 # ----------------------------------------------------------------- large sparse graphs

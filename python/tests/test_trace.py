@@ -176,3 +176,46 @@ def test_resolution_lost_equals_its_definition():
             assert np.array_equal(resolution_lost(xx), expected), trial
             flagged += int(expected.sum())
     assert flagged > 100  # the cases exercise both outcomes
+
+
+# ----------------------------------------------------------------- loss-recovery fields
+
+@pytest.fixture(scope="module")
+def lossy(general):
+    return qcdos.simulate(general.scenario, general.dos, 100, backend="reference", link_loss=0.05, seed=2)
+
+
+def test_loss_recovery_fields_round_trip_and_count_in_equals(lossy, tmp_path):
+    from qcdos.trace import LINK_COUNTERS, RECOVERY_COUNTERS
+
+    assert lossy.losses.sum() > 0 and lossy.link_losses.sum() == lossy.losses.sum()
+    assert lossy.link_recoveries.flags.writeable  # real counts: a dense array
+    path = tmp_path / "lossy.npz"
+    lossy.to_npz(path)
+    r = Trace.from_npz(path)
+    assert r.equals(lossy)
+    for name in RECOVERY_COUNTERS + LINK_COUNTERS + ("theta_max", "theta_min"):
+        np.testing.assert_array_equal(getattr(r, name), getattr(lossy, name), err_msg=name)
+        changed = np.array(getattr(lossy, name), copy=True)
+        changed.flat[-1] += 1
+        assert not lossy.equals(dataclasses.replace(lossy, **{name: changed})), name
+
+
+def test_loss_recovery_fields_default_to_what_global_dos_records(trace100):
+    from qcdos.trace import no_link_counts
+
+    t = Trace(x=trace100.x, xhat=None, xtilde=None, u=None, theta=trace100.theta, z=None,
+              jammed=trace100.jammed, overflow=trace100.overflow)
+    for name in ("losses", "stale_links", "recoveries", "refreshes", "adoptions"):
+        assert getattr(t, name).dtype == np.int64 and getattr(t, name).shape == (101,) and not getattr(t, name).any()
+    np.testing.assert_array_equal(t.theta_max, trace100.theta)
+    np.testing.assert_array_equal(t.theta_min, trace100.theta)
+    assert t.link_losses.shape == (4, 4) and not t.link_losses.any()
+    # zeros of 10^5 agents cost nothing, compare without being expanded, and equal real zeros
+    big = no_link_counts(100_000)
+    assert big.shape == (100_000, 100_000) and big.strides == (0, 0) and not big.flags.writeable
+    dense = np.zeros((4, 4), np.int64)
+    assert t.equals(dataclasses.replace(t, link_losses=dense))
+    dense[1, 0] = 1
+    assert not t.equals(dataclasses.replace(t, link_losses=dense))
+    assert not dataclasses.replace(t, link_losses=dense).equals(t)
