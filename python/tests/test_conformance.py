@@ -7,6 +7,13 @@ with rho(J) = max_{i>=2, mu in eig(A)} |mu - kappa lambda_i| < 1, an observer
 gain with rho(A - FC) = 0.5 (or F = None, measured state, C = I), gamma1 > rho(J),
 gamma2 > rho(A). Both backends must produce the same index streams z (exactly)
 and the same states to 1e-9 relative to the largest state magnitude.
+
+With lost packets (the loss-recovery protocol of docs/recovery.md, implemented
+independently by the firmware agent in faithful mode and by the NumPy
+reference): random drops from every loss model of qcdos.loss, both packet
+profiles, DoS masks with long jammed runs that exceed the compact profile's
+verification window; the traces must be equal bit for bit (every array,
+including the protocol's counters).
 """
 
 from __future__ import annotations
@@ -15,10 +22,13 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+import pytest
+
 from qcdos.design import observer_gain, spectral_radius
 from qcdos.errors import DesignError
+from qcdos.loss import GilbertElliott, IidLoss, ReceiverDown
 from qcdos.scenario import Scenario
-from qcdos.simulate import simulate
+from qcdos.simulate import core_supports_drops, simulate
 
 STEPS = 60
 REL_TOL = 1e-9
@@ -99,3 +109,77 @@ def test_cpp_matches_reference_with_observer(case):
 @given(cases(measured=True))
 def test_cpp_matches_reference_measured_state(case):
     _check(*case)
+
+
+# ----------------------------------------------------------------- lost packets
+
+LOSSY_CONFORMANCE = settings(max_examples=30, deadline=None, derandomize=True,
+                             suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+#: Explicit detection of the compiled simulator's loss interface (docs/recovery.md, the loss contract):
+#: a build without ``drops=`` cannot run these tests, and they say so instead of passing.
+needs_drops = pytest.mark.skipif(not core_supports_drops(),
+                                 reason="qcdos._core.simulate_network has no drops= keyword: this build "
+                                        "predates the loss-recovery protocol in faithful mode")
+
+
+@st.composite
+def lossy_cases(draw, measured: bool):
+    sc, mask = draw(cases(measured))
+    seed = draw(st.integers(0, 2**32 - 1))
+    if draw(st.booleans()):  # a long jammed run: around the compact window (W = 16)
+        start, length = draw(st.integers(2, 30)), draw(st.sampled_from([13, 14, 15, 16, 20]))
+        mask[start:start + length] = True
+    kind = draw(st.sampled_from(["iid", "burst", "down", "union"]))
+    receiver = draw(st.integers(0, sc.N - 1))
+    down_from = draw(st.integers(1, STEPS - 5))
+    down = ReceiverDown(receiver, down_from, down_from + draw(st.integers(1, 10)))
+    p = draw(st.sampled_from([0.01, 0.05, 0.2]))
+    model = {"iid": IidLoss(p), "burst": GilbertElliott(p, 0.3), "down": down, "union": IidLoss(p) | down}[kind]
+    drops = model.drops(sc, STEPS, seed)
+    profile = draw(st.sampled_from(["full", "compact"]))
+    wire = draw(st.sampled_from(["indices", "bytes"]))
+    return sc, mask, drops, profile, wire
+
+
+def _check_lossy(sc: Scenario, mask: np.ndarray, drops: np.ndarray, profile: str, wire: str) -> None:
+    ref = simulate(sc, mask, STEPS, backend="reference", loss=drops, packet_profile=profile)
+    cpp = simulate(sc, mask, STEPS, backend="cpp", mode="faithful", loss=drops, packet_profile=profile, wire=wire)
+    assert ref.z.any()
+    differing = [name for name in ("x", "xhat", "xtilde", "u", "theta", "z", "overflow", "theta_max", "theta_min",
+                                   "losses", "stale_links", "recoveries", "refreshes", "adoptions",
+                                   "partial_deliveries", "sync_mismatches", "copy_mismatches", "link_losses",
+                                   "link_recoveries")
+                 if not np.array_equal(np.asarray(getattr(cpp, name)), np.asarray(getattr(ref, name)))]
+    assert differing == [], differing
+    assert cpp.equals(ref)
+
+
+@needs_drops
+@LOSSY_CONFORMANCE
+@given(lossy_cases(measured=False))
+def test_cpp_matches_reference_with_lost_packets_observer(case):
+    _check_lossy(*case)
+
+
+@needs_drops
+@LOSSY_CONFORMANCE
+@given(lossy_cases(measured=True))
+def test_cpp_matches_reference_with_lost_packets_measured_state(case):
+    _check_lossy(*case)
+
+
+def test_reference_with_lost_packets_exercises_the_protocol():
+    """The lossy strategy is not vacuous: over its examples the reference sees losses, stale slots,
+    refreshes, recoveries and adoptions (the compact window alone is tested in test_recovery.py)."""
+    seen = {name: 0 for name in ("losses", "stale_links", "refreshes", "recoveries", "adoptions")}
+
+    @LOSSY_CONFORMANCE
+    @given(lossy_cases(measured=False))
+    def collect(case):
+        sc, mask, drops, profile, _ = case
+        ref = simulate(sc, mask, STEPS, backend="reference", loss=drops, packet_profile=profile)
+        for name in seen:
+            seen[name] += int(getattr(ref, name).sum() > 0)
+
+    collect()
+    assert all(v > 0 for v in seen.values()), seen
