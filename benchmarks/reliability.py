@@ -159,11 +159,11 @@ def single_drops(run: Runner, sc, D: int) -> dict:
 
 # --------------------------------------------------------------------------- (b)
 
-def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress) -> dict:
+def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, dos_cases=(False, True)) -> dict:
     extra_bits = 8 * (sizes["full"]["refresh_float64"] - sizes["full"]["normal"])
     extra_bits32 = 8 * (sizes["full"]["refresh_float32"] - sizes["full"]["normal"])
     out = {}
-    for with_dos in (False, True):
+    for with_dos in dos_cases:
         consensus = {}
         for p in PROBABILITIES:
             flags, delays, censored, refreshes, losses = [], [], 0, 0, 0
@@ -278,6 +278,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seeds", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "figures")
     parser.add_argument("--skip", choices=("a", "b", "c"), action="append", default=[])
+    parser.add_argument("--dos", choices=("both", "none", "paper"), default="both",
+                        help="(b) without DoS, with the paper's DoS, or both; the other half is kept from an "
+                             "existing reliability.json in --out (to split a slow reference run in two)")
     args = parser.parse_args(argv)
     backend = args.backend
     if backend == "auto":
@@ -301,8 +304,13 @@ def main(argv=None) -> int:
     else:
         result["single_drops"] = previous.get("single_drops")
     if "b" not in args.skip:
-        result["iid"] = iid_sweep(run, args.seeds, sizes, sc.n, sc.N,
-                                  lambda key, r: print("(b)", key, r, f"{time.time() - t0:.0f} s", flush=True))
+        dos_cases = {"both": (False, True), "none": (False,), "paper": (True,)}[args.dos]
+        result["iid"] = dict(previous.get("iid") or {}) if args.dos != "both" else {}
+        result["iid"].update(iid_sweep(run, args.seeds, sizes, sc.n, sc.N,
+                                       lambda key, r: print("(b)", key, r, f"{time.time() - t0:.0f} s", flush=True),
+                                       dos_cases))
+        result["iid"] = {key: result["iid"][key] for key in sorted(result["iid"], key=lambda k: (
+            k.startswith("dos/"), float(k.split("=")[1])))}
     else:
         result["iid"] = previous.get("iid")
     if "c" not in args.skip:
