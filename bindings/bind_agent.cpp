@@ -119,24 +119,38 @@ struct Family {
 
     py::class_<AgentT>(m, ("Agent" + suffix).c_str(),
                        "One network node: observer, encoder, neighbour decoders, zoom scale and controller.")
-        .def(py::init([](const PyModel& pm, py::object id_o, py::object neighbours_o, py::object weights_o) {
-               const long long id = strict_integer(id_o, "id", 0, 0xFFFF, "expected an id in [0, 65535]");
+        .def(py::init([](const PyModel& pm, py::object id_o, py::object neighbours_o, py::object weights_o,
+                         const std::string& profile, py::object config_o) {
+               PacketFormat format;
+               if (profile == "full") format.profile = PacketProfile::full;
+               else if (profile == "compact") format.profile = PacketProfile::compact;
+               else raise_config("profile", "expected 'full' or 'compact', got '" + profile + "'");
+               const bool compact = format.profile == PacketProfile::compact;
+               const long long id_max = compact ? 255 : 0xFFFF;
+               const std::string id_range = "expected an id in [0, " + std::to_string(id_max) + "]" + (compact ? " (compact profile)" : "");
+               const long long id = strict_integer(id_o, "id", 0, id_max, id_range);
+               format.config_id = static_cast<std::uint16_t>(strict_integer(
+                   config_o, "config_id", 0, compact ? 15 : 65535,
+                   compact ? "expected an integer in [0, 15] (compact profile)" : "expected an integer in [0, 65535]"));
                std::vector<std::uint16_t> ids;
                for (const py::object& j : strict_items(neighbours_o, "neighbours"))
-                 ids.push_back(static_cast<std::uint16_t>(
-                     strict_integer(j, "neighbours", 0, 0xFFFF, "expected ids in [0, 65535]")));
+                 ids.push_back(static_cast<std::uint16_t>(strict_integer(j, "neighbours", 0, id_max, "expected ids in [0, " + std::to_string(id_max) + "]")));
                std::vector<double> weights;
                for (const py::object& a : strict_items(weights_o, "weights")) weights.push_back(strict_real(a, "weights"));
                if (ids.size() != weights.size()) raise_config("weights", "expected one weight per neighbour");
+               if (!packet_format_fits(format.profile, static_cast<std::size_t>(pm.model.state_size()), pm.model.quantizer().R()))
+                 raise_config("profile", compact ? "the compact profile needs n <= 16 and R <= 32767"
+                                                 : "the full profile needs n <= 255 and R <= 65535");
                AgentT a;
-               const Status s = a.configure(&pm.model, static_cast<std::uint16_t>(id), ids.data(), weights.data(), ids.size());
+               const Status s = a.configure(&pm.model, static_cast<std::uint16_t>(id), ids.data(), weights.data(), ids.size(), format);
                if (s == Status::too_many_neighbours)
                  raise_config("neighbours", "more than " + std::to_string(kFixedMaxNeighbours) + " neighbours for a fixed-size agent");
                if (s != Status::ok) raise_config("neighbours", std::string("refused: ") + to_string(s) +
                                                                    " (weights must be > 0, ids distinct and not the agent's own)");
                return a;
              }),
-             py::arg("model"), py::arg("id"), py::arg("neighbours"), py::arg("weights"), py::keep_alive<1, 2>())
+             py::arg("model"), py::arg("id"), py::arg("neighbours"), py::arg("weights"), py::kw_only(),
+             py::arg("profile") = "full", py::arg("config_id") = 0, py::keep_alive<1, 2>())
         .def("start", [](AgentT& a, py::object y0) {
                const Status s = a.start(to_matrix(y0, "y0", a.model().output_size(), 1).col(0));
                if (s != Status::ok) raise_state(s, "start");
@@ -151,7 +165,8 @@ struct Family {
                return std::string(to_string(s));
              }, "Advance observer and encoder to the next instant; returns 'ok' or 'quantizer_overflow'.")
         .def("packet", [](const AgentT& a) {
-               std::vector<std::uint8_t> buf(packet_size(static_cast<std::size_t>(a.model().state_size()), a.model().quantizer().R()));
+               if (a.phase() != AgentT::Phase::prepared) raise_state(Status::wrong_phase, "packet");
+               std::vector<std::uint8_t> buf(a.packet_bytes());
                std::size_t written = 0;
                const Status s = a.write_packet(buf.data(), buf.size(), written);
                if (s != Status::ok) raise_state(s, "packet");
@@ -162,8 +177,12 @@ struct Family {
                const std::string raw = data;
                const Status s = a.receive_packet(reinterpret_cast<const std::uint8_t*>(raw.data()), raw.size());
                if (s == Status::wrong_phase || s == Status::not_configured) raise_state(s, "receive");
-               if (s != Status::ok) raise_error("PacketError", std::string("packet rejected: ") + to_string(s), s);
-             }, py::arg("data"), "Admit a neighbour's packet bytes; raises PacketError naming the failed check.")
+               if (is_error(s)) raise_error("PacketError", std::string("packet rejected: ") + to_string(s), s);
+               return std::string(to_string(s));
+             }, py::arg("data"),
+             "Admit a neighbour's packet bytes. Returns 'ok' (z stored), 'slot_stale' (heard; the slot waits for a "
+             "refresh) or 'packet_sync_mismatch' (heard; verification failed, the slot is now stale); raises "
+             "PacketError naming the failed check for a refused packet.")
         .def("finish", [](AgentT& a) {
                typename AgentT::Input u;
                u.setZero(a.model().input_size());
@@ -194,6 +213,29 @@ struct Family {
         .def_property_readonly("partial_count", &AgentT::partial_count)
         .def_property_readonly("sync_mismatch_count", &AgentT::sync_mismatch_count)
         .def_property_readonly("rejected_count", &AgentT::rejected_count)
+        .def_property_readonly("profile", [](const AgentT& a) {
+               return std::string(a.format().profile == PacketProfile::full ? "full" : "compact");
+             })
+        .def_property_readonly("config_id", [](const AgentT& a) { return a.format().config_id; })
+        .def_property_readonly("verification_window", &AgentT::verification_window)
+        .def_property_readonly("epoch", &AgentT::epoch)
+        .def_property_readonly("last_success", &AgentT::last_success)
+        .def_property_readonly("refresh_due", &AgentT::refresh_due)
+        .def_property_readonly("adopted", &AgentT::adopted)
+        .def_property_readonly("not_live_count", &AgentT::not_live_count)
+        .def_property_readonly("refresh_sent_count", &AgentT::refresh_sent_count)
+        .def_property_readonly("refresh_received_count", &AgentT::refresh_received_count)
+        .def_property_readonly("adoption_count", &AgentT::adoption_count)
+        .def_property_readonly("slot_states", [](const AgentT& a) {
+               std::vector<std::string> states;
+               for (std::size_t s = 0; s < a.neighbour_count(); ++s) states.emplace_back(to_string(a.neighbour(s)->state));
+               return states;
+             }, "Each neighbour slot's state, in neighbour order: 'live', 'doubtful' or 'stale'.")
+        .def_property_readonly("neighbour_thetas", [](const AgentT& a) {
+               std::vector<double> thetas;
+               for (std::size_t s = 0; s < a.neighbour_count(); ++s) thetas.push_back(a.neighbour(s)->theta);
+               return thetas;
+             }, "This agent's copies theta_j of its neighbours' scales, in neighbour order.")
         .def_property_readonly_static("fixed_size", [](py::object) { return N != Eigen::Dynamic; });
 
     py::class_<Plant>(m, ("LinearPlant" + suffix).c_str(), "x(k) = A x(k-1) + B u(k-1), y = C x.")

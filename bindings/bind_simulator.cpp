@@ -10,6 +10,8 @@
 
 #include "common.hpp"
 #include "sim_common.hpp"
+#include "strict_args.hpp"
+#include "qcdos/packet.hpp"
 #include "qcdos/uniform_quantizer.hpp"
 #include "qcdos_host/simulator.hpp"
 
@@ -30,11 +32,29 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
   }
 }
 
+// `drops`: an integer array of shape (M, 3), rows (k, sender, receiver). Only
+// integer dtypes (a float array would be truncated silently); order and range
+// are checked by the simulator (SimStatus::drops_invalid -> ConfigError("drops")).
+CArray<std::int64_t> drops_array(py::handle obj) {
+  if (obj.is_none()) return CArray<std::int64_t>(std::vector<py::ssize_t>{0, 3});
+  py::array a = py::array::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    raise_config("drops", "expected an integer array of shape (M, 3): rows (instant, sender, receiver)");
+  }
+  const char kind = a.dtype().kind();
+  if (a.size() > 0 && kind != 'i' && kind != 'u')
+    raise_config("drops", std::string("expected an integer array, got dtype ") + std::string(py::str(a.dtype())));
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    raise_config("drops", "expected shape (M, 3): rows (instant, sender, receiver), got ndim " + std::to_string(a.ndim()));
+  return CArray<std::int64_t>::ensure(a);
+}
+
 template <class Scalar>
 py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record) {
   qcdos::host::SimOutputs<Scalar> out;
   py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
-  py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch);
+  py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch, /*recovery=*/true);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
   py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)}), x_mean({rows, py::ssize_t(p.n)});
   // For Trace.resolution_lost (see state_moments): shared mode fills them during the run.
@@ -60,8 +80,9 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
                           double gamma2, double theta0, double sigma, long long R, py::object indptr_o,
                           py::object indices_o, py::object weights_o, py::object x0_o, long long steps,
                           py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
-                          double link_loss, unsigned long long seed, bool wire_bytes, const std::string& dtype,
-                          bool force_dynamic, int threads, py::object record_o) {
+                          py::object drops_o, const std::string& packet_profile, py::object config_id_o,
+                          bool wire_bytes, const std::string& dtype, bool force_dynamic, int threads,
+                          py::object record_o) {
   const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
   auto A = as_array<double>(A_o, "A", 2);
   const py::ssize_t n = A.shape(0);
@@ -122,8 +143,16 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
   else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
   else raise_config("mode", "expected 'faithful' or 'shared'");
-  p.link_loss = link_loss;
-  p.seed = seed;
+  const CArray<std::int64_t> drops = drops_array(drops_o);
+  p.drops = drops.data();
+  p.n_drops = drops.shape(0);
+  if (packet_profile == "full") p.packet_profile = qcdos::PacketProfile::full;
+  else if (packet_profile == "compact") p.packet_profile = qcdos::PacketProfile::compact;
+  else raise_config("packet_profile", "expected 'full' or 'compact', got '" + packet_profile + "'");
+  const long long config_limit = p.packet_profile == qcdos::PacketProfile::full ? 65535 : qcdos::kCompactMaxConfigId;
+  p.config_id = static_cast<std::uint16_t>(qcdos::bindings::strict_integer(
+      config_id_o, "config_id", 0, config_limit,
+      "expected an integer in [0, " + std::to_string(config_limit) + "] for packet_profile='" + packet_profile + "'"));
   p.wire_bytes = wire_bytes;
   p.force_dynamic = force_dynamic;
   if (threads < 1) raise_config("threads", "expected an integer >= 1");
@@ -140,8 +169,9 @@ void bind_simulator(py::module_& m) {
   m.def("simulate_network", &simulate_network, py::arg("A"), py::arg("B"), py::arg("C"), py::arg("F"), py::arg("K"),
         py::arg("gamma1"), py::arg("gamma2"), py::arg("theta0"), py::arg("sigma"), py::arg("R"), py::arg("indptr"),
         py::arg("indices"), py::arg("weights"), py::arg("x0"), py::arg("steps"), py::arg("jammed"),
-        py::arg("intervals"), py::arg("delta_t"), py::arg("mode") = "faithful", py::arg("link_loss") = 0.0,
-        py::arg("seed") = 0, py::arg("wire_bytes") = false, py::arg("dtype") = "float64",
+        py::arg("intervals"), py::arg("delta_t"), py::arg("mode") = "faithful", py::arg("drops") = py::none(),
+        py::arg("packet_profile") = "full", py::arg("config_id") = 0, py::arg("wire_bytes") = false,
+        py::arg("dtype") = "float64",
         py::arg("force_dynamic") = false, py::arg("threads") = 1,
         py::arg("record") = py::make_tuple("xhat", "xtilde", "u", "z"),
         "Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. "

@@ -29,6 +29,9 @@ CArray<T> as_array(py::handle obj, const std::string& name, py::ssize_t ndim) {
   return arr;
 }
 
+/// Largest N for which a trace holds the N x N per-link loss and recovery counts.
+inline constexpr py::ssize_t kMaxLinkMatrixAgents = 2048;
+
 /// Which optional per-agent arrays a run records for every instant
 /// (simulate(record=...)); x and overflow always are.
 struct RecordFields {
@@ -60,10 +63,12 @@ inline RecordFields record_fields(py::handle record) {
 /// at their buffers; returns them as the dict that becomes a qcdos.Trace. An
 /// array not in `record` is None in the dict and `out` points at a two-row
 /// scratch array (SimOutputs::keep_*), appended to `scratch`, which the
-/// caller keeps alive for the run.
+/// caller keeps alive for the run. With `recovery`, also the recovery
+/// protocol's counts (losses, stale_links, recoveries, refreshes, adoptions,
+/// theta_max, theta_min, link_losses, link_recoveries; see SimOutputs).
 template <class Scalar>
 py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out, const RecordFields& record,
-                        py::list& scratch) {
+                        py::list& scratch, bool recovery = false) {
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
   const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
@@ -71,7 +76,20 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
       u({rows(record.u), N, w}), theta(S);
   py::array_t<std::int32_t> z({rows(record.z), N, n});
   py::array_t<bool> jammed(S), overflow({S, N});
-  py::array_t<std::int64_t> partial(S), sync(S), copies(S);
+  py::array_t<std::int64_t> partial(S), sync(S), copies(S), losses(S), stale(S), recoveries(S), refreshes(S),
+      adoptions(S);
+  py::array_t<Scalar> theta_max(S), theta_min(S);
+  // The per-link counts are N x N: recorded up to N = kMaxLinkMatrixAgents
+  // (32 MiB each); None beyond (the per-instant counts are always there).
+  const bool link_matrices = recovery && N <= kMaxLinkMatrixAgents;
+  py::object link_losses = py::none(), link_recoveries = py::none();
+  if (link_matrices) {
+    py::array_t<std::int64_t> ll({N, N}), lr({N, N});
+    out.link_losses = ll.mutable_data();
+    out.link_recoveries = lr.mutable_data();
+    link_losses = ll;
+    link_recoveries = lr;
+  }
   out.x = x.mutable_data();
   out.xhat = xhat.mutable_data();
   out.xtilde = xtilde.mutable_data();
@@ -83,6 +101,15 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   out.partial_deliveries = partial.mutable_data();
   out.sync_mismatches = sync.mutable_data();
   out.copy_mismatches = copies.mutable_data();
+  if (recovery) {
+    out.losses = losses.mutable_data();
+    out.stale_links = stale.mutable_data();
+    out.recoveries = recoveries.mutable_data();
+    out.refreshes = refreshes.mutable_data();
+    out.adoptions = adoptions.mutable_data();
+    out.theta_max = theta_max.mutable_data();
+    out.theta_min = theta_min.mutable_data();
+  }
   out.keep_xhat = record.xhat;
   out.keep_xtilde = record.xtilde;
   out.keep_u = record.u;
@@ -104,6 +131,17 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   d["partial_deliveries"] = partial;
   d["sync_mismatches"] = sync;
   d["copy_mismatches"] = copies;
+  if (recovery) {
+    d["losses"] = losses;
+    d["stale_links"] = stale;
+    d["recoveries"] = recoveries;
+    d["refreshes"] = refreshes;
+    d["adoptions"] = adoptions;
+    d["theta_max"] = theta_max;
+    d["theta_min"] = theta_min;
+    d["link_losses"] = link_losses;
+    d["link_recoveries"] = link_recoveries;
+  }
   return d;
 }
 
@@ -140,6 +178,9 @@ inline py::dict meta_of(const host::SimReport& rep) {
   switch (rep.status) {
     case SimStatus::dos_mismatch: raise_config("dos", msg);
     case SimStatus::link_loss_shared: raise_config("link_loss", msg);
+    case SimStatus::drops_invalid: raise_config("drops", msg);
+    case SimStatus::packet_format_refused:
+      raise_config(msg.find("config_id") != std::string::npos ? "config_id" : "packet_profile", msg);
     case SimStatus::too_many_agents: raise_config("mode", msg);
     case SimStatus::model_refused: raise_config(scenario_field, msg);
     case SimStatus::agent_refused: raise_config(graph_field, msg);

@@ -81,7 +81,7 @@ function(qcdos_generate_c_api)
   endif()
   if(NOT arg_AGENT_STORAGE_BYTES)
     math(EXPR arg_AGENT_STORAGE_BYTES
-         "((${N} * (${n} * (${s} + 4) + ${s} + 40) + ${s} * (4 * ${n} + 2 * ${v} + ${w} + 5) + 4 * ${n} + 64 + 16 * 8 + 12 + 15) / 16) * 16")
+         "((${N} * (${n} * (${s} + 4) + 2 * ${s} + 64) + ${s} * (4 * ${n} + 2 * ${v} + ${w} + 5) + 4 * ${n} + 160 + 16 * 8 + 12 + 15) / 16) * 16")
   endif()
   foreach(bytes MODEL_STORAGE_BYTES AGENT_STORAGE_BYTES)
     if(NOT arg_${bytes} MATCHES "^[1-9][0-9]*$")

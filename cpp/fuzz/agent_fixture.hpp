@@ -1,7 +1,7 @@
 // The network the agent fuzz targets (and the seed-corpus generator) start
 // from: the paper's general example (n = 2, w = 2, v = 1, R = 5) as a star of
 // four agents, agent 0 in the centre, run for six instants (instants 2 and 5
-// jammed, so that the sync byte, 4, differs from the instant number, 7), then
+// jammed, so that the last-success age differs from 1 for some packets), then
 // brought to the prepared phase of instant 7 with every agent's genuine packet
 // for it at hand. For fixed sizes (Agent<S, 2, 2, 1, 4>) and for run-time
 // sizes (Agent<S, Dynamic, Dynamic, Dynamic, kDynamic>, the simulator's

@@ -10,17 +10,21 @@
 //   L ≥ 0x80: the genuine packet of agent (L >> 4) & 3 with the next L & 0x0F
 //             bytes XORed onto its first bytes (0 bytes: the packet itself).
 // Each record is passed to receive_packet. The expected verdict comes from an
-// oracle independent of agent.hpp: the documented wire format
-// (packet_oracle.hpp), then admission in the documented order — unknown sender,
-// repeated (the instant of this sender's last accepted packet), stale instant,
-// sync byte — with its own copy of each slot's last accepted instant. After
-// every call the agent's whole observable state (every getter, every neighbour
-// slot) must equal the state before the call with only what the verdict
-// allows changed: on a refusal the rejection counter (and the sync-mismatch
-// counter for that verdict), on acceptance that slot's indices and last
-// instant. finish must report ok / partial_delivery / jammed from the oracle's
-// count of accepted packets, and with the genuine packets u equals u(7) of the
-// fixture bit for bit.
+// oracle independent of agent.hpp: the documented wire format (packet format
+// version 2, packet_oracle.hpp), then admission and the recovery protocol's
+// Receive steps in the order of docs/recovery.md — unknown sender, repeated
+// (the instant of this sender's last accepted packet), stale instant, a
+// refresh body the copy cannot take (θ outside the clamp, an age not before
+// this instant), then heard: a refresh resets the copy and makes the slot
+// live, a stale slot ignores z (slot_stale), otherwise the copy is verified by
+// epoch and last-success age inside the window (ok, z stored; or
+// packet_sync_mismatch, the slot becomes stale) — with its own copy of every
+// slot. After every call the agent's whole observable state (every getter,
+// every neighbour slot) must equal the oracle's expectation. finish must
+// report ok / partial_delivery / jammed from the oracle's counts (heard,
+// stored), θ must zoom by γ1 on a success and γ2 otherwise (unless it adopted
+// a larger copy), and with the genuine packets u equals u(7) of the fixture
+// bit for bit.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -64,28 +68,40 @@ struct Bytes {
 };
 struct Slot {
   std::uint16_t id;
-  Bytes weight_and_decoder;
+  Bytes weight_and_decoder;  ///< weight, then x~_j
   std::int32_t z[2];
-  std::uint32_t last_step;
+  std::uint32_t last_step, epoch, last_success;
+  S theta;
+  bool guard;
+  qcdos::SlotState state;
   bool operator==(const Slot& o) const {
     return id == o.id && weight_and_decoder == o.weight_and_decoder && z[0] == o.z[0] && z[1] == o.z[1] &&
-           last_step == o.last_step;
+           last_step == o.last_step && epoch == o.epoch && last_success == o.last_success &&
+           std::memcmp(&theta, &o.theta, sizeof theta) == 0 && guard == o.guard && state == o.state;
   }
 };
 struct Snapshot {
-  Bytes rest;  ///< everything but the slots and the two rejection counters
+  Bytes rest;  ///< everything but the slots and the counters a packet may move
   Slot slots[3];
   std::size_t slot_count = 0;
-  std::uint32_t rejected = 0, sync_mismatches = 0;
+  std::uint32_t rejected = 0, sync_mismatches = 0, refreshes_received = 0;
+  std::size_t heard = 0, stored = 0, not_live = 0;
   bool operator==(const Snapshot& o) const {
     if (!(rest == o.rest) || slot_count != o.slot_count || rejected != o.rejected ||
-        sync_mismatches != o.sync_mismatches)
+        sync_mismatches != o.sync_mismatches || refreshes_received != o.refreshes_received || heard != o.heard ||
+        stored != o.stored || not_live != o.not_live)
       return false;
     for (std::size_t i = 0; i < slot_count; ++i)
       if (!(slots[i] == o.slots[i])) return false;
     return true;
   }
 };
+
+void put_decoder(Slot& slot, S weight, const typename AgentT::State& x) {
+  slot.weight_and_decoder.size = 0;
+  slot.weight_and_decoder.put(weight);
+  slot.weight_and_decoder.put_matrix(x);
+}
 
 void snapshot(const AgentT& a, Snapshot& s) {
   s.rest.size = 0;
@@ -106,13 +122,21 @@ void snapshot(const AgentT& a, Snapshot& s) {
   s.rest.put(a.overflowed());
   s.rest.put(a.overflow_count());
   s.rest.put(a.partial_count());
-  const qcdos::PacketHeader h = a.outgoing_header();
+  s.rest.put(a.epoch());
+  s.rest.put(a.last_success());
+  s.rest.put(a.refresh_due());
+  s.rest.put(a.refresh_sent_count());
+  s.rest.put(a.adoption_count());
+  const qcdos::PacketHeader h = a.outgoing_header();  // the packet of this instant is already prepared
   s.rest.put(h.sender);
   s.rest.put(h.step);
-  s.rest.put(h.sync);
+  s.rest.put(h.epoch);
+  s.rest.put(h.age);
+  s.rest.put(h.request);
+  s.rest.put(h.refresh);
   s.rest.put_matrix(a.outgoing_indices());
   s.rest.put(a.neighbour_count());
-  std::uint8_t packet[32];
+  std::uint8_t packet[64];
   std::size_t written = 0;
   s.rest.put(a.write_packet(packet, sizeof packet, written));
   for (std::size_t i = 0; i < written; ++i) s.rest.put(packet[i]);
@@ -122,16 +146,23 @@ void snapshot(const AgentT& a, Snapshot& s) {
     const auto& nb = *a.neighbour(i);  // i < neighbour_count(): never null
     Slot& slot = s.slots[i];
     slot.id = nb.id;
-    slot.weight_and_decoder.size = 0;
-    slot.weight_and_decoder.put(nb.weight);
-    slot.weight_and_decoder.put_matrix(nb.decoder.value());
+    put_decoder(slot, nb.weight, nb.decoder.value());
     QCDOS_FUZZ_CHECK(nb.z.size() == 2);
     slot.z[0] = nb.z(0);
     slot.z[1] = nb.z(1);
     slot.last_step = nb.last_step;
+    slot.epoch = nb.epoch;
+    slot.last_success = nb.last_success;
+    slot.theta = nb.theta;
+    slot.guard = nb.guard;
+    slot.state = nb.state;
   }
   s.rejected = a.rejected_count();
   s.sync_mismatches = a.sync_mismatch_count();
+  s.refreshes_received = a.refresh_received_count();
+  s.heard = a.heard_count();
+  s.stored = a.stored_count();
+  s.not_live = a.not_live_count();
 }
 
 const Fixture& fixture() {
@@ -149,10 +180,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const int receiver = static_cast<int>(flags & 3u);
   AgentT agent = f.agents[receiver];
   const std::uint32_t step = agent.step();
-  const std::uint8_t sync = static_cast<std::uint8_t>(agent.zoom().successes() & 0xFFu);
+  const std::uint32_t W = agent.verification_window();
   Snapshot expected, after;
   snapshot(agent, expected);
-  bool genuine[3] = {false, false, false};  // slot accepted with the genuine packet's indices
+  bool genuine[3] = {false, false, false};  // slot stored the genuine packet's indices
+  bool any_refresh = false;
 
   // At most kMaxRecords packets per input: longer inputs add run time, not states.
   constexpr int kMaxRecords = 8;
@@ -176,28 +208,64 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
     // The oracle's verdict and the state change it allows.
     const qcdos_test::ExpectedPacket parsed =
-        qcdos_test::parse_packet(record_size == 0 ? nullptr : record, record_size, 2, Fixture::kR);
+        qcdos_test::parse_packet(record_size == 0 ? nullptr : record, record_size, 2, Fixture::kR, {}, sizeof(S));
     qcdos::Status verdict = parsed.status;
-    std::size_t accepted_slot = expected.slot_count;
+    std::size_t slot_index = expected.slot_count;
     if (verdict == qcdos::Status::ok) {
       std::size_t slot = 0;
       while (slot < expected.slot_count && expected.slots[slot].id != parsed.header.sender) ++slot;
+      const qcdos::PacketHeader& h = parsed.header;
       if (slot == expected.slot_count) verdict = qcdos::Status::packet_unknown_sender;
-      else if (parsed.header.step == expected.slots[slot].last_step && parsed.header.step != 0)
-        verdict = qcdos::Status::packet_repeated;
-      else if (parsed.header.step != step) verdict = qcdos::Status::packet_stale_step;
-      else if (parsed.header.sync != sync) verdict = qcdos::Status::packet_sync_mismatch;
-      else accepted_slot = slot;
+      else if (h.step == expected.slots[slot].last_step && h.step != 0) verdict = qcdos::Status::packet_repeated;
+      else if (h.step != step) verdict = qcdos::Status::packet_stale_step;
+      else if (h.refresh && !(parsed.theta >= double(qcdos::ZoomParameter<S>::min_theta()) &&
+                              parsed.theta <= double(agent.zoom().upper_clamp()) && h.age < step && h.age < W &&
+                              h.epoch < W))
+        verdict = qcdos::Status::packet_bad_refresh;
+      else slot_index = slot;
     }
-    if (accepted_slot < expected.slot_count) {
-      Slot& slot = expected.slots[accepted_slot];
-      slot.z[0] = parsed.indices[0];
-      slot.z[1] = parsed.indices[1];
+    if (slot_index < expected.slot_count) {
+      Slot& slot = expected.slots[slot_index];
+      const qcdos::PacketHeader& h = parsed.header;
       slot.last_step = step;
-      genuine[accepted_slot] = f.indices[slot.id][0] == slot.z[0] && f.indices[slot.id][1] == slot.z[1];
+      ++expected.heard;
+      auto set_state = [&](qcdos::SlotState next) {
+        if (slot.state == qcdos::SlotState::live && next != qcdos::SlotState::live) ++expected.not_live;
+        if (slot.state != qcdos::SlotState::live && next == qcdos::SlotState::live) --expected.not_live;
+        slot.state = next;
+      };
+      if (h.refresh) {
+        typename AgentT::State x = agent.own_decoded();
+        for (int c = 0; c < 2; ++c) x(c) = static_cast<S>(parsed.xtilde[static_cast<std::size_t>(c)]);
+        put_decoder(slot, agent.neighbour(slot_index)->weight, x);
+        slot.theta = static_cast<S>(parsed.theta);
+        slot.guard = parsed.guard;
+        slot.epoch = h.epoch;
+        slot.last_success = h.age == 0 ? 0 : step - h.age;
+        set_state(qcdos::SlotState::live);
+        ++expected.refreshes_received;
+        any_refresh = true;
+      }
+      if (slot.state == qcdos::SlotState::stale) {
+        verdict = qcdos::Status::slot_stale;
+      } else {
+        const std::uint32_t ls = slot.last_success;
+        const bool window = ls != 0 ? step - ls < W : step < W;
+        const std::uint32_t age = ls != 0 ? step - ls : 0;
+        if (window && h.age == age && h.epoch == slot.epoch % W) {
+          set_state(qcdos::SlotState::live);
+          slot.z[0] = parsed.indices[0];
+          slot.z[1] = parsed.indices[1];
+          ++expected.stored;
+          genuine[slot_index] = f.indices[slot.id][0] == slot.z[0] && f.indices[slot.id][1] == slot.z[1];
+        } else {
+          set_state(qcdos::SlotState::stale);
+          ++expected.sync_mismatches;
+          verdict = qcdos::Status::packet_sync_mismatch;
+        }
+      }
     } else {
       ++expected.rejected;
-      if (verdict == qcdos::Status::packet_sync_mismatch) ++expected.sync_mismatches;
     }
 
     const qcdos::Status got = agent.receive_packet(record_size == 0 ? nullptr : record, record_size);
@@ -210,22 +278,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   }
 
   if (flags & 8u) {
-    std::size_t arrived = 0;
-    bool all_genuine = true;
-    for (std::size_t i = 0; i < expected.slot_count; ++i) {
-      arrived += expected.slots[i].last_step == step ? 1 : 0;
-      all_genuine = all_genuine && expected.slots[i].last_step == step && genuine[i];
-    }
-    const qcdos::Status want = arrived == expected.slot_count ? qcdos::Status::ok
-                               : arrived == 0                   ? qcdos::Status::jammed
-                                                                : qcdos::Status::partial_delivery;
+    bool all_genuine = !any_refresh && expected.stored == expected.slot_count;
+    for (std::size_t i = 0; i < expected.slot_count; ++i) all_genuine = all_genuine && genuine[i];
+    const qcdos::Status want = expected.stored == expected.slot_count ? qcdos::Status::ok
+                               : expected.heard == 0                  ? qcdos::Status::jammed
+                                                                      : qcdos::Status::partial_delivery;
     const S theta = agent.theta();
-    const S gamma = want == qcdos::Status::ok ? agent.zoom().gamma1() : agent.zoom().gamma2();
+    const S gamma = expected.heard != 0 ? agent.zoom().gamma1() : agent.zoom().gamma2();
     typename AgentT::Input u = AgentT::Input::Constant(2, S(7));
     QCDOS_FUZZ_CHECK(agent.finish(u) == want);
     QCDOS_FUZZ_CHECK(agent.phase() == AgentT::Phase::idle);
-    QCDOS_FUZZ_CHECK(agent.theta() == theta * gamma);  // no clamp this close to θ0
-    if (want != qcdos::Status::ok) QCDOS_FUZZ_CHECK(u.isZero(0));
+    if (agent.adopted()) QCDOS_FUZZ_CHECK(agent.theta() > theta * gamma && agent.refresh_due());
+    else QCDOS_FUZZ_CHECK(agent.theta() == theta * gamma);  // no clamp this close to θ0
+    if (expected.stored == 0) QCDOS_FUZZ_CHECK(u.isZero(0));
     if (all_genuine) {
       const auto& ref = f.u_all_delivered[receiver];
       QCDOS_FUZZ_CHECK(std::memcmp(u.data(), ref.data(), sizeof(S) * 2) == 0);

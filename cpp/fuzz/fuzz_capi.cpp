@@ -80,7 +80,7 @@ View view(const Oracle& o) {
   v.rejected = o.agent.rejected_count();
   v.xhat[0] = o.agent.estimate()(0);
   v.xhat[1] = o.agent.estimate()(1);
-  v.packet_size = qcdos::packet_size(2, o.R);
+  v.packet_size = o.agent.packet_bytes();
   return v;
 }
 bool operator==(const View& a, const View& b) {
@@ -215,8 +215,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       }
       case 7: {  // write_packet into a buffer of fuzzed capacity; the bytes must match
-        const std::size_t capacity = in.byte() % 16;
-        std::uint8_t buf[16], ref[16];
+        const std::size_t capacity = in.byte() % 48;  // a float refresh packet is 32 bytes
+        std::uint8_t buf[48], ref[48];
         std::memset(buf, 0xA5, sizeof buf);
         std::memset(ref, 0xA5, sizeof ref);
         std::size_t written = 99, ref_written = 99;
@@ -229,16 +229,26 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       case 8: {  // receive_packet: raw bytes, or a packet built from fuzzed fields with a valid CRC
         std::vector<std::uint8_t> packet;
         if (in.byte() & 1u) {
-          std::size_t n = in.byte() % 24;
+          std::size_t n = in.byte() % 40;
           const unsigned char* p = in.take(n);
           packet.assign(p, p + n);
         } else {
-          const qcdos::PacketHeader h{static_cast<std::uint16_t>(in.byte() % 8), in.byte() % 8u, in.byte()};
-          const std::int32_t R = o.R > 0 ? o.R : 5;
+          qcdos::PacketHeader h;
+          h.sender = static_cast<std::uint16_t>(in.byte() % 8);
+          h.step = in.byte() % 8u;
+          const unsigned fields = in.byte();
+          h.age = static_cast<std::uint8_t>(fields & 7u);  // small ages and epochs: some verify
+          h.epoch = static_cast<std::uint8_t>((fields >> 3) & 1u);
+          h.request = (fields & 0x10u) != 0;
+          const bool refresh = (fields & 0x20u) != 0;
+          const std::int32_t R = o.R > 0 && o.R <= qcdos::kFullMaxR ? o.R : 5;
           std::int32_t z[2] = {static_cast<std::int8_t>(in.byte()) % (R + 1), static_cast<std::int8_t>(in.byte()) % (R + 1)};
-          packet.assign(qcdos::packet_size(2, R), 0);
+          const float x[2] = {value(in), value(in)};
+          const qcdos::RefreshView<float> body{x, 0.5f + value(in) * value(in), (fields & 0x40u) != 0};
+          packet.assign(qcdos::packet_size(2, R, qcdos::PacketProfile::full, refresh, 4), 0);
           std::size_t written = 0;
-          QCDOS_FUZZ_CHECK(qcdos::encode_packet(h, z, 2, R, packet.data(), packet.size(), written) == qcdos::Status::ok);
+          QCDOS_FUZZ_CHECK(qcdos::encode_packet<float>(qcdos::PacketFormat{}, h, z, 2, R, refresh ? &body : nullptr,
+                                                       packet.data(), packet.size(), written) == qcdos::Status::ok);
         }
         got = qcdos_agent_receive_packet(&agent, packet.empty() ? nullptr : packet.data(), packet.size());
         want = o.agent_live ? c(o.agent.receive_packet(packet.empty() ? nullptr : packet.data(), packet.size()))

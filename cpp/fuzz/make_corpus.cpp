@@ -33,25 +33,40 @@ void write(const fs::path& dir, int index, const Bytes& bytes) {
 
 void decode_packet_seeds(const fs::path& dir) {
   int index = 0;
-  // Indices of fuzz_decode_packet.cpp's R table: 1, 5, 255, 65536, kMaxQuantizerR.
-  const int r_index[] = {0, 3, 7, 10, 11};
-  const std::int32_t r_value[] = {1, 5, 255, 65536, qcdos::kMaxQuantizerR};
-  for (int n = 0; n <= 5; ++n)
-    for (int r = 0; r < 5; ++r) {
-      const std::int32_t R = r_value[r];
-      std::vector<std::int32_t> z(static_cast<std::size_t>(n));
-      for (int c = 0; c < n; ++c) z[static_cast<std::size_t>(c)] = (c % 3 == 0) ? R : (c % 3 == 1 ? -R : c - 2);
-      const qcdos::PacketHeader h{static_cast<std::uint16_t>(n + 1), static_cast<std::uint32_t>(1000 * n + r),
-                                  static_cast<std::uint8_t>(r)};
-      Bytes packet(qcdos::packet_size(static_cast<std::size_t>(n), R));
-      std::size_t written = 0;
-      if (qcdos::encode_packet(h, z.data(), static_cast<std::size_t>(n), R, packet.data(), packet.size(), written) !=
-          qcdos::Status::ok)
-        std::abort();
-      Bytes seed{static_cast<std::uint8_t>(n), static_cast<std::uint8_t>(r_index[r])};
-      seed.insert(seed.end(), packet.begin(), packet.end());
-      write(dir, index++, seed);
-    }
+  // Indices of fuzz_decode_packet.cpp's R table: 1, 5, 255, 32767, 65535.
+  const int r_index[] = {0, 3, 7, 9, 11};
+  const std::int32_t r_value[] = {1, 5, 255, 32767, 65535};
+  // Flags of byte 0 (fuzz_decode_packet.cpp): bit 3 compact, bit 4 float, bit 5 a configuration id.
+  for (const unsigned profile_bits : {0x00u, 0x08u | 0x20u})
+    for (int n = 0; n <= 5; ++n)
+      for (int r = 0; r < 5; ++r) {
+        const bool compact = profile_bits != 0;
+        const std::int32_t R = r_value[r];
+        if (!qcdos::packet_format_fits(compact ? qcdos::PacketProfile::compact : qcdos::PacketProfile::full,
+                                       static_cast<std::size_t>(n), R))
+          continue;
+        const qcdos::PacketFormat f{compact ? qcdos::PacketProfile::compact : qcdos::PacketProfile::full,
+                                    static_cast<std::uint16_t>(compact ? 9 : 0)};
+        std::vector<std::int32_t> z(static_cast<std::size_t>(n));
+        for (int c = 0; c < n; ++c) z[static_cast<std::size_t>(c)] = (c % 3 == 0) ? R : (c % 3 == 1 ? -R : c - 2);
+        qcdos::PacketHeader h;
+        h.sender = static_cast<std::uint16_t>(n + 1);
+        h.step = static_cast<std::uint32_t>(100 * n + r);
+        h.epoch = static_cast<std::uint8_t>(r);
+        h.age = static_cast<std::uint8_t>(n);
+        h.request = r % 2 == 1;
+        const bool refresh = (n + r) % 2 == 1;  // every other seed carries a refresh body (double)
+        const std::vector<double> x(static_cast<std::size_t>(n), 0.5);
+        const qcdos::RefreshView<double> body{x.data(), 0.25, false};
+        Bytes packet(qcdos::packet_size(static_cast<std::size_t>(n), R, f.profile, refresh, 8));
+        std::size_t written = 0;
+        if (qcdos::encode_packet<double>(f, h, z.data(), static_cast<std::size_t>(n), R, refresh ? &body : nullptr,
+                                         packet.data(), packet.size(), written) != qcdos::Status::ok)
+          std::abort();
+        Bytes seed{static_cast<std::uint8_t>(static_cast<unsigned>(n) | profile_bits), static_cast<std::uint8_t>(r_index[r])};
+        seed.insert(seed.end(), packet.begin(), packet.end());
+        write(dir, index++, seed);
+      }
 }
 
 template <class S, bool RunTime>
@@ -71,12 +86,27 @@ void agent_seeds(const fs::path& dir) {
     Bytes own{static_cast<std::uint8_t>(receiver | 8), static_cast<std::uint8_t>(0x80u | (receiver << 4))};
     write(dir, index++, own);  // its own packet: unknown sender, then a jammed close
     Bytes corrupted{static_cast<std::uint8_t>(receiver | 4 | 8), static_cast<std::uint8_t>(genuine(0) | 9)};
-    for (int i = 0; i < 9; ++i) corrupted.push_back(i == 3 ? 1 : (i == 7 ? 1 : 0));  // instant 7 → 6, sync 4 → 5
+    for (int i = 0; i < 15; ++i) corrupted.push_back(i == 9 ? 1 : (i == 14 ? 3 : 0));  // instant 7 → 6, another age
     write(dir, index++, corrupted);
     const auto& p = f.packets[a.neighbour(0)->id];
     Bytes raw{static_cast<std::uint8_t>(receiver), static_cast<std::uint8_t>(p.size())};
     raw.insert(raw.end(), p.begin(), p.end());  // the same bytes as a raw record
     write(dir, index++, raw);
+    // A refresh from the first neighbour for this instant (its own x~, theta and
+    // header), as a raw record: resets the copy, verifies, stores z.
+    const auto& sender = f.agents[a.neighbour(0)->id];
+    std::vector<S> x(2);
+    x[0] = sender.own_decoded()(0);
+    x[1] = sender.own_decoded()(1);
+    const qcdos::RefreshView<S> body{x.data(), sender.theta(), false};
+    Bytes refresh(qcdos::packet_size(2, 5, qcdos::PacketProfile::full, true, sizeof(S)));
+    std::size_t written = 0;
+    if (qcdos::encode_packet<S>(qcdos::PacketFormat{}, sender.outgoing_header(), sender.outgoing_indices().data(), 2, 5,
+                                &body, refresh.data(), refresh.size(), written) != qcdos::Status::ok)
+      std::abort();
+    Bytes with_refresh{static_cast<std::uint8_t>(receiver | 8), static_cast<std::uint8_t>(refresh.size())};
+    with_refresh.insert(with_refresh.end(), refresh.begin(), refresh.end());
+    write(dir, index++, with_refresh);
   }
 }
 
@@ -92,9 +122,9 @@ void capi_seeds(const fs::path& dir) {
   for (std::uint8_t k = 1; k <= 3; ++k) {
     s.insert(s.end(), {5, 0, 8, 0});  // measure y = 0.5
     s.insert(s.end(), {6});           // prepare
-    s.insert(s.end(), {7, 15});       // write_packet, capacity 15
-    // receive a crafted packet from agent 1 for instant k with sync = successes so far
-    s.insert(s.end(), {8, 0, 1, k, static_cast<std::uint8_t>(k - 1), 2, 0xFE});
+    s.insert(s.end(), {7, 40});       // write_packet, capacity 40
+    // receive a crafted packet from agent 1 for instant k: age 1 (k >= 2) or 0, epoch 0, a refresh at k = 3
+    s.insert(s.end(), {8, 0, 1, k, static_cast<std::uint8_t>((k >= 2 ? 1 : 0) | (k == 3 ? 0x20 : 0)), 2, 0xFE, 4, 8, 8, 8});
     s.insert(s.end(), {9});           // finish
     write(dir, k, s);
   }

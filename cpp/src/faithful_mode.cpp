@@ -1,10 +1,14 @@
 // Faithful mode: every agent is a qcdos::Agent (the firmware class) with its
 // own decoder copies of its neighbours, driving a qcdos::LinearPlant; packets
-// go through Agent::receive_from_slot (header + indices) or, with wire_bytes,
-// are serialised and parsed (receive_packet). After every instant each
-// decoder copy is compared bitwise with the sender's own copy (copy_mismatches).
+// go through Agent::receive_from_slot (header, indices and a refresh body) or,
+// with wire_bytes, are serialised in packet format version 2 and parsed
+// (receive_packet). Lost packets come from the problem's explicit drop list
+// (SimProblem::drops); the recovery protocol of docs/recovery.md runs inside
+// the agents. After every instant each live decoder copy (x̃_j and θ_j) is
+// compared bitwise with the sender's own (copy_mismatches).
 #include <algorithm>
 #include <cstdint>
+#include <cstring>
 #include <string>
 #include <vector>
 
@@ -31,6 +35,19 @@ std::int64_t test_fail_instant = -1;
 namespace detail {
 namespace {
 
+template <class Scalar>
+bool same_bits(Scalar a, Scalar b) noexcept {
+  return std::memcmp(&a, &b, sizeof(Scalar)) == 0;
+}
+
+/// One thread's counts of one instant's close (merged per instant after the loop).
+template <class Scalar>
+struct CloseCounts {
+  std::int64_t sync = 0, partial = 0, stale = 0, recoveries = 0, adoptions = 0;
+  Scalar theta_max = Scalar(0), theta_min = Scalar(0);
+  bool any = false;  ///< theta_max/min hold a value
+};
+
 /// The per-instant phases of faithful mode, one loop over all agents each.
 /// They are kept out of line on purpose: inlined into the (large) run_faithful,
 /// GCC's function-growth limits stopped it from inlining the firmware calls
@@ -45,21 +62,32 @@ struct FaithfulLoop {
   const std::int64_t* indptr;
   const std::int64_t* indices;
   bool wire_bytes;
-  std::size_t pkt;
+  std::size_t pkt;  ///< bytes per agent in `buffers`: the longest packet (a refresh)
   std::uint8_t* buffers;
   std::size_t* lengths;
-  bool lossy;
-  double link_loss;
-  LinkRng* rng;
-  /// n as a compile-time constant where it is one (no load and multiplication
-  /// per link for the sender's row offset j·n).
-  static constexpr Eigen::Index kStateSize = AgentT::State::SizeAtCompileTime;
-  Eigen::Index state_size() const noexcept { return kStateSize != Eigen::Dynamic ? kStateSize : n; }
+  /// Drops: the link index e (CSR position of j → i) of every drop, sorted by
+  /// instant then e; those of instant k are [drop_begin[k], drop_begin[k + 1]).
+  const std::int64_t* drop_link;
+  const std::int64_t* drop_begin;
   /// The packets of the current instant, one header per sender; their indices
   /// are the trace's z row. Receivers read these compact arrays instead of
   /// the senders' Agent objects: with a random graph the latter means a cache
   /// miss per link, the former stays in cache.
   PacketHeader* outbox;
+  /// The refresh bodies of the current instant (valid where outbox[j].refresh):
+  /// taken in open(), because the sender's own x̃ and θ change in its close.
+  Scalar* refresh_x;  ///< N × n
+  Scalar* refresh_theta;
+  bool* refresh_guard;
+  /// θ_j(k) of every agent after close(k), for the next check of the copies.
+  Scalar* theta_row;
+  /// Per link: the receiver's slot was live after the last close (recoveries).
+  std::uint8_t* link_live;
+  std::int64_t* link_recoveries;  ///< N × N [receiver, sender], or nullptr
+  /// n as a compile-time constant where it is one (no load and multiplication
+  /// per link for the sender's row offset j·n).
+  static constexpr Eigen::Index kStateSize = AgentT::State::SizeAtCompileTime;
+  Eigen::Index state_size() const noexcept { return kStateSize != Eigen::Dynamic ? kStateSize : n; }
 
   // Two passes over the agents per instant, each over a range [first, last)
   // (links are in receiver order, CSR, so a receiver's links are its own):
@@ -71,35 +99,45 @@ struct FaithfulLoop {
   // bounds this mode once the agents no longer fit in the cache (N = 10^4:
   // 4.6 MB of Agent objects).
 
-  /// Instant k's deliveries to agent i: every link j → i in slot order.
-  QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, std::int64_t& sync,
-                                      std::int64_t& rejected) const {
+  QCDOS_ALWAYS_INLINE Status deliver_one(AgentT& a, std::size_t slot, std::int64_t j, const std::int32_t* z_row) const {
+    const PacketHeader& h = outbox[j];
+    const std::int32_t* z = z_row + j * state_size();
+    if (!h.refresh) return a.receive_from_slot(slot, h, z);
+    const RefreshView<Scalar> body{refresh_x + j * state_size(), refresh_theta[j], refresh_guard[j]};
+    return a.receive_from_slot(slot, h, z, &body);
+  }
+
+  static QCDOS_ALWAYS_INLINE void count(Status s, std::int64_t& sync, std::int64_t& rejected) {
+    if (s == Status::ok || s == Status::slot_stale) return;
+    if (s == Status::packet_sync_mismatch) ++sync;
+    else ++rejected;
+  }
+
+  /// Instant k's deliveries to agent i: every link j → i in slot order, except
+  /// the dropped ones (`drop`: the next drop of this instant at or after i's
+  /// first link; advanced past i's).
+  QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, const std::int64_t*& drop,
+                                      const std::int64_t* drop_end, std::int64_t& sync, std::int64_t& rejected) const {
     const std::int64_t begin = indptr[i], end = indptr[i + 1];
     AgentT& a = agents[i];
-    if (!wire_bytes && !lossy) {
+    const bool dropped_here = drop != drop_end && *drop < end;
+    if (!wire_bytes && !dropped_here) {
       // The common case: every link delivers (header, indices). Slot s of
       // agent i is its link begin + s (Agent::configure took them in CSR order).
       // A loop of its own, without the per-link tests of the options below.
-      const Eigen::Index sn = state_size();
       std::size_t slot = 0;
-      for (std::int64_t e = begin; e < end; ++e, ++slot) {
-        const std::int64_t j = indices[e];
-        const Status s = a.receive_from_slot(slot, outbox[j], z_row + j * sn);
-        if (s != Status::ok) {
-          if (s == Status::packet_sync_mismatch) ++sync;
-          else ++rejected;
-        }
-      }
+      for (std::int64_t e = begin; e < end; ++e, ++slot) count(deliver_one(a, slot, indices[e], z_row), sync, rejected);
       return;
     }
     for (std::int64_t e = begin; e < end; ++e) {
-      if (lossy && rng->next() < link_loss) continue;  // one thread only (the draws are in link order)
+      if (drop != drop_end && *drop == e) {
+        ++drop;
+        continue;
+      }
       const std::int64_t j = indices[e];
       const Status s = wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
-                                  : a.receive_from_slot(static_cast<std::size_t>(e - begin), outbox[j],
-                                                        z_row + j * state_size());
-      if (s == Status::packet_sync_mismatch) ++sync;
-      else if (s != Status::ok) ++rejected;
+                                  : deliver_one(a, static_cast<std::size_t>(e - begin), j, z_row);
+      count(s, sync, rejected);
     }
   }
 
@@ -107,8 +145,8 @@ struct FaithfulLoop {
   /// k ≥ 2; see check()), then instant k's sample, observe, encode, transmit.
   QCDOS_HOST_NOINLINE_NOCLONE PhaseError open(std::int64_t first, std::int64_t last, bool check_previous,
                                       const Scalar* xtilde_previous, Scalar theta0, std::int64_t& copies,
-                                      std::int64_t& theta_mismatches, bool* overflow_row, std::int32_t* z_row,
-                                      std::int64_t& failed_at) const {
+                                      std::int64_t& theta_mismatches, std::int64_t& refreshes, bool* overflow_row,
+                                      std::int32_t* z_row, std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
     Plant* const plants = this->plants;
     PacketHeader* const outbox = this->outbox;
@@ -135,6 +173,12 @@ struct FaithfulLoop {
       if (is_error(s)) return PhaseError{"prepare", s};
       overflow_row[i] = s == Status::quantizer_overflow;
       outbox[i] = a.outgoing_header();
+      if (outbox[i].refresh) {
+        put(refresh_x + i * n, a.own_decoded());  // x̃_i(k−1): finish has not run yet
+        refresh_theta[i] = a.theta();
+        refresh_guard[i] = a.zoom().guard_engaged();
+        ++refreshes;
+      }
       put(z_row + i * n, a.outgoing_indices());  // z(k) is final once prepared
       if (wire_bytes) {
         s = a.write_packet(buffers + i * pkt, pkt, lengths[i]);
@@ -148,34 +192,73 @@ struct FaithfulLoop {
     return PhaseError{};
   }
 
-  /// Instant k for agents in [first, last): deliveries (unless jammed), finish,
-  /// and the trace rows of instant k (`now`, row 0; z was recorded in open()).
+  /// Instant k for agents in [first, last): deliveries (unless jammed; minus
+  /// the drops in [drop, drop_end), sorted by link), finish, the protocol's
+  /// counts, and the trace rows of instant k (`now`, row 0; z was recorded in open()).
   template <class Input>
   QCDOS_HOST_NOINLINE_NOCLONE PhaseError close(std::int64_t first, std::int64_t last, bool deliveries,
-                                       const SimOutputs<Scalar>& now, Input& u_scratch, std::int64_t& sync,
-                                       std::int64_t& rejected, std::int64_t& partial, std::int64_t& failed_at) const {
+                                       const std::int64_t* drop, const std::int64_t* drop_end,
+                                       const SimOutputs<Scalar>& now, Input& u_scratch, CloseCounts<Scalar>& counts,
+                                       std::int64_t& rejected, std::int64_t& failed_at) const {
     AgentT* const agents = this->agents;
     Plant* const plants = this->plants;
     const Eigen::Index n = this->n, w = this->w;
     // Locals: stores to the output arrays could otherwise alias these pointers.
-    const std::int32_t* const z_row = now.z;
     Scalar* const out_x = now.x;
     Scalar* const out_xhat = now.xhat;
     Scalar* const out_xtilde = now.xtilde;
     Scalar* const out_u = now.u;
+    const std::int32_t* const z_row = now.z;
+    if (first >= last) return PhaseError{};
+    drop = std::lower_bound(drop, drop_end, indptr[first]);
+    std::int64_t sync = 0, partial = 0, stale = 0, adoptions = 0;
+    Scalar theta_max = counts.any ? counts.theta_max : agents[first].theta();
+    Scalar theta_min = counts.any ? counts.theta_min : theta_max;
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
-      if (deliveries) deliver_to(i, z_row, sync, rejected);
       AgentT& a = agents[i];
+      const std::size_t not_live_before = a.not_live_count();
+      if (deliveries) deliver_to(i, z_row, drop, drop_end, sync, rejected);
       const Status s = a.finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
       else if (is_error(s)) return PhaseError{"finish", s};
+      const std::size_t not_live_after = a.not_live_count();
+      stale += static_cast<std::int64_t>(not_live_after);
+      if ((not_live_before | not_live_after) != 0) counts.recoveries += track_slots(i);
+      adoptions += a.adopted() ? 1 : 0;
+      const Scalar theta = a.theta();
+      theta_row[i] = theta;
+      theta_max = theta > theta_max ? theta : theta_max;
+      theta_min = theta < theta_min ? theta : theta_min;
       put(out_x + i * n, plants[i].state());
       put(out_xhat + i * n, a.estimate());
       put(out_xtilde + i * n, a.own_decoded());
       put(out_u + i * w, a.input());
     }
+    counts.sync += sync;
+    counts.partial += partial;
+    counts.stale += stale;
+    counts.adoptions += adoptions;
+    counts.theta_max = theta_max;
+    counts.theta_min = theta_min;
+    counts.any = true;
     return PhaseError{};
+  }
+
+  /// Receiver i's slots after its close: the recoveries (not live after the
+  /// previous close, live now), per link too, and link_live for the next instant.
+  std::int64_t track_slots(std::int64_t i) const {
+    const AgentT& a = agents[i];
+    std::int64_t recovered = 0;
+    for (std::int64_t e = indptr[i]; e < indptr[i + 1]; ++e) {
+      const bool live = a.neighbours_begin()[e - indptr[i]].state == SlotState::live;
+      if (live && link_live[e] == 0) {
+        ++recovered;
+        if (link_recoveries != nullptr) ++link_recoveries[i * N + indices[e]];
+      }
+      link_live[e] = live ? 1 : 0;
+    }
+    return recovered;
   }
 
   /// The check of the last instant (no open() follows it).
@@ -189,9 +272,11 @@ struct FaithfulLoop {
     copies += check.mismatches(first, last);
   }
 
-  /// Every decoder copy a receiver holds of x̃_j against the sender's own copy
-  /// (the recorded x̃ row of the same instant), bit for bit, after all agents
-  /// closed the instant (open() and check() compare θ with agent 0's beside it).
+  /// Every LIVE decoder copy a receiver holds (x̃_j and θ_j) against the
+  /// sender's own (the recorded x̃ row of the same instant and theta_row), bit
+  /// for bit, after all agents closed the instant (open() and check() compare
+  /// θ with agent 0's beside it). Doubtful and stale copies are not compared:
+  /// they are out of the control law until verified or refreshed.
   class CopyCheck {
    public:
     CopyCheck(const FaithfulLoop& loop, const Scalar* xtilde_row) noexcept : loop_(loop), row_(xtilde_row) {}
@@ -200,34 +285,43 @@ struct FaithfulLoop {
 #if QCDOS_QUANTIZER_SSE2
       if constexpr (kOneRegister) {
         // AND the byte-equality masks of all links; mismatches() counts per
-        // link only if some copy differs (which the paper's global DoS never
-        // causes: only per-link loss or a partial delivery do).
+        // link only if some copy differs or some slot is not live (which the
+        // paper's global DoS never causes: only lost packets do).
         const AgentT& a = loop_.agents[i];
+        if (a.not_live_count() != 0) {
+          exact_ = false;
+          return;
+        }
         const std::int64_t* const end = loop_.indices + loop_.indptr[i + 1];
         std::size_t slot = 0;
         for (const std::int64_t* j = loop_.indices + loop_.indptr[i]; j != end; ++j, ++slot) {
-          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a.neighbours_begin()[slot].decoder.value().data()));
+          const auto& nb = a.neighbours_begin()[slot];
+          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(nb.decoder.value().data()));
           const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + *j * kStateSize));
           equal_ = _mm_and_si128(equal_, _mm_cmpeq_epi8(held, own));
+          theta_equal_ = theta_equal_ && same_bits(nb.theta, loop_.theta_row[*j]);
         }
         return;
       }
 #endif
       (void)i;
     }
-    /// The number of links into [first, last) whose copies differ (links() saw them all).
+    /// The number of live links into [first, last) whose copies differ (links() saw them all).
     std::int64_t mismatches(std::int64_t first, std::int64_t last) const noexcept {
 #if QCDOS_QUANTIZER_SSE2
       if constexpr (kOneRegister)
-        if (_mm_movemask_epi8(equal_) == 0xFFFF) return 0;
+        if (exact_ && theta_equal_ && _mm_movemask_epi8(equal_) == 0xFFFF) return 0;
 #endif
       const Eigen::Index sn = loop_.state_size();
       std::int64_t differ = 0;
       for (std::int64_t i = first; i < last; ++i) {
         const AgentT& a = loop_.agents[i];
-        for (std::int64_t e = loop_.indptr[i]; e < loop_.indptr[i + 1]; ++e)
-          differ += bitwise_differ(a.neighbours_begin()[e - loop_.indptr[i]].decoder.value(),
-                                   row_ + loop_.indices[e] * sn) ? 1 : 0;
+        for (std::int64_t e = loop_.indptr[i]; e < loop_.indptr[i + 1]; ++e) {
+          const auto& nb = a.neighbours_begin()[e - loop_.indptr[i]];
+          if (nb.state != SlotState::live) continue;
+          const std::int64_t j = loop_.indices[e];
+          differ += bitwise_differ(nb.decoder.value(), row_ + j * sn) || !same_bits(nb.theta, loop_.theta_row[j]) ? 1 : 0;
+        }
       }
       return differ;
     }
@@ -238,6 +332,8 @@ struct FaithfulLoop {
     static constexpr bool kOneRegister = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
     const FaithfulLoop& loop_;
     const Scalar* row_;
+    bool exact_ = true;
+    bool theta_equal_ = true;
 #if QCDOS_QUANTIZER_SSE2
     __m128i equal_ = _mm_set1_epi8(-1);
 #endif
@@ -245,8 +341,10 @@ struct FaithfulLoop {
 };
 
 /// Per-thread counts, merged after the loop.
+template <class Scalar>
 struct Tally {
-  std::vector<std::int64_t> sync, partial, copies;  // per instant
+  std::vector<std::int64_t> copies, refreshes;  // per instant
+  std::vector<CloseCounts<Scalar>> closes;      // per instant
   std::int64_t rejected = 0, theta_mismatches = 0;
 };
 
@@ -262,19 +360,19 @@ struct FaithfulMode {
   std::int64_t steps;
   const AgentT* agents;
   SimReport& rep;
-  std::vector<Tally> tallies;
+  std::vector<Tally<Scalar>> tallies;
   Input u_template;  ///< a correctly sized input, copied per thread (finish writes u into it)
 
   struct Worker {
     FaithfulMode& mode;
     int t;
     std::int64_t first, last;
-    Tally& tally;
+    Tally<Scalar>& tally;
     Input u_scratch;
     Scalar theta0;  ///< θ(k−1) as agent 0 holds it, for the check of instant k−1
 
-    /// The check of instant k−1 (every decoder copy must equal the sender's
-    /// own copy, bit for bit; k ≥ 2), then sample, observe, encode, transmit for k.
+    /// The check of instant k−1 (every live decoder copy must equal the
+    /// sender's own, bit for bit; k ≥ 2), then sample, observe, encode, transmit for k.
     PhaseError transmit(std::int64_t k) {
       const SimOutputs<Scalar>& out = mode.out;
       const std::int64_t N = mode.loop.N;
@@ -285,7 +383,7 @@ struct FaithfulMode {
       const Scalar* const xtilde_previous = out.at(k - 1, N, mode.loop.n, mode.loop.w).xtilde;
       std::int64_t at = -1;
       PhaseError err = mode.loop.open(first, last, k >= 2, xtilde_previous, theta0, tally.copies[k - 1],
-                                      tally.theta_mismatches, now.overflow, now.z, at);
+                                      tally.theta_mismatches, tally.refreshes[k], now.overflow, now.z, at);
       err.agent = at;
       return err;
     }
@@ -294,8 +392,10 @@ struct FaithfulMode {
       const std::int64_t N = mode.loop.N;
       const SimOutputs<Scalar> now = mode.out.at(k, N, mode.loop.n, mode.loop.w);
       std::int64_t at = -1;
-      PhaseError err = mode.loop.close(first, last, mode.jammed[k] == 0, now, u_scratch, tally.sync[k],
-                                       tally.rejected, tally.partial[k], at);
+      const std::int64_t* drops = mode.loop.drop_link;
+      PhaseError err = mode.loop.close(first, last, mode.jammed[k] == 0, drops + mode.loop.drop_begin[k],
+                                       drops + mode.loop.drop_begin[k + 1], now, u_scratch, tally.closes[k],
+                                       tally.rejected, at);
       err.agent = at;
       tally_latest(now, k, 0, N, mode.loop.n);  // summary recording: one thread only (see run_faithful)
       return err;
@@ -336,6 +436,14 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
   const std::int64_t* indptr = p.indptr;
   const std::int64_t* indices = p.indices;
   const std::int64_t nnz = indptr[N];
+  const PacketFormat format{p.packet_profile, p.config_id};
+  if (!packet_format_fits(format.profile, static_cast<std::size_t>(n), p.R))
+    return failure(rep, SimStatus::packet_format_refused,
+                   format.profile == PacketProfile::compact
+                       ? "packet_profile='compact' needs n <= 16 and an index width of at most 16 bits (R <= 32767)"
+                       : "packet_profile='full' needs n <= 255 and R <= 65535 (the header's one-byte n, two-byte R)");
+  if (format.profile == PacketProfile::compact && N > 256)
+    return failure(rep, SimStatus::packet_format_refused, "packet_profile='compact' carries one-byte sender ids: at most 256 agents");
 
   std::vector<std::uint16_t> ids(static_cast<std::size_t>(N));
   if (!wire_ids(N, indptr, indices, ids.data(), rep.wire_id_colours))
@@ -354,19 +462,42 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
   std::vector<typename T::Plant> plants(static_cast<std::size_t>(N));
   for (std::int64_t i = 0; i < N; ++i) {
     const Status s = agents[i].configure(&model, ids[i], nb_ids.data() + indptr[i], nb_w.data() + indptr[i],
-                                         static_cast<std::size_t>(indptr[i + 1] - indptr[i]));
+                                         static_cast<std::size_t>(indptr[i + 1] - indptr[i]), format);
     if (s != Status::ok) return failure(rep, SimStatus::agent_refused, std::string("Agent::configure: ") + qcdos::to_string(s));
     if (plants[i].configure(model.A(), model.B(), model.C(), T::initial_state(p, i)) != Status::ok)
       return failure(rep, SimStatus::model_refused, "LinearPlant::configure refused the plant");
   }
-  const std::size_t pkt = p.wire_bytes ? packet_size(static_cast<std::size_t>(n), p.R) : 0;
+  const std::size_t pkt =
+      p.wire_bytes ? packet_size(static_cast<std::size_t>(n), p.R, format.profile, true, sizeof(Scalar)) : 0;
   std::vector<std::uint8_t> buffers(static_cast<std::size_t>(N) * pkt);
   std::vector<std::size_t> lengths(p.wire_bytes ? static_cast<std::size_t>(N) : 0);
   rep.bytes_per_agent = sizeof(AgentT) + sizeof(typename T::Plant) + sizeof(PacketHeader) + pkt +
-                        (p.wire_bytes ? sizeof(std::size_t) : 0);
+                        (p.wire_bytes ? sizeof(std::size_t) : 0) + (n + 2) * sizeof(Scalar) + sizeof(bool);
 
-  LinkRng rng(p.seed);
-  const bool lossy = p.link_loss > 0.0;
+  // The drops, as CSR link indices per instant (validate() checked them: sorted
+  // by (k, receiver, sender), existing links, 1 <= k <= steps). Those at a
+  // jammed instant change nothing (nothing is delivered) and are not losses.
+  if (out.losses != nullptr) std::fill(out.losses, out.losses + steps + 1, std::int64_t{0});
+  for (std::int64_t* perlink : {out.link_losses, out.link_recoveries})
+    if (perlink != nullptr) std::fill(perlink, perlink + N * N, std::int64_t{0});
+  std::vector<std::int64_t> drop_link(static_cast<std::size_t>(p.n_drops));
+  std::vector<std::int64_t> drop_begin(static_cast<std::size_t>(steps) + 2, 0);
+  for (std::int64_t d = 0; d < p.n_drops; ++d) {
+    const std::int64_t k = p.drops[3 * d], j = p.drops[3 * d + 1], i = p.drops[3 * d + 2];
+    const std::int64_t* at = std::lower_bound(indices + indptr[i], indices + indptr[i + 1], j);
+    drop_link[d] = at - indices;
+    ++drop_begin[k + 1];
+    if (!plan.jammed[k]) {
+      if (out.losses != nullptr) ++out.losses[k];
+      if (out.link_losses != nullptr) ++out.link_losses[i * N + j];
+    }
+  }
+  for (std::int64_t k = 1; k <= steps + 1; ++k) drop_begin[k] += drop_begin[k - 1];
+
+  std::vector<Scalar> refresh_x(static_cast<std::size_t>(N * n)), refresh_theta(static_cast<std::size_t>(N)),
+      theta_row(static_cast<std::size_t>(N));
+  std::vector<char> refresh_guard_storage(static_cast<std::size_t>(N));  // bool storage without vector<bool>
+  std::vector<std::uint8_t> link_live(static_cast<std::size_t>(nnz), 1);
   typename T::Input u_scratch;
   u_scratch.setZero(w);
 
@@ -380,29 +511,33 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
     put(out.z + i * n, agents[i].outgoing_indices());
     put(out.u + i * w, agents[i].input());
     out.overflow[i] = false;
+    theta_row[i] = agents[i].theta();
   }
   out.theta[0] = agents[0].theta();
   record_zero_counters(out, 0);
+  if (out.theta_max != nullptr) out.theta_max[0] = out.theta_min[0] = agents[0].theta();
   tally_latest(out, 0, 0, N, n);
 
   std::vector<PacketHeader> outbox(static_cast<std::size_t>(N));
   using Loop = FaithfulLoop<Scalar, AgentT, typename T::Plant>;
   const Loop loop{agents.data(), plants.data(), N, n, w, indptr, indices, p.wire_bytes, pkt, buffers.data(),
-                  lengths.data(), lossy, p.link_loss, &rng, outbox.data()};
-
+                  lengths.data(), drop_link.data(), drop_begin.data(), outbox.data(), refresh_x.data(),
+                  refresh_theta.data(), reinterpret_cast<bool*>(refresh_guard_storage.data()), theta_row.data(),
+                  link_live.data(), out.link_recoveries};
 
   // Threads: contiguous agent ranges, at least 512 agents each, two barriers
   // per instant (after transmit, whose packets the deliveries read; after
   // close, whose recorded x̃ row and θ the next transmit's check reads). Not
-  // with per-link loss (its random draws are taken in link order) nor with
-  // summary recording (one reused row).
-  int team = !lossy && !out.latest_only ? team_size(p.threads, N) : 1;
+  // with summary recording (one reused row). The drops are a fixed list, so
+  // the run does not depend on the thread count.
+  int team = !out.latest_only ? team_size(p.threads, N) : 1;
   FaithfulMode<Scalar, AgentT, typename T::Plant> mode{loop, out, plan.jammed.data(), steps, agents.data(), rep,
-                                                       std::vector<Tally>(static_cast<std::size_t>(team)), u_scratch};
-  for (Tally& t : mode.tallies) {
-    t.sync.assign(static_cast<std::size_t>(steps) + 1, 0);
-    t.partial.assign(static_cast<std::size_t>(steps) + 1, 0);
+                                                       std::vector<Tally<Scalar>>(static_cast<std::size_t>(team)),
+                                                       u_scratch};
+  for (Tally<Scalar>& t : mode.tallies) {
     t.copies.assign(static_cast<std::size_t>(steps) + 1, 0);
+    t.refreshes.assign(static_cast<std::size_t>(steps) + 1, 0);
+    t.closes.assign(static_cast<std::size_t>(steps) + 1, CloseCounts<Scalar>{});
   }
   const InstantFailure failed = run_instants(mode, steps, team);
   rep.threads = team;
@@ -411,17 +546,36 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
     return failure(rep, SimStatus::firmware_error,
                    std::string(failed.error.what) + ": " + qcdos::to_string(failed.error.status), failed.instant);
   for (std::int64_t k = 1; k <= steps; ++k) {
-    std::int64_t sync = 0, partial = 0, copies = 0;
-    for (const Tally& t : mode.tallies) {
-      sync += t.sync[k];
-      partial += t.partial[k];
+    std::int64_t copies = 0, refreshes = 0;
+    CloseCounts<Scalar> c;
+    for (const Tally<Scalar>& t : mode.tallies) {
       copies += t.copies[k];
+      refreshes += t.refreshes[k];
+      const CloseCounts<Scalar>& tc = t.closes[k];
+      c.sync += tc.sync;
+      c.partial += tc.partial;
+      c.stale += tc.stale;
+      c.recoveries += tc.recoveries;
+      c.adoptions += tc.adoptions;
+      if (tc.any) {
+        c.theta_max = !c.any || tc.theta_max > c.theta_max ? tc.theta_max : c.theta_max;
+        c.theta_min = !c.any || tc.theta_min < c.theta_min ? tc.theta_min : c.theta_min;
+        c.any = true;
+      }
     }
-    out.partial_deliveries[k] = partial;
-    out.sync_mismatches[k] = sync;
+    out.partial_deliveries[k] = c.partial;
+    out.sync_mismatches[k] = c.sync;
     out.copy_mismatches[k] = copies;
+    if (out.stale_links != nullptr) out.stale_links[k] = c.stale;
+    if (out.recoveries != nullptr) out.recoveries[k] = c.recoveries;
+    if (out.refreshes != nullptr) out.refreshes[k] = refreshes;
+    if (out.adoptions != nullptr) out.adoptions[k] = c.adoptions;
+    if (out.theta_max != nullptr) {
+      out.theta_max[k] = c.theta_max;
+      out.theta_min[k] = c.theta_min;
+    }
   }
-  for (const Tally& t : mode.tallies) {
+  for (const Tally<Scalar>& t : mode.tallies) {
     rep.rejected_packets += t.rejected;
     rep.theta_mismatches += t.theta_mismatches;
   }

@@ -21,6 +21,8 @@ const char* to_string(SimStatus s) noexcept {
     case SimStatus::link_loss_shared: return "link_loss_shared";
     case SimStatus::too_many_agents: return "too_many_agents";
     case SimStatus::firmware_error: return "firmware_error";
+    case SimStatus::drops_invalid: return "drops_invalid";
+    case SimStatus::packet_format_refused: return "packet_format_refused";
   }
   return "unknown";
 }
@@ -65,6 +67,38 @@ bool wire_ids(std::int64_t N, const std::int64_t* indptr, const std::int64_t* in
 
 namespace detail {
 
+namespace {
+
+// The drop list's contract (simulator.hpp, SimProblem::drops).
+SimReport validate_drops(const SimProblem& p) {
+  SimReport rep;
+  auto bad = [&](const std::string& what) { return failure(rep, SimStatus::drops_invalid, what); };
+  if (p.n_drops < 0 || (p.n_drops > 0 && p.drops == nullptr)) return bad("drops: missing rows");
+  if (p.n_drops > 0 && p.mode == SimMode::shared)
+    return bad("drops need mode='faithful' (shared mode keeps one decoder copy per sender, valid only under global DoS)");
+  for (std::int64_t d = 0; d < p.n_drops; ++d) {
+    const std::int64_t* r = p.drops + 3 * d;
+    const std::int64_t k = r[0], j = r[1], i = r[2];
+    // The row's text only on failure: no allocation per row on the way.
+    auto row = [&]() {
+      return "drops row " + std::to_string(d) + " (" + std::to_string(k) + ", " + std::to_string(j) + ", " +
+             std::to_string(i) + ")";
+    };
+    if (k < 1 || k > p.steps) return bad(row() + ": the instant must be in [1, steps]");
+    if (i < 0 || i >= p.N || j < 0 || j >= p.N) return bad(row() + ": sender and receiver must be agents in [0, N)");
+    if (!std::binary_search(p.indices + p.indptr[i], p.indices + p.indptr[i + 1], j))
+      return bad(row() + ": no link from sender " + std::to_string(j) + " to receiver " + std::to_string(i));
+    if (d > 0) {
+      const std::int64_t* q = r - 3;
+      const bool ascending = q[0] < k || (q[0] == k && (q[2] < i || (q[2] == i && q[1] < j)));
+      if (!ascending) return bad(row() + ": rows must be sorted by (instant, receiver, sender) without repeats");
+    }
+  }
+  return rep;
+}
+
+}  // namespace
+
 SimReport validate(const SimProblem& p) {
   SimReport rep;
   auto bad = [&](const char* what) { return failure(rep, SimStatus::invalid_argument, what); };
@@ -95,10 +129,17 @@ SimReport validate(const SimProblem& p) {
     }
   }
   if (!(p.link_loss >= 0.0 && p.link_loss <= 1.0)) return bad("link_loss must be in [0, 1]");
-  if (p.mode == SimMode::shared && p.link_loss > 0.0)
+  if (p.link_loss > 0.0)
     return failure(rep, SimStatus::link_loss_shared,
-                   "shared mode keeps one decoder copy per sender, which is only valid under global DoS; "
-                   "per-link loss needs mode='faithful'");
+                   "the C++ simulator no longer draws per-link losses: pass the lost packets as an explicit drop "
+                   "list (SimProblem::drops; qcdos.simulate(link_loss=p, seed=s) realises one in Python)");
+  const SimReport drops = validate_drops(p);
+  if (drops.status != SimStatus::ok) return drops;
+  if (p.packet_profile != PacketProfile::full && p.packet_profile != PacketProfile::compact)
+    return failure(rep, SimStatus::packet_format_refused, "packet_profile must be 'full' or 'compact'");
+  if (p.packet_profile == PacketProfile::compact && p.config_id > kCompactMaxConfigId)
+    return failure(rep, SimStatus::packet_format_refused,
+                   "config_id must be in [0, 15] with packet_profile='compact' (a 4-bit field)");
   if (p.mode == SimMode::shared && p.wire_bytes) return bad("wire_bytes needs mode='faithful'");
   if (p.jammed[0]) return bad("jammed[0] must be False (no transmission at instant 0)");
   if (p.threads < 1) return bad("threads must be >= 1");

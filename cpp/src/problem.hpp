@@ -1,10 +1,8 @@
 // The problem as the kernels see it: failure reports, the model and initial
-// states converted to the working Scalar, the per-link loss generator, and
-// the argument checks (problem.cpp). Internal to cpp/src.
+// states converted to the working Scalar, and the argument checks (problem.cpp). Internal to cpp/src.
 #pragma once
 
 #include <cstdint>
-#include <random>
 #include <string>
 #include <utility>
 
@@ -22,17 +20,9 @@ inline SimReport failure(SimReport rep, SimStatus s, std::string message, std::i
   return rep;
 }
 
-/// Every argument check of run_network (sizes, CSR lists, steps, link loss,
-/// mode) before anything is built: status ok or the failure to return.
+/// Every argument check of run_network (sizes, CSR lists, steps, drops,
+/// packet format, mode) before anything is built: status ok or the failure to return.
 SimReport validate(const SimProblem& p);
-
-/// Portable uniform [0, 1) from the top 53 bits (std::uniform_real_distribution
-/// is implementation-defined, so traces would differ between standard libraries).
-struct LinkRng {
-  explicit LinkRng(std::uint64_t seed) : engine(seed) {}
-  double next() noexcept { return static_cast<double>(engine() >> 11) * 0x1.0p-53; }
-  std::mt19937_64 engine;
-};
 
 /// The row-major doubles at `p` converted to the matrix's Scalar.
 template <class M>

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <initializer_list>
 #include <type_traits>
 
 #include <Eigen/Core>
@@ -62,6 +63,8 @@ void record_zero_counters(const SimOutputs<Scalar>& out, std::int64_t k) {
   out.partial_deliveries[k] = 0;
   out.sync_mismatches[k] = 0;
   out.copy_mismatches[k] = 0;
+  for (std::int64_t* counter : {out.losses, out.stale_links, out.recoveries, out.refreshes, out.adoptions})
+    if (counter != nullptr) counter[k] = 0;
 }
 
 }  // namespace qcdos::host::detail

@@ -8,7 +8,7 @@
 //      observer and encodes z(k)  (all transmissions of instant k are formed
 //      before any delivery: the paper's synchronous sampling);
 //   3. deliveries (zero latency): none if k is jammed, otherwise every directed
-//      link j→i in receiver-then-neighbour order, minus per-link losses;
+//      link j→i in receiver-then-neighbour order, minus the dropped packets;
 //   4. every agent closes the instant (decoders, θ, u(k));
 //   5. recording and, in faithful mode, the bitwise copy-consistency check.
 // (instant_plan.hpp does 1 for every instant before the loop; instant_loop.hpp
@@ -21,6 +21,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <initializer_list>
 #include <string>
 #include <type_traits>
 
@@ -46,7 +47,14 @@ SimReport by_mode(const SimProblem& p, const SimOutputs<Scalar>& out, const Inst
   const std::string sizes = size_name(N_) + "," + size_name(W_) + "," + size_name(V_);
   if (p.mode == SimMode::shared) {
     rep.kernel = "shared<" + scalar + "," + sizes + ">";
-    return run_shared<Scalar, N_, W_, V_>(p, out, plan, rep);
+    rep = run_shared<Scalar, N_, W_, V_>(p, out, plan, rep);
+    // Global DoS only: every agent's θ is θ(k), nothing is lost, stale or refreshed
+    // (run_shared zeroed the per-instant counts with the others).
+    if (rep.status == SimStatus::ok && out.theta_max != nullptr)
+      for (std::int64_t k = 0; k <= p.steps; ++k) out.theta_max[k] = out.theta_min[k] = out.theta[k];
+    for (std::int64_t* perlink : {out.link_losses, out.link_recoveries})
+      if (perlink != nullptr) std::fill(perlink, perlink + p.N * p.N, std::int64_t{0});
+    return rep;
   }
   if constexpr (N_ != Eigen::Dynamic) {
     // Neighbour slots live inside the agent: pick the smallest capacity that fits.

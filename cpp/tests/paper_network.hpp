@@ -20,7 +20,7 @@ struct PaperNetwork {
   std::array<AgentT, kAgents> agents;
   std::array<Plant, kAgents> plants;
   std::array<typename AgentT::Input, kAgents> u;
-  std::array<std::array<std::uint8_t, 32>, kAgents> packets{};
+  std::array<std::array<std::uint8_t, 48>, kAgents> packets{};  // a double refresh packet is 44 bytes
   std::array<std::size_t, kAgents> packet_length{};
   int copy_mismatches = 0;
 
@@ -77,11 +77,13 @@ struct PaperNetwork {
       const qcdos::Status s = agents[i].finish(u[i]);
       if (s != (jammed ? qcdos::Status::jammed : qcdos::Status::ok)) return s == qcdos::Status::ok ? qcdos::Status::invalid_argument : s;
     }
-    // Every decoder copy of x~_j must equal j's own encoder copy, bit for bit.
+    // Every decoder copy of x~_j and theta_j must equal j's own, bit for bit.
     for (int i = 0; i < kAgents; ++i)
       for (std::size_t slot = 0; slot < agents[i].neighbour_count(); ++slot) {
         const auto& nb = *agents[i].neighbour(slot);
-        if (!(nb.decoder.value().array() == agents[nb.id].own_decoded().array()).all()) ++copy_mismatches;
+        if (!(nb.decoder.value().array() == agents[nb.id].own_decoded().array()).all() ||
+            !(nb.theta == agents[nb.id].theta()))
+          ++copy_mismatches;
       }
     return qcdos::Status::ok;
   }

@@ -26,6 +26,59 @@ static qcdos_agent agent;
 static const float A[4] = {1.1162f, 0.1109f, 0.2218f, 1.1162f}, B[4] = {0.1052f, 0.0053f, 0.0f, 0.1052f};
 static const float C[2] = {1.0f, 2.0f}, F[2] = {0.2757f, 0.2134f}, K[4] = {4.2f, 0.0f, 0.0f, 4.2f};
 
+/* Two agents in the compact profile (configuration id 3): the packet b -> a of
+ * instant 2 is lost. Detected at instant 3 (both copies fail verification),
+ * requests at 4 and 5, refreshes at 5 and 6 (22 bytes: float body), b adopts
+ * a's larger θ at 5; from 6 on both slots are live and both θ equal. */
+static void recovery(void) {
+  static qcdos_model m;
+  static qcdos_agent ab[2];
+  const uint16_t nb[2][1] = {{1}, {0}};
+  const float one[1] = {1.0f};
+  float yv[2][1] = {{0.5f}, {-0.5f}}, uv[2][QCDOS_C_INPUT_SIZE];
+  uint8_t bytes[2][QCDOS_C_MAX_PACKET_BYTES];
+  size_t len[2] = {0, 0};
+  CHECK(qcdos_model_init(&m, sizeof m) == QCDOS_OK);
+  CHECK(qcdos_model_configure(&m, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 0.85f, 1.4f, 2.0f, 0.5f, 5) == QCDOS_OK);
+  for (int i = 0; i < 2; ++i) {
+    CHECK(qcdos_agent_init(&ab[i], sizeof ab[i]) == QCDOS_OK);
+    CHECK(qcdos_agent_configure_format(&ab[i], &m, (uint16_t)i, nb[i], one, 1, QCDOS_PROFILE_COMPACT, 16) ==
+          QCDOS_INVALID_ARGUMENT); /* a 4-bit configuration id */
+    CHECK(qcdos_agent_configure_format(&ab[i], &m, (uint16_t)i, nb[i], one, 1, QCDOS_PROFILE_COMPACT, 3) == QCDOS_OK);
+    CHECK(qcdos_agent_packet_size(&ab[i]) == 8u);
+    CHECK(qcdos_agent_start(&ab[i], yv[i]) == QCDOS_OK);
+  }
+  for (uint32_t k = 1; k <= 12; ++k) {
+    qcdos_status r[2];
+    for (int i = 0; i < 2; ++i) {
+      CHECK(qcdos_agent_measure(&ab[i], yv[i]) == QCDOS_OK);
+      CHECK(!qcdos_status_is_error(qcdos_agent_prepare(&ab[i])));
+      CHECK(qcdos_agent_write_packet(&ab[i], bytes[i], sizeof bytes[i], &len[i]) == QCDOS_OK);
+      CHECK(len[i] == qcdos_agent_packet_size(&ab[i]));
+    }
+    CHECK(qcdos_agent_sending_refresh(&ab[0]) == (k == 5 || k == 6) && qcdos_agent_sending_refresh(&ab[1]) == (k == 5 || k == 6));
+    CHECK(qcdos_agent_request(&ab[0]) == (k == 4 || k == 5) && qcdos_agent_request(&ab[1]) == (k == 4 || k == 5));
+    if (k == 5) CHECK(len[0] == 22u && len[1] == 22u);
+    r[0] = k == 2 ? QCDOS_OK : qcdos_agent_receive_packet(&ab[0], bytes[1], len[1]);
+    r[1] = qcdos_agent_receive_packet(&ab[1], bytes[0], len[0]);
+    if (k == 3) CHECK(r[0] == QCDOS_PACKET_SYNC_MISMATCH && r[1] == QCDOS_PACKET_SYNC_MISMATCH);
+    else if (k == 4) CHECK(r[0] == QCDOS_SLOT_STALE && r[1] == QCDOS_SLOT_STALE);
+    else CHECK(r[0] == QCDOS_OK && r[1] == QCDOS_OK);
+    for (int i = 0; i < 2; ++i) {
+      const qcdos_status f = qcdos_agent_finish(&ab[i], uv[i]);
+      if (k == 2) CHECK(f == (i == 0 ? QCDOS_JAMMED : QCDOS_OK));
+      else if (k == 3 || k == 4) CHECK(f == QCDOS_PARTIAL_DELIVERY && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_IS_STALE);
+      else CHECK(f == QCDOS_OK && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_LIVE);
+    }
+    if (k >= 6) CHECK(qcdos_agent_theta(&ab[0]) == qcdos_agent_theta(&ab[1]));
+  }
+  CHECK(qcdos_agent_epoch(&ab[0]) == 0u && qcdos_agent_epoch(&ab[1]) == 1u && qcdos_agent_adoption_count(&ab[1]) == 1u);
+  CHECK(qcdos_agent_refresh_sent_count(&ab[0]) == 2u && qcdos_agent_refresh_sent_count(&ab[1]) == 2u);
+  CHECK(qcdos_agent_refresh_received_count(&ab[0]) == 2u && qcdos_agent_refresh_received_count(&ab[1]) == 2u);
+  CHECK(qcdos_agent_sync_mismatch_count(&ab[0]) == 1u && qcdos_agent_last_success(&ab[0]) == 12u);
+  CHECK(qcdos_agent_not_live_count(&ab[0]) == 0u && qcdos_agent_slot_state(&ab[0], 5) == QCDOS_SLOT_IS_STALE);
+}
+
 int main(void) {
   float y[QCDOS_C_OUTPUT_SIZE] = {0.5f};
   float u[QCDOS_C_INPUT_SIZE] = {7.0f, 7.0f};
@@ -106,16 +159,16 @@ int main(void) {
   CHECK(qcdos_model_configure(&model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, 1.5f, 3.0f, 9.0f, 0.25f, 7) ==
         QCDOS_INVALID_ARGUMENT);
 
-  /* Configured: one instant. θ(0) = θ0 = 2; the packet for n = 2, R = 5 is 11 bytes. */
+  /* Configured: one instant. θ(0) = θ0 = 2; the packet for n = 2, R = 5 is 18 bytes (full profile). */
   CHECK(qcdos_agent_configure(&agent, &model, 0, neighbours, weights, 1) == QCDOS_OK);
-  CHECK(qcdos_agent_packet_size(&agent) == 11u);
+  CHECK(qcdos_agent_packet_size(&agent) == 18u);
   CHECK(qcdos_agent_start(&agent, y) == QCDOS_OK);
   CHECK(qcdos_agent_theta(&agent) == 2.0f);
   CHECK(qcdos_agent_measure(&agent, y) == QCDOS_OK);
   CHECK(!qcdos_status_is_error(qcdos_agent_prepare(&agent)));
   CHECK(qcdos_agent_step(&agent) == 1u);
   CHECK(qcdos_agent_write_packet(&agent, packet, sizeof packet, &written) == QCDOS_OK);
-  CHECK(written == 11u);
+  CHECK(written == 18u);
   /* No packet from the neighbour: a jammed instant, u = 0, θ zooms out by γ2. */
   CHECK(qcdos_agent_finish(&agent, u) == QCDOS_JAMMED);
   CHECK(u[0] == 0.0f && u[1] == 0.0f);
@@ -140,7 +193,12 @@ int main(void) {
   CHECK(qcdos_agent_step(&agent) == 0u && qcdos_agent_rejected_count(&agent) == 0u);
   CHECK(qcdos_agent_prepare(&agent) == QCDOS_NOT_CONFIGURED);
   CHECK(strcmp(qcdos_status_string(QCDOS_NOT_CONFIGURED), "not_configured") == 0);
+  CHECK(strcmp(qcdos_status_string(QCDOS_PACKET_CONFIG_MISMATCH), "packet_config_mismatch") == 0);
+  CHECK(strcmp(qcdos_status_string(QCDOS_SLOT_STALE), "slot_stale") == 0);
+  CHECK(!qcdos_status_is_error(QCDOS_SLOT_STALE) && !qcdos_status_is_error(QCDOS_PACKET_SYNC_MISMATCH));
+  CHECK(qcdos_status_is_error(QCDOS_PACKET_RANGE_MISMATCH));
 
+  recovery();
   if (failures == 0) printf("all checks passed\n");
   return failures == 0 ? 0 : 1;
 }

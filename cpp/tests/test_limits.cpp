@@ -113,11 +113,24 @@ void long_dos_stays_finite(int jammed_instants) {
       QCDOS_CHECK(agents[i].measure(plants[i].output()) == Status::ok);
       QCDOS_CHECK(!qcdos::is_error(agents[i].prepare()));  // ok or quantizer_overflow (a saturated index)
     }
+    // A DoS run longer than the verification window (W = 256) leaves copies the
+    // packets cannot verify: the first packets after it make the slots stale,
+    // the requests bring refreshes, and the third instant is a normal one again
+    // (docs/recovery.md). Shorter runs are the paper's scheme throughout.
+    const int after = k - jammed_instants;  // 1, 2, … once the DoS is over
+    const bool recovering = jammed_instants >= 255 && after >= 1 && after <= 2;
     if (!jammed)
-      for (int i = 0; i < 2; ++i)
-        QCDOS_CHECK(agents[i].receive(agents[1 - i].outgoing_header(), agents[1 - i].outgoing_indices().data()) ==
-                    Status::ok);
-    for (int i = 0; i < 2; ++i) QCDOS_CHECK(agents[i].finish(u[i]) == (jammed ? Status::jammed : Status::ok));
+      for (int i = 0; i < 2; ++i) {
+        const qcdos::PacketHeader h = agents[1 - i].outgoing_header();
+        const qcdos::RefreshView<S> body = agents[1 - i].outgoing_refresh();
+        const Status r = agents[i].receive(h, agents[1 - i].outgoing_indices().data(), h.refresh ? &body : nullptr);
+        QCDOS_CHECK(r == (!recovering ? Status::ok : after == 1 ? Status::packet_sync_mismatch : Status::slot_stale));
+        QCDOS_CHECK(h.refresh == (jammed_instants >= 255 && (after == 3 || after == 4)));  // the requests of 2 and 3
+      }
+    for (int i = 0; i < 2; ++i)
+      QCDOS_CHECK(agents[i].finish(u[i]) ==
+                  (jammed ? Status::jammed : recovering ? Status::partial_delivery : Status::ok));
+    if (recovering) continue;  // the stale copies are frozen until the refresh
     clamped = clamped || agents[0].zoom().guard_engaged();
     for (int i = 0; i < 2; ++i)
       finite = finite && std::isfinite(agents[i].own_decoded()(0)) && std::isfinite(agents[i].input()(0)) &&
@@ -150,7 +163,9 @@ void index_bits_out_of_range() {
   QCDOS_CHECK_EQ(qcdos::index_bits(0), 0);
   QCDOS_CHECK_EQ(qcdos::packet_size(2, huge), 0u);
   QCDOS_CHECK_EQ(qcdos::packet_size(2, negative), 0u);
-  QCDOS_CHECK_EQ(qcdos::packet_size(2, 5), 11u);
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, 5), 18u);  // full profile: 15 header + 1 (2 x 4 bits) + 2 CRC
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, 5, qcdos::PacketProfile::compact), 8u);
+  QCDOS_CHECK_EQ(qcdos::packet_size(2, 65536), 0u);  // the full profile's R is two bytes
 }
 
 // A valid two-agent scalar problem (the paper's scalar example, one link each way).

@@ -1,11 +1,12 @@
 // run_network's fixed-size kernels allocate nothing inside the instant loop: a
 // counting global operator new around whole runs of 10 and of 30 instants
 // gives the same count (the allocations are setup: agents, tables, per-thread
-// tallies), for faithful and shared mode, one and two threads, per-link loss
-// and wire bytes. (benchmarks/sim_loop.cpp reports the same count; this keeps
+// tallies), for faithful and shared mode, one and two threads, dropped
+// packets (the recovery protocol's refreshes) and wire bytes. (benchmarks/sim_loop.cpp reports the same count; this keeps
 // it checked.)
 #include <cstdio>
 #include <cstdlib>
+#include <vector>
 
 #include "check.hpp"
 #include "counting_new.hpp"
@@ -15,7 +16,7 @@ struct Variant {
   const char* name;
   bool shared;
   int threads;
-  double link_loss;
+  bool drops;  ///< lose some packets (every 7th receiver's first link, every 3rd instant): the recovery path
   bool wire_bytes;
 };
 
@@ -23,7 +24,12 @@ struct Variant {
 long allocations(const Variant& v, long N, long steps, std::string& kernel) {
   RingProblem ring(N, steps, v.shared);
   ring.p.threads = v.threads;
-  ring.p.link_loss = v.link_loss;
+  std::vector<std::int64_t> drops;  // built before the run: (k, sender, receiver), sorted by (k, receiver, sender)
+  if (v.drops)
+    for (long k = 1; k <= steps; k += 3)
+      for (long i = 0; i < N; i += 7) drops.insert(drops.end(), {k, ring.indices[ring.indptr[i]], i});
+  ring.p.drops = drops.data();
+  ring.p.n_drops = static_cast<std::int64_t>(drops.size() / 3);
   ring.p.wire_bytes = v.wire_bytes;
   RingTrace trace(N, steps);
   const long before = qcdos_test::allocations.load();
@@ -44,9 +50,10 @@ int main() {
   QCDOS_CHECK_EQ(qcdos_test::allocations.load() - probe, 1);  // the counter really counts
 
   const Variant variants[] = {
-      {"faithful", false, 1, 0.0, false}, {"faithful, 2 threads", false, 2, 0.0, false},
-      {"faithful, per-link loss", false, 1, 0.2, false}, {"faithful, wire bytes", false, 1, 0.0, true},
-      {"shared", true, 1, 0.0, false},    {"shared, 2 threads", true, 2, 0.0, false},
+      {"faithful", false, 1, false, false}, {"faithful, 2 threads", false, 2, false, false},
+      {"faithful, dropped packets", false, 1, true, false}, {"faithful, dropped packets, wire bytes", false, 1, true, true},
+      {"faithful, wire bytes", false, 1, false, true}, {"shared", true, 1, false, false},
+      {"shared, 2 threads", true, 2, false, false},
   };
   const long N = 1100;  // >= 2 x 512 agents: two threads really run
   for (const Variant& v : variants) {

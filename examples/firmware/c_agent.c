@@ -25,7 +25,8 @@ qcdos_status fw_c_agent_init(uint16_t id, const uint16_t* neighbour_ids, const f
   s = qcdos_model_configure(&g_model, A, B, C, F, K, QCDOS_OBSERVER_LUENBERGER, FW_GAMMA1, FW_GAMMA2, FW_THETA0,
                             FW_SIGMA, FW_R);
   if (s != QCDOS_OK) return s;
-  s = qcdos_agent_configure(&g_agent, &g_model, id, neighbour_ids, weights, count);
+  s = qcdos_agent_configure_format(&g_agent, &g_model, id, neighbour_ids, weights, count,
+                                   FW_COMPACT_PROFILE ? QCDOS_PROFILE_COMPACT : QCDOS_PROFILE_FULL, FW_CONFIG_ID);
   if (s != QCDOS_OK) return s;
   return qcdos_agent_start(&g_agent, y0);
 }

@@ -17,7 +17,7 @@
 #include "semihost.h"
 
 static_assert(FW_GOLDEN_STEPS == FW_STEPS && FW_GOLDEN_AGENTS == FW_AGENTS &&
-                  FW_GOLDEN_PACKET_BYTES == fw::kPacketBytes,
+                  FW_GOLDEN_PACKET_BYTES == fw::kMaxPacketBytes,
               "golden_packets.h was generated for another scenario");
 
 namespace {
@@ -39,8 +39,8 @@ struct Checker {
 
   bool operator()(std::uint32_t k, const fw::InstantRecord& r) {
     for (int i = 0; i < FW_AGENTS; ++i)
-      for (std::size_t b = 0; b < fw::kPacketBytes; ++b)
-        if (r.packets[i][b] != fw_golden_packets[k - 1][i][b]) {
+      for (std::size_t b = 0; b < fw::kMaxPacketBytes; ++b)
+        if (r.packets[i][b] != fw_golden_packets[k - 1][i][b] || r.length[i] != fw_golden_length[k - 1][i]) {
           report_packet(k, i, b, r.packets[i]);
           packet_mismatch = true;
           return false;  // stop at the first mismatch
@@ -80,12 +80,12 @@ struct Checker {
     fw_puts(" byte=");
     fw_put_u32(static_cast<std::uint32_t>(byte));
     fw_puts("\n  mcu :");
-    for (std::size_t b = 0; b < fw::kPacketBytes; ++b) {
+    for (std::size_t b = 0; b < fw::kMaxPacketBytes; ++b) {
       fw_puts(" ");
       fw_put_hex8(got[b]);
     }
     fw_puts("\n  host:");
-    for (std::size_t b = 0; b < fw::kPacketBytes; ++b) {
+    for (std::size_t b = 0; b < fw::kMaxPacketBytes; ++b) {
       fw_puts(" ");
       fw_put_hex8(fw_golden_packets[k - 1][agent][b]);
     }
@@ -100,7 +100,11 @@ int main() {
   fw_put_u32(FW_STEPS);
   fw_puts(" instants, packet ");
   fw_put_u32(static_cast<std::uint32_t>(fw::kPacketBytes));
-  fw_puts(" bytes");
+  fw_puts(" bytes (refresh ");
+  fw_put_u32(static_cast<std::uint32_t>(fw::kMaxPacketBytes));
+  fw_puts("), ");
+  fw_put_u32(FW_DROP_COUNT);
+  fw_puts(" lost packets");
 #if defined(QCDOS_FIRMWARE_PERTURB) && QCDOS_FIRMWARE_PERTURB
   fw_puts(", PERTURBED K(0,0)=4.21");
 #endif
@@ -143,8 +147,10 @@ int main() {
   fw_puts("PASS: ");
   fw_put_u32(FW_STEPS * FW_AGENTS);
   fw_puts(" packets (");
-  fw_put_u32(static_cast<std::uint32_t>(FW_STEPS * FW_AGENTS * fw::kPacketBytes));
-  fw_puts(" bytes) and ");
+  fw_put_u32(FW_GOLDEN_TOTAL_BYTES);
+  fw_puts(" bytes, ");
+  fw_put_u32(FW_GOLDEN_REFRESHES);
+  fw_puts(" refresh packets) and ");
   fw_put_u32(FW_STEPS);
   fw_puts(" state digests identical to the host\n");
   return kPass;

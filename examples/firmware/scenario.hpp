@@ -5,8 +5,11 @@
 // Instant k = 1..FW_STEPS, for every agent i:
 //   plant     x_i(k) = A x_i(k−1) + B u_i(k−1),  y_i(k) = C x_i(k)   (measure)
 //   agent     measure(y) → prepare() → write_packet()                 (send)
-//   channel   k ∉ H: each agent receives every neighbour's packet; k ∈ H: none
+//   channel   k ∉ H: each agent receives every neighbour's packet except the
+//             lost ones (FW_DROPS); k ∈ H: none
 //   agent     finish() → u_i(k)                                        (actuate)
+// Packets are packet format version 2 in the compact profile: 8 bytes
+// normally, 22 for a refresh (docs/recovery.md).
 // Agents 0..2 are qcdos::Agent objects used from C++; agent 3 is driven from C
 // through the C API (c_agent.c) when `c_agent3` is true.
 #pragma once
@@ -33,9 +36,14 @@ using Agent = qcdos::Agent<float, FW_N, FW_W, FW_V, 4>;
 using Plant = qcdos::LinearPlant<float, FW_N, FW_W, FW_V>;
 using Status = qcdos::Status;
 
-inline constexpr std::size_t kPacketBytes = qcdos::packet_size(FW_N, FW_R);
-static_assert(kPacketBytes == 11, "n = 2, R = 5: 8 header + 1 payload + 2 CRC bytes");
-static_assert(kPacketBytes <= QCDOS_C_MAX_PACKET_BYTES, "C API buffer bound");
+inline constexpr qcdos::PacketFormat kFormat{FW_COMPACT_PROFILE ? qcdos::PacketProfile::compact : qcdos::PacketProfile::full,
+                                             FW_CONFIG_ID};
+/// A normal packet and a refresh packet (float body): the record holds the longer.
+inline constexpr std::size_t kPacketBytes = qcdos::packet_size(FW_N, FW_R, kFormat.profile);
+inline constexpr std::size_t kMaxPacketBytes = qcdos::packet_size(FW_N, FW_R, kFormat.profile, true, sizeof(float));
+static_assert(!FW_COMPACT_PROFILE || (kPacketBytes == 8 && kMaxPacketBytes == 22),
+              "compact, n = 2, R = 5: 5 header + 1 payload + 2 CRC bytes; a refresh adds 2 + 3 x 4");
+static_assert(kMaxPacketBytes <= QCDOS_C_MAX_PACKET_BYTES, "C API buffer bound");
 
 /// k ∈ H?
 inline bool jammed(std::uint32_t k) noexcept {
@@ -45,10 +53,20 @@ inline bool jammed(std::uint32_t k) noexcept {
   return false;
 }
 
+/// Is the packet sender → receiver of instant k lost (FW_DROPS)?
+inline bool dropped(std::uint32_t k, int sender, int receiver) noexcept {
+  static const std::uint32_t drops[FW_DROP_COUNT][3] = FW_DROPS;
+  for (const auto& d : drops)
+    if (d[0] == k && d[1] == static_cast<std::uint32_t>(sender) && d[2] == static_cast<std::uint32_t>(receiver))
+      return true;
+  return false;
+}
+
 /// Everything that leaves or describes one instant.
 struct InstantRecord {
-  std::uint8_t packets[FW_AGENTS][kPacketBytes];  ///< bytes each agent sent for instant k
-  std::uint8_t outcome[FW_AGENTS];                ///< finish() status (ok or jammed)
+  std::uint8_t packets[FW_AGENTS][kMaxPacketBytes];  ///< bytes each agent sent for instant k (zero-padded)
+  std::uint8_t length[FW_AGENTS];                    ///< their lengths (normal or refresh)
+  std::uint8_t outcome[FW_AGENTS];                   ///< finish() status (ok, jammed or partial_delivery)
   std::uint32_t digest;  ///< FNV-1a over the float bits of x_i, x̂_i, u_i, θ_i of all agents
 };
 
@@ -89,7 +107,7 @@ struct Network {
   Agent agents[FW_AGENTS];  ///< agents[3] unused when agent 3 runs through the C API
   Plant plants[FW_AGENTS];
   Plant::Input u[FW_AGENTS];
-  std::uint8_t channel[FW_AGENTS][kPacketBytes];
+  std::uint8_t channel[FW_AGENTS][kMaxPacketBytes];
   std::size_t length[FW_AGENTS];
 };
 
@@ -140,7 +158,7 @@ RunResult run(Network& net, bool c_agent3, Sink&& sink) noexcept {
       if (s != Status::ok) return fail(RunError::configure, 0, i, s);
       continue;
     }
-    s = net.agents[i].configure(&net.model, static_cast<std::uint16_t>(i), ids, w, count);
+    s = net.agents[i].configure(&net.model, static_cast<std::uint16_t>(i), ids, w, count, kFormat);
     if (s != Status::ok) return fail(RunError::configure, 0, i, s);
     s = net.agents[i].start(y0);
     if (s != Status::ok) return fail(RunError::start, 0, i, s);
@@ -171,10 +189,13 @@ RunResult run(Network& net, bool c_agent3, Sink&& sink) noexcept {
         if (s != Status::ok) return fail(RunError::write, k, i, s);
       }
       if (prep == Status::quantizer_overflow) ++res.overflows;
-      if (net.length[i] != kPacketBytes) return fail(RunError::write, k, i, Status::packet_wrong_length);
-      std::memcpy(rec.packets[i], net.channel[i], kPacketBytes);
+      if (net.length[i] != kPacketBytes && net.length[i] != kMaxPacketBytes)
+        return fail(RunError::write, k, i, Status::packet_wrong_length);
+      std::memset(rec.packets[i], 0, kMaxPacketBytes);
+      std::memcpy(rec.packets[i], net.channel[i], net.length[i]);
+      rec.length[i] = static_cast<std::uint8_t>(net.length[i]);
     }
-    // channel: all or nothing (the paper's DoS is global)
+    // channel: nothing during DoS (global), otherwise every packet but the lost ones
     if (!dos) {
       for (int i = 0; i < FW_AGENTS; ++i) {
         std::uint16_t ids[FW_AGENTS];
@@ -182,9 +203,11 @@ RunResult run(Network& net, bool c_agent3, Sink&& sink) noexcept {
         const std::size_t count = neighbours_of(i, ids, w);
         for (std::size_t a = 0; a < count; ++a) {
           const int j = ids[a];
+          if (dropped(k, j, i)) continue;
           s = (c_agent3 && i == 3) ? static_cast<Status>(fw_c_agent_receive(net.channel[j], net.length[j]))
                                    : net.agents[i].receive_packet(net.channel[j], net.length[j]);
-          if (s != Status::ok) return fail(RunError::receive, k, i, s);
+          // ok, or heard without z (slot_stale, packet_sync_mismatch: the recovery at work)
+          if (qcdos::is_error(s)) return fail(RunError::receive, k, i, s);
         }
       }
     }
@@ -202,7 +225,10 @@ RunResult run(Network& net, bool c_agent3, Sink&& sink) noexcept {
         theta = net.agents[i].theta();
         xhat = net.agents[i].estimate();
       }
-      if (s != (dos ? Status::jammed : Status::ok)) return fail(RunError::finish_outcome, k, i, s);
+      // Jammed in the DoS; otherwise ok, partial_delivery (a loss, a stale slot) or
+      // jammed (a leaf whose only neighbour's packet was lost).
+      if (dos ? s != Status::jammed : qcdos::is_error(s))
+        return fail(RunError::finish_outcome, k, i, s);
       rec.outcome[i] = static_cast<std::uint8_t>(s);
       for (int c = 0; c < FW_N; ++c) detail::fnv(h, net.plants[i].state()(c));
       for (int c = 0; c < FW_N; ++c) detail::fnv(h, xhat(c));

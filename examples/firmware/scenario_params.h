@@ -4,7 +4,8 @@
  *
  * Values not printed in the paper are chosen here and documented in
  * docs/embedded.md: θ0 = 2, σ = 0.5, R = 5 (the paper's range [−5, 5]), the
- * star graph (centre 0, weights 1), the initial states and the DoS mask.
+ * star graph (centre 0, weights 1), the initial states, the DoS mask and the
+ * lost packets.
  */
 #ifndef QCDOS_FW_SCENARIO_PARAMS_H
 #define QCDOS_FW_SCENARIO_PARAMS_H
@@ -43,5 +44,17 @@
  * i.e. |Ξ| = 1.9 s at Δ = 0.1 s as in the paper's example. */
 #define FW_DOS_RANGES { { 5, 8 }, { 20, 22 }, { 33, 34 }, { 47, 50 }, { 62, 64 }, { 78, 80 } }
 #define FW_DOS_RANGE_COUNT 6
+
+/* Packet format version 2 (docs/recovery.md): the compact profile (8-byte
+ * normal packets for n = 2, R = 5) with network configuration id 5. */
+#define FW_COMPACT_PROFILE 1
+#define FW_CONFIG_ID 5
+
+/* Single lost packets outside the DoS, (k, sender, receiver): the recovery
+ * protocol detects each at the next packet, refreshes and re-aligns θ; the
+ * golden vectors carry the refresh packets byte for byte. Agent 3 is the C
+ * agent: it loses one packet and one of its packets is lost. */
+#define FW_DROPS { { 12, 1, 0 }, { 26, 0, 3 }, { 41, 3, 0 }, { 57, 0, 2 } }
+#define FW_DROP_COUNT 4
 
 #endif

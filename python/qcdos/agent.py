@@ -68,32 +68,47 @@ def AgentModel(A, B, C, K, F=None, *, gamma1, gamma2, theta0, sigma, R, storage=
     return cls(A, B, C, K, F, gamma1, gamma2, theta0, sigma, R)
 
 
-def Agent(model, id, neighbours, weights):
+def Agent(model, id, neighbours, weights, *, profile="full", config_id=0):
     """One firmware agent bound to ``model`` (kept alive by the agent).
+
+    The agent runs the paper's scheme with the loss-recovery protocol of
+    docs/recovery.md (slot states ``live``/``doubtful``/``stale``, verification
+    by epoch and last-success age, refresh packets, θ adoption); with global DoS
+    only it computes exactly the paper's scheme.
 
     Parameters
     ----------
     model : object from :func:`AgentModel`
     id : int
-        This agent's id (sender field of its packets), 0..65535 (a Python or
-        NumPy integer; bools and floats are refused).
+        This agent's id (sender field of its packets), 0..65535 (0..255 in the
+        compact profile; a Python or NumPy integer; bools and floats are refused).
     neighbours : sequence of int
         Neighbour ids j.
     weights : sequence of float
         Weights a_ij > 0, one per neighbour (real numbers).
+    profile : {"full", "compact"}
+        Packet format version 2 profile of the packets it writes and accepts;
+        it also sets the verification window (256 or 16 instants).
+    config_id : int
+        Network configuration id carried by every packet (0..65535 full,
+        0..15 compact); packets of another id are refused.
 
     Raises
     ------
     ConfigError
         ``"model"`` if ``model`` is not from :func:`AgentModel`; ``"id"``,
-        ``"neighbours"`` or ``"weights"`` naming a refused value.
+        ``"neighbours"``, ``"weights"``, ``"profile"`` or ``"config_id"``
+        naming a refused value.
     """
     name = type(model).__name__
     if not (name.startswith("AgentModel") and type(model) is getattr(_core, name, None)):
         raise ConfigError("model", f"expected a model made by qcdos.AgentModel, got {type(model).__name__}")
+    if not isinstance(profile, str):
+        raise ConfigError("profile", f"expected 'full' or 'compact', got {profile!r}")
     # The compiled constructor checks every id and weight (bools, floats as ids,
     # complex or text weights are refused there, naming the argument).
-    return getattr(_core, "Agent" + name.removeprefix("AgentModel"))(model, id, neighbours, weights)
+    return getattr(_core, "Agent" + name.removeprefix("AgentModel"))(model, id, neighbours, weights,
+                                                                      profile=profile, config_id=config_id)
 
 
 def LinearPlant(A, B, C, x0, storage="auto"):

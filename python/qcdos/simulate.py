@@ -175,6 +175,23 @@ def _reference(scenario, mask, steps, dt_, record) -> Trace:
     return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
 
 
+def _iid_drops(indptr, indices, steps, mask, link_loss, seed):
+    """TRANSITION (firmware branch, replaced by qcdos.loss on the reference branch): i.i.d. per-link loss
+    with probability link_loss as the (k, sender, receiver) drop list the C++ simulator takes, one uniform
+    draw per link and non-jammed instant in (k, receiver, sender) order."""
+    if link_loss <= 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    rng = np.random.default_rng(seed)
+    receivers = np.repeat(np.arange(len(indptr) - 1), np.diff(indptr))
+    rows = []
+    for k in range(1, steps + 1):
+        if mask[k]:
+            continue
+        lost = rng.random(len(indices)) < link_loss
+        rows.append(np.stack([np.full(int(lost.sum()), k), indices[lost], receivers[lost]], axis=1))
+    return np.concatenate(rows).astype(np.int64) if rows else np.zeros((0, 3), dtype=np.int64)
+
+
 def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
          record=OPTIONAL_FIELDS) -> Trace:
     from . import _core
@@ -186,8 +203,15 @@ def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, sto
         np.ascontiguousarray(scenario.K), scenario.gamma1, scenario.gamma2, scenario.theta0, scenario.sigma,
         scenario.R, indptr, indices, weights, np.ascontiguousarray(scenario.x0), steps,
         np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64),
-        scenario.delta_t, mode=mode, link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"),
-        dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads, record=record)
+        scenario.delta_t, mode=mode, drops=_iid_drops(indptr, indices, steps, mask, link_loss, seed),
+        wire_bytes=(wire == "bytes"), dtype=dt_.name, force_dynamic=(storage == "dynamic"), threads=threads,
+        record=record)
+    # TRANSITION (firmware branch): Trace gains the recovery fields on the reference branch; until then
+    # they are dropped here.
+    import dataclasses
+    known = {f.name for f in dataclasses.fields(Trace)}
+    for key in [k for k in out if k not in known and k not in ("meta", "x_moments")]:
+        out.pop(key)
     meta = dict(out.pop("meta"))
     out["resolution_lost"] = resolution_lost(out["x"], moments=out.pop("x_moments"))
     meta["dtype"] = dt_.name

@@ -1,17 +1,24 @@
-// One network node running the paper's scheme (Section III-A).
+// One network node running the paper's scheme (Section III-A) with the
+// loss-recovery protocol of docs/recovery.md (normative; the step numbers
+// below refer to it).
 //
 // Instant k (k = 1, 2, …) is four calls, always in this order:
 //   measure(y(k))        read the sensor
 //   prepare()            advance the observer, encode z(k), emit the packet for k
-//   receive(packet)…     zero or more neighbour packets for instant k
-//   finish(u)            success if every neighbour's packet arrived, jammed if
-//                        none did; update decoders and θ; return u(k)
+//                        (a refresh if one is due; the request flag if a slot is
+//                        not live)
+//   receive(packet)…     zero or more neighbour packets for instant k: each is
+//                        heard, resets the copy if it is a refresh, and is
+//                        verified (epoch and last-success age) unless the slot
+//                        is stale
+//   finish(u)            success if at least one packet was heard; update the
+//                        own stream, every non-stale copy (with the copy's own
+//                        θ_j), the control over the slots that stored a z, θ
+//                        adoption; return u(k)
 //
-// Receiving from only some neighbours is outside the paper's model (its DoS is
-// global). It is reported as Status::partial_delivery and handled
-// conservatively as a jammed instant (u = 0, θ zooms out, decoders predict), so
-// the agent stays deterministic; the neighbours whose view differed now hold
-// different decoder copies, which the sync byte reveals on the next packets.
+// With the paper's global DoS only, every packet is heard by all or by none, no
+// slot leaves `live`, all θ stay equal and no refresh is sent: the agent
+// computes exactly the paper's scheme.
 #pragma once
 
 #include <cmath>
@@ -32,6 +39,22 @@
 
 namespace qcdos {
 
+/// A neighbour slot's state (docs/recovery.md, "Slot state machine").
+enum class SlotState : std::uint8_t {
+  live,      ///< the copy is verified up to its last packet; it enters the control law when its z arrives
+  doubtful,  ///< the agent succeeded without this neighbour's packet: its copy guesses "jammed"
+  stale,     ///< verification failed: the copy is frozen until a refresh
+};
+
+constexpr const char* to_string(SlotState s) noexcept {
+  switch (s) {
+    case SlotState::live: return "live";
+    case SlotState::doubtful: return "doubtful";
+    case SlotState::stale: return "stale";
+  }
+  return "unknown";
+}
+
 template <class Scalar, int StateSize, int InputSize, int OutputSize, int MaxNeighbours>
 class Agent {
  public:
@@ -47,29 +70,48 @@ class Agent {
   struct Neighbour {
     std::uint16_t id = 0;
     Scalar weight = Scalar(0);
-    StateDecoder<Scalar, StateSize> decoder;
-    Indices z;                ///< indices received for the current instant
-    /// Last instant a packet from this sender was accepted: it arrived for the
-    /// current instant exactly when last_step == step() (instants start at 1).
+    StateDecoder<Scalar, StateSize> decoder;  ///< x̃_j, the copy of j's decoder state
+    Indices z;                                ///< indices received for the current instant
+    Scalar theta = Scalar(1);                 ///< θ_j, the copy of j's own scale
+    /// Last instant a packet from this sender was accepted (heard): it arrived
+    /// for the current instant exactly when last_step == step() (instants start
+    /// at 1). It stored a z this instant exactly when also state == live.
     std::uint32_t last_step = 0;
+    std::uint32_t epoch = 0;         ///< e_j': the epoch field the copy expects
+    std::uint32_t last_success = 0;  ///< ℓ_j': the last success the copy believes j had (0 = none)
+    bool guard = false;              ///< θ_j's guard flag
+    SlotState state = SlotState::live;
   };
 
-  /// Binds the agent to a configured model (which must outlive it) and its
-  /// neighbour list (ids and weights a_ij > 0, distinct, not `id` itself). On
-  /// error the agent keeps its previous configuration.
+  /// Binds the agent to a configured model (which must outlive it), its
+  /// neighbour list (ids and weights a_ij > 0, distinct, not `id` itself) and
+  /// the packet format. The format must fit the model (packet_format_fits:
+  /// full profile n ≤ 255 and R ≤ 65535; compact n ≤ 16, index width ≤ 16 bits)
+  /// and, compact, ids ≤ 255 and configuration id ≤ 15 (invalid_argument
+  /// otherwise). On error the agent keeps its previous configuration.
   Status configure(const Model* model, std::uint16_t id, const std::uint16_t* neighbour_ids,
-                   const Scalar* weights, std::size_t count) {
+                   const Scalar* weights, std::size_t count, PacketFormat format = PacketFormat{}) {
     if (model == nullptr) return Status::invalid_argument;
     if (!model->configured()) return Status::not_configured;
     if (count > Slots::capacity()) return Status::too_many_neighbours;
+    if (count > 0 && (neighbour_ids == nullptr || weights == nullptr)) return Status::invalid_argument;
+    if (format.profile != PacketProfile::full && format.profile != PacketProfile::compact) return Status::invalid_argument;
+    if (!packet_format_fits(format.profile, static_cast<std::size_t>(model->state_size()), model->quantizer().R()))
+      return Status::invalid_argument;
+    const bool compact = format.profile == PacketProfile::compact;
+    if (compact && (format.config_id > kCompactMaxConfigId || id > kCompactMaxSender)) return Status::invalid_argument;
     for (std::size_t a = 0; a < count; ++a) {
       if (!(weights[a] > Scalar(0)) || !std::isfinite(weights[a])) return Status::invalid_argument;
       if (neighbour_ids[a] == id) return Status::invalid_argument;
+      if (compact && neighbour_ids[a] > kCompactMaxSender) return Status::invalid_argument;
       for (std::size_t b = 0; b < a; ++b)
         if (neighbour_ids[a] == neighbour_ids[b]) return Status::invalid_argument;
     }
     model_ = model;
     id_ = id;
+    format_ = format;
+    window_ = qcdos::verification_window(format.profile);
+    step_mask_ = compact ? 0xFFu : 0xFFFFFFFFu;
     const Eigen::Index n = model->state_size();
     neighbours_.clear();
     for (std::size_t a = 0; a < count; ++a) {
@@ -78,6 +120,7 @@ class Agent {
       slot.weight = weights[a];
       slot.decoder.resize(n);
       slot.z.setZero(n);
+      slot.theta = model->zoom().theta0();
       neighbours_.push_back(slot);
     }
     encoder_.resize(n);
@@ -91,7 +134,8 @@ class Agent {
     return Status::ok;
   }
 
-  /// Instant 0: x̂(0), x̃(0) = 0, u(0) = 0, θ(0) = θ0; y0 = y(0).
+  /// Instant 0: x̂(0), x̃(0) = 0, u(0) = 0, θ(0) = θ0 (own and every copy),
+  /// epochs and last successes 0, every slot live; y0 = y(0).
   Status start(const Output& y0) noexcept {
     if (phase_ == Phase::unconfigured) return Status::not_configured;
     if (y0.size() != model_->output_size()) return Status::dimension_mismatch;
@@ -101,14 +145,20 @@ class Agent {
     for (Neighbour& nb : neighbours_) {
       nb.decoder.reset();
       nb.z.setZero();
-      nb.last_step = 0;
+      nb.theta = zoom_.theta();
+      nb.guard = false;
+      nb.last_step = nb.epoch = nb.last_success = 0;
+      nb.state = SlotState::live;
     }
     observer_.start(*model_, y0);
     u_.setZero();
     step_ = 0;
-    arrived_count_ = 0;
+    epoch_ = last_success_ = 0;
+    refresh_due_ = sending_refresh_ = request_out_ = request_heard_ = adopted_ = false;
+    heard_count_ = stored_count_ = not_live_count_ = 0;
     overflow_ = false;
     overflow_count_ = partial_count_ = sync_mismatch_count_ = rejected_count_ = 0;
+    refresh_sent_count_ = refresh_received_count_ = adoption_count_ = 0;
     phase_ = Phase::idle;
     return Status::ok;
   }
@@ -122,8 +172,9 @@ class Agent {
     return Status::ok;
   }
 
-  /// Advances to instant k+1: observer, encoder. Returns quantizer_overflow
-  /// (the packet is still produced, with saturated indices) or ok.
+  /// Advances to instant k+1: observer, encoder, and the packet's protocol
+  /// fields (Prepare). Returns quantizer_overflow (the packet is still
+  /// produced, with saturated indices) or ok.
   Status prepare() noexcept {
     if (phase_ != Phase::measured) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     if (step_ == UINT32_MAX) return Status::invalid_argument;  // the wire's instant counter would wrap
@@ -131,90 +182,142 @@ class Agent {
     observer_.advance(*model_, y_now_, u_);
     overflow_ = encoder_.encode(model_->A(), observer_.estimate(), zoom_.theta(), model_->quantizer());
     if (overflow_) ++overflow_count_;
-    arrived_count_ = 0;
+    sending_refresh_ = refresh_due_;
+    refresh_due_ = false;
+    if (sending_refresh_) ++refresh_sent_count_;
+    request_out_ = not_live_count_ != 0;
+    heard_count_ = stored_count_ = 0;
+    request_heard_ = false;
     phase_ = Phase::prepared;
     return overflow_ ? Status::quantizer_overflow : Status::ok;
   }
 
-  /// Header of the packet prepared for the current instant.
-  PacketHeader outgoing_header() const noexcept { return PacketHeader{id_, step_, sync_byte_for_current()}; }
+  /// Header of the packet prepared for the current instant: epoch e mod W and
+  /// the age k − ℓ of the last success before k (0 when none or ≥ W).
+  PacketHeader outgoing_header() const noexcept {
+    PacketHeader h;
+    h.sender = id_;
+    h.step = step_;
+    h.epoch = static_cast<std::uint8_t>(epoch_ & (window_ - 1));
+    const std::uint32_t age = step_ - last_success_;
+    h.age = static_cast<std::uint8_t>(last_success_ != 0 && age < window_ ? age : 0);
+    h.request = request_out_;
+    h.refresh = sending_refresh_;
+    return h;
+  }
   const Indices& outgoing_indices() const noexcept { return encoder_.indices(); }
-
-  /// Serialises the prepared packet into `buffer` (see packet.hpp).
-  Status write_packet(std::uint8_t* buffer, std::size_t capacity, std::size_t& written) const noexcept {
-    if (phase_ != Phase::prepared) return Status::wrong_phase;
-    return encode_packet(outgoing_header(), encoder_.indices().data(), static_cast<std::size_t>(encoder_.indices().size()),
-                         model_->quantizer().R(), buffer, capacity, written);
+  /// The refresh body of the prepared packet (meaningful when
+  /// outgoing_header().refresh): x̃_i(k−1), θ_i(k−1) and θ's guard flag, the
+  /// state the encoder used for z_i(k). Valid until finish().
+  RefreshView<Scalar> outgoing_refresh() const noexcept {
+    return RefreshView<Scalar>{encoder_.value().data(), zoom_.theta(), zoom_.guard_engaged()};
   }
 
-  /// Admits a decoded packet for the current instant. Refusals leave the agent
-  /// unchanged except for the rejection counters.
-  Status receive(const PacketHeader& header, const std::int32_t* indices) noexcept {
+  /// Serialises the prepared packet into `buffer` (see packet.hpp), in the
+  /// configured format; a refresh packet when one is due.
+  Status write_packet(std::uint8_t* buffer, std::size_t capacity, std::size_t& written) const noexcept {
+    if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
+    const RefreshView<Scalar> body = outgoing_refresh();
+    return encode_packet<Scalar>(format_, outgoing_header(), encoder_.indices().data(),
+                                 static_cast<std::size_t>(encoder_.indices().size()), model_->quantizer().R(),
+                                 sending_refresh_ ? &body : nullptr, buffer, capacity, written);
+  }
+  /// Length of the packet write_packet() produces now (prepared phase), or of a
+  /// normal packet otherwise.
+  std::size_t packet_bytes() const noexcept {
+    return packet_size(static_cast<std::size_t>(model_->state_size()), model_->quantizer().R(), format_.profile,
+                       phase_ == Phase::prepared && sending_refresh_, sizeof(Scalar));
+  }
+
+  /// Admits a decoded packet for the current instant (Receive). `refresh` is
+  /// the body of a refresh packet (header.refresh), null otherwise. Returns ok
+  /// (z stored for the close), slot_stale (heard; the slot waits for a
+  /// refresh), packet_sync_mismatch (heard; verification failed, the slot is
+  /// now stale) or a refusal, which leaves the agent unchanged except for the
+  /// rejection counter.
+  Status receive(const PacketHeader& header, const std::int32_t* indices,
+                 const RefreshView<Scalar>* refresh = nullptr) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     Neighbour* slot = find(header.sender);
     if (slot == nullptr) {
       ++rejected_count_;
       return Status::packet_unknown_sender;
     }
-    return admit(*slot, header, indices);
+    return admit(*slot, header, indices, refresh);
   }
 
   /// Same as receive() for a caller that already knows which neighbour slot the
   /// packet belongs to (a simulator, or a radio with per-link channels): skips
   /// the search by id but still checks that the sender matches the slot.
-  Status receive_from_slot(std::size_t slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
+  Status receive_from_slot(std::size_t slot, const PacketHeader& header, const std::int32_t* indices,
+                           const RefreshView<Scalar>* refresh = nullptr) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     if (slot >= neighbours_.size() || neighbours_[slot].id != header.sender) {
       ++rejected_count_;
       return Status::packet_unknown_sender;
     }
-    return admit(neighbours_[slot], header, indices);
+    return admit(neighbours_[slot], header, indices, refresh);
   }
 
-  /// Parses bytes from the radio and admits them (decode_packet, then receive).
+  /// Parses bytes from the radio in the configured format and admits them
+  /// (decode_packet, then receive).
   Status receive_packet(const std::uint8_t* data, std::size_t length) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     PacketHeader header;
-    Indices z = encoder_.indices();  // correctly sized scratch (fixed: on the stack)
-    const Status s = decode_packet(data, length, static_cast<std::size_t>(z.size()), model_->quantizer().R(), header, z.data());
+    Indices z = encoder_.indices();       // correctly sized scratch (fixed: on the stack)
+    State xtilde = encoder_.value();      // room for a refresh body's x̃
+    RefreshOutput<Scalar> body{xtilde.data(), Scalar(0), false};
+    const Status s = decode_packet<Scalar>(data, length, static_cast<std::size_t>(z.size()), model_->quantizer().R(),
+                                           format_, header, z.data(), &body);
     if (s != Status::ok) {
       ++rejected_count_;
       return s;
     }
-    return receive(header, z.data());
+    if (!header.refresh) return receive(header, z.data());
+    const RefreshView<Scalar> view{xtilde.data(), body.theta, body.guard};
+    return receive(header, z.data(), &view);
   }
 
-  /// Closes instant k and writes u(k). Returns ok (success), jammed, or
-  /// partial_delivery (treated as jammed, see the file comment).
+  /// Closes instant k (Finish) and writes u(k). Returns ok (every neighbour's z
+  /// entered the control law), jammed (nothing heard) or partial_delivery
+  /// (success, but some slot is not in the control law).
   Status finish(Input& u_out) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
-    const std::size_t arrived = arrived_count_;
-    // An agent without neighbours cannot observe the channel; it counts as success.
-    const bool success = arrived == neighbours_.size();
-    const Status outcome = success ? Status::ok : (arrived == 0 ? Status::jammed : Status::partial_delivery);
-    if (outcome == Status::partial_delivery) ++partial_count_;
+    // 1. An agent without neighbours cannot observe the channel; it counts as success.
+    const bool success = heard_count_ != 0 || neighbours_.empty();
     const auto& A = model_->A();
+    // 2. The own stream with θ_i(k−1), then θ_i(k).
     if (success) {
-      const Scalar step = zoom_.theta() * model_->two_sigma();  // θ(k−1)·2σ
-      encoder_.update(A, step);
-      if constexpr (StateSize != Eigen::Dynamic) {
-        // A local accumulator stays in registers (the member could alias the
-        // decoder copies being written); same operations in the same order.
-        State coupling;
-        update_neighbours(A, step, coupling);
-        coupling_ = coupling;
-      } else {
-        update_neighbours(A, step, coupling_);  // run-time size: no temporary (no heap)
-      }
-      equations::control<EigenArithmetic>(model_->K(), coupling_, u_);
+      encoder_.update(A, zoom_.theta() * model_->two_sigma());
+      last_success_ = step_;
     } else {
       encoder_.predict(A);
-      for (Neighbour& nb : neighbours_) nb.decoder.predict(A);
-      u_.setZero();
     }
-    // A clamp of theta is not an error of this instant: it stays visible through
+    // A clamp of θ is not an error of this instant: it stays visible through
     // zoom().guard_engaged(), and finish reports the channel's outcome.
     (void)zoom_.update(success);
+    // 3.–4. Every copy, and the coupling over the slots that stored a z.
+    const Neighbour* largest = nullptr;  // the live slot with the largest θ_j (first in slot order)
+    if constexpr (StateSize != Eigen::Dynamic) {
+      // A local accumulator stays in registers (the member could alias the
+      // decoder copies being written); same operations in the same order.
+      State coupling;
+      largest = update_neighbours(A, success, coupling);
+      coupling_ = coupling;
+    } else {
+      largest = update_neighbours(A, success, coupling_);  // run-time size: no temporary (no heap)
+    }
+    if (success) equations::control<EigenArithmetic>(model_->K(), coupling_, u_);
+    else u_.setZero();
+    // 5. Adoption of the largest θ over the live slots; 6. a heard request.
+    adopted_ = false;
+    if (largest != nullptr && largest->theta > zoom_.theta()) adopt(*largest);
+    if (request_heard_) refresh_due_ = true;
+    // 7. The instant's status.
+    const Status outcome = stored_count_ == neighbours_.size() ? Status::ok
+                           : heard_count_ == 0                ? Status::jammed
+                                                              : Status::partial_delivery;
+    if (outcome == Status::partial_delivery) ++partial_count_;
     phase_ = Phase::idle;
     u_out = u_;
     return outcome;
@@ -224,6 +327,9 @@ class Agent {
   std::uint16_t id() const noexcept { return id_; }
   std::uint32_t step() const noexcept { return step_; }
   Phase phase() const noexcept { return phase_; }
+  const PacketFormat& format() const noexcept { return format_; }
+  /// W of docs/recovery.md for the configured profile (256 or 16).
+  std::uint32_t verification_window() const noexcept { return window_; }
   const State& estimate() const noexcept { return observer_.estimate(); }
   const State& own_decoded() const noexcept { return encoder_.value(); }
   std::size_t neighbour_count() const noexcept { return neighbours_.size(); }
@@ -236,28 +342,46 @@ class Agent {
   /// every slot (the simulator's copy check), which need no per-slot test.
   const Neighbour* neighbours_begin() const noexcept { return neighbours_.begin(); }
   const Neighbour* neighbours_end() const noexcept { return neighbours_.end(); }
+  /// Slots that are doubtful or stale (0: every copy is live).
+  std::size_t not_live_count() const noexcept { return not_live_count_; }
   const Input& input() const noexcept { return u_; }
   Scalar theta() const noexcept { return zoom_.theta(); }
   const ZoomParameter<Scalar>& zoom() const noexcept { return zoom_; }
+  /// e_i: the number of adoptions so far (the wire carries it mod W).
+  std::uint32_t epoch() const noexcept { return epoch_; }
+  /// ℓ_i: the last instant this agent decided success (0 = none).
+  std::uint32_t last_success() const noexcept { return last_success_; }
+  /// The next packet prepared will be a refresh.
+  bool refresh_due() const noexcept { return refresh_due_; }
+  /// The last finish() adopted a larger θ from a neighbour.
+  bool adopted() const noexcept { return adopted_; }
+  /// Packets heard / z stored for the current instant (since prepare()).
+  std::size_t heard_count() const noexcept { return heard_count_; }
+  std::size_t stored_count() const noexcept { return stored_count_; }
   bool overflowed() const noexcept { return overflow_; }
   std::uint32_t overflow_count() const noexcept { return overflow_count_; }
   std::uint32_t partial_count() const noexcept { return partial_count_; }
+  /// Verification failures (a live or doubtful slot became stale).
   std::uint32_t sync_mismatch_count() const noexcept { return sync_mismatch_count_; }
   std::uint32_t rejected_count() const noexcept { return rejected_count_; }
+  std::uint32_t refresh_sent_count() const noexcept { return refresh_sent_count_; }
+  std::uint32_t refresh_received_count() const noexcept { return refresh_received_count_; }
+  std::uint32_t adoption_count() const noexcept { return adoption_count_; }
   const Model& model() const noexcept { return *model_; }
 
  private:
   using Slots = BoundedVector<Neighbour, MaxNeighbours>;
 
   // Admission shared by receive() and receive_from_slot(). The common case (an
-  // on-time, in-sync packet with valid indices) is tested first with a few
-  // comparisons, so that this stays small enough to be inlined into the
-  // per-packet call; every refusal is classified by refuse() in the documented
-  // order. Same verdicts as the ordered checks: in the prepared phase step_ ≥ 1,
-  // so header.step == step_ makes "repeated" exactly slot.last_step == step_.
-  Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices) noexcept {
+  // on-time normal packet for a live slot whose epoch and age verify, with
+  // valid indices) is tested first with a few comparisons, so that this stays
+  // small enough to be inlined into the per-packet call; everything else goes
+  // through admit_slow() in the documented order.
+  Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
+               const RefreshView<Scalar>* refresh) noexcept {
     const std::uint32_t step = step_;
-    if (header.step == step && slot.last_step != step && header.sync == sync_byte_for_current()) {
+    if (((header.step ^ step) & step_mask_) == 0 && slot.last_step != step && !header.refresh &&
+        slot.state == SlotState::live && verifies(slot, header)) {
       if constexpr (StateSize != Eigen::Dynamic) {
         // Read the indices once into registers: the stores below (int32 and
         // uint32) could alias them and the header, and would force reloads.
@@ -265,34 +389,97 @@ class Agent {
         if (indices_in_range(z.data())) {
           slot.z = z;
           slot.last_step = step;
-          ++arrived_count_;
+          ++heard_count_;
+          ++stored_count_;
+          request_heard_ = request_heard_ || header.request;
           return Status::ok;
         }
       } else if (indices_in_range(indices)) {  // run-time size: no temporary (no heap)
         slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
         slot.last_step = step;
-        ++arrived_count_;
+        ++heard_count_;
+        ++stored_count_;
+        request_heard_ = request_heard_ || header.request;
         return Status::ok;
       }
     }
-    return refuse(slot, header);
+    return admit_slow(slot, header, indices, refresh);
   }
 
-  // Why a packet is refused: repeated, stale, sync byte, index range — in that
-  // order (only called when admit's test failed, so if none of the first three
-  // applies it was the index range); nothing changes except the counters.
-  Status refuse(const Neighbour& slot, const PacketHeader& header) noexcept {
-    Status verdict = Status::packet_index_out_of_range;
-    if (header.step == slot.last_step && header.step != 0) {  // again this instant, or a replay of the last accepted one
-      verdict = Status::packet_repeated;
-    } else if (header.step != step_) {
+  // The checks of the wire format in order — repeated, stale instant, index
+  // range, refresh body — then Receive steps 1–4 of docs/recovery.md.
+  Status admit_slow(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
+                    const RefreshView<Scalar>* refresh) noexcept {
+    Status verdict = Status::ok;
+    if (((header.step ^ slot.last_step) & step_mask_) == 0 && slot.last_step != 0) {
+      verdict = Status::packet_repeated;  // again this instant, or a replay of the last accepted one
+    } else if (((header.step ^ step_) & step_mask_) != 0) {
       verdict = Status::packet_stale_step;
-    } else if (header.sync != sync_byte_for_current()) {
-      verdict = Status::packet_sync_mismatch;
-      ++sync_mismatch_count_;
+    } else if (!indices_in_range(indices)) {
+      verdict = Status::packet_index_out_of_range;
+    } else if (header.refresh && !refresh_acceptable(header, refresh)) {
+      verdict = refresh == nullptr ? Status::invalid_argument : Status::packet_bad_refresh;
     }
-    ++rejected_count_;
-    return verdict;
+    if (verdict != Status::ok) {
+      ++rejected_count_;
+      return verdict;
+    }
+    // 1. Heard, whatever the slot's state.
+    slot.last_step = step_;
+    ++heard_count_;
+    request_heard_ = request_heard_ || header.request;
+    // 2. A refresh resets the copy.
+    if (header.refresh) {
+      State x = slot.decoder.value();
+      for (Eigen::Index c = 0; c < x.size(); ++c) x(c) = refresh->xtilde[c];
+      slot.decoder.set(x);
+      slot.theta = refresh->theta;
+      slot.guard = refresh->guard;
+      slot.epoch = header.epoch;
+      slot.last_success = header.age == 0 ? 0u : step_ - header.age;
+      set_state(slot, SlotState::live);
+      ++refresh_received_count_;
+    }
+    // 3. A stale slot ignores z.
+    if (slot.state == SlotState::stale) return Status::slot_stale;
+    // 4. Verification.
+    if (!verifies(slot, header)) {
+      set_state(slot, SlotState::stale);
+      ++sync_mismatch_count_;
+      return Status::packet_sync_mismatch;
+    }
+    set_state(slot, SlotState::live);
+    slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
+    ++stored_count_;
+    return Status::ok;
+  }
+
+  // The copy is right exactly when the packet's epoch and last-success age are
+  // the ones the copy expects, inside the verification window W.
+  bool verifies(const Neighbour& slot, const PacketHeader& header) const noexcept {
+    const std::uint32_t ls = slot.last_success, k = step_;
+    const std::uint32_t age = k - ls;
+    const bool in_window = ls != 0 ? age < window_ : k < window_;
+    const std::uint32_t expected_age = ls != 0 ? age : 0u;
+    return in_window && header.age == expected_age && header.epoch == (slot.epoch & (window_ - 1));
+  }
+
+  // A refresh body the copy can take: finite x̃, θ within the clamp, an age
+  // that names an instant before this one.
+  bool refresh_acceptable(const PacketHeader& header, const RefreshView<Scalar>* refresh) const noexcept {
+    if (refresh == nullptr || (model_->state_size() > 0 && refresh->xtilde == nullptr)) return false;
+    for (Eigen::Index c = 0; c < model_->state_size(); ++c)
+      if (!std::isfinite(refresh->xtilde[c])) return false;
+    const Scalar theta = refresh->theta;
+    if (!(theta >= ZoomParameter<Scalar>::min_theta() && theta <= zoom_.upper_clamp())) return false;
+    return header.age < step_ && header.age < window_ && header.epoch < window_;
+  }
+
+  void set_state(Neighbour& slot, SlotState next) noexcept {
+    const bool was_live = slot.state == SlotState::live, now_live = next == SlotState::live;
+    if (was_live && !now_live) ++not_live_count_;
+    if (!was_live && now_live) --not_live_count_;
+    slot.state = next;
   }
 
   // z ∈ [−R, R] ⇔ z + R ∈ [0, 2R]; unsigned arithmetic wraps instead of
@@ -305,18 +492,43 @@ class Agent {
     return !out_of_range;
   }
 
-  // Successful instant: every neighbour's decoder copy advances with its z(k),
-  // and coupling = Σ_j a_ij (x̃_j − x̃_i) in slot order.
-  void update_neighbours(const typename Model::StateMatrix& A, Scalar step, State& coupling) noexcept {
+  // Finish step 3: each slot in slot order. A slot that stored a z decodes it
+  // with its copy θ_j (zoom in, ℓ_j' := k) and enters the coupling
+  // Σ_j a_ij (x̃_j − x̃_i); a live or doubtful slot without one predicts (zoom
+  // out) and, if the agent succeeded, becomes doubtful; a stale one is frozen.
+  // Returns the live slot (after the step) with the largest θ_j, the first in
+  // slot order among equals, for step 5 (null if none is live).
+  const Neighbour* update_neighbours(const typename Model::StateMatrix& A, bool success, State& coupling) noexcept {
     coupling.setZero();
+    const ZoomParameter<Scalar>& rule = model_->zoom();
+    const Scalar two_sigma = model_->two_sigma();
+    const std::uint32_t step = step_;
+    const Neighbour* largest = nullptr;
     for (Neighbour& nb : neighbours_) {
-      nb.decoder.update(A, step, nb.z);
-      equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
+      if (nb.state == SlotState::live && nb.last_step == step) {
+        nb.decoder.update(A, nb.theta * two_sigma, nb.z);
+        (void)rule.advance(nb.theta, nb.guard, true);  // a clamp shows in nb.guard, as for the own θ
+        nb.last_success = step;
+        equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
+      } else if (nb.state != SlotState::stale) {
+        nb.decoder.predict(A);
+        (void)rule.advance(nb.theta, nb.guard, false);
+        if (success && nb.state == SlotState::live) set_state(nb, SlotState::doubtful);
+      }
+      if (nb.state == SlotState::live && (largest == nullptr || nb.theta > largest->theta)) largest = &nb;
     }
+    return largest;
   }
 
-  // The sync byte of the packet for instant k counts the successes before k.
-  std::uint8_t sync_byte_for_current() const noexcept { return zoom_.sync_byte(); }
+  // Finish step 5: θ_i adopts a larger θ_j of a live slot; the epoch counts the
+  // change and the next packet is a refresh that announces it.
+  void adopt(const Neighbour& from) noexcept {
+    zoom_.adopt(from.theta, from.guard);
+    ++epoch_;
+    ++adoption_count_;
+    refresh_due_ = true;
+    adopted_ = true;
+  }
 
   Neighbour* find(std::uint16_t sender) noexcept {
     for (Neighbour& nb : neighbours_)
@@ -326,6 +538,9 @@ class Agent {
 
   const Model* model_ = nullptr;
   std::uint16_t id_ = 0;
+  PacketFormat format_;
+  std::uint32_t window_ = 256;
+  std::uint32_t step_mask_ = 0xFFFFFFFFu;  ///< bits of k the packets carry (compact: k mod 256)
   Slots neighbours_;
   StateEncoder<Scalar, StateSize> encoder_;
   Observer<Scalar, StateSize, InputSize, OutputSize> observer_;
@@ -334,10 +549,20 @@ class Agent {
   Input u_;
   State coupling_;
   std::uint32_t step_ = 0;
-  std::size_t arrived_count_ = 0;  ///< neighbour packets admitted for the current instant
+  std::uint32_t epoch_ = 0;         ///< e_i
+  std::uint32_t last_success_ = 0;  ///< ℓ_i
+  std::size_t heard_count_ = 0;     ///< neighbour packets heard for the current instant
+  std::size_t stored_count_ = 0;    ///< of which stored a z for the close
+  std::size_t not_live_count_ = 0;  ///< slots doubtful or stale
   Phase phase_ = Phase::unconfigured;
+  bool refresh_due_ = false;      ///< the next prepared packet is a refresh
+  bool sending_refresh_ = false;  ///< the prepared packet is a refresh
+  bool request_out_ = false;      ///< the prepared packet's request flag
+  bool request_heard_ = false;    ///< a packet heard this instant carried the request flag
+  bool adopted_ = false;
   bool overflow_ = false;
   std::uint32_t overflow_count_ = 0, partial_count_ = 0, sync_mismatch_count_ = 0, rejected_count_ = 0;
+  std::uint32_t refresh_sent_count_ = 0, refresh_received_count_ = 0, adoption_count_ = 0;
 };
 
 }  // namespace qcdos

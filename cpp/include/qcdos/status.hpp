@@ -46,14 +46,25 @@ enum class [[nodiscard]] Status : std::uint8_t {
   packet_unknown_sender,
   packet_stale_step,
   packet_repeated,
-  packet_sync_mismatch,
+  packet_sync_mismatch,  ///< heard, but the copy failed verification: the slot is now stale (informational)
   buffer_too_small,
+  // Packet format version 2: a packet of another configuration, and recovery.
+  packet_profile_mismatch,     ///< a full-profile packet at a compact receiver or the reverse
+  packet_config_mismatch,      ///< another network configuration id
+  packet_state_size_mismatch,  ///< another n
+  packet_range_mismatch,       ///< another R (full profile) or index width (compact)
+  packet_scalar_mismatch,      ///< a refresh body whose scalar width is not the receiver's
+  packet_bad_refresh,          ///< a refresh body with a non-finite x̃, a θ outside the clamp, or a guard byte not 0/1
+  slot_stale,                  ///< heard, but the slot awaits a refresh: z not used (informational)
 };
 
 /// True for the values that leave the object unchanged because the call was refused.
+/// packet_sync_mismatch and slot_stale are outcomes of an admitted packet (it
+/// counts as heard; docs/recovery.md), so they are not errors.
 constexpr bool is_error(Status s) noexcept {
   return s != Status::ok && s != Status::jammed && s != Status::partial_delivery &&
-         s != Status::quantizer_overflow && s != Status::zoom_guard;
+         s != Status::quantizer_overflow && s != Status::zoom_guard && s != Status::packet_sync_mismatch &&
+         s != Status::slot_stale;
 }
 
 constexpr const char* to_string(Status s) noexcept {
@@ -79,6 +90,13 @@ constexpr const char* to_string(Status s) noexcept {
     case Status::packet_repeated: return "packet_repeated";
     case Status::packet_sync_mismatch: return "packet_sync_mismatch";
     case Status::buffer_too_small: return "buffer_too_small";
+    case Status::packet_profile_mismatch: return "packet_profile_mismatch";
+    case Status::packet_config_mismatch: return "packet_config_mismatch";
+    case Status::packet_state_size_mismatch: return "packet_state_size_mismatch";
+    case Status::packet_range_mismatch: return "packet_range_mismatch";
+    case Status::packet_scalar_mismatch: return "packet_scalar_mismatch";
+    case Status::packet_bad_refresh: return "packet_bad_refresh";
+    case Status::slot_stale: return "slot_stale";
   }
   return "unknown";
 }

@@ -60,8 +60,16 @@ class ZoomParameter {
 
   /// Advances θ after instant k. Returns zoom_guard when a clamp engaged.
   Status update(bool success) noexcept {
-    Scalar next = theta_ * (success ? gamma1_ : gamma2_);
     if (success) ++successes_;
+    return advance(theta_, guard_engaged_, success);
+  }
+
+  /// The one θ update of the scheme, on any (θ, guard flag) pair with this
+  /// object's γ1, γ2 and clamp: update() applies it to the object's own θ, and
+  /// an agent applies it to its copies of its neighbours' θ, so that a copy and
+  /// the scale it mirrors compute the same bits by construction.
+  Status advance(Scalar& theta, bool& guard, bool success) const noexcept {
+    Scalar next = theta * (success ? gamma1_ : gamma2_);
     bool clamped = false;
     if (!(next >= min_theta())) {  // also catches NaN (cannot happen with valid γ)
       next = min_theta();
@@ -70,9 +78,17 @@ class ZoomParameter {
       next = upper_;
       clamped = true;
     }
-    theta_ = next;
-    guard_engaged_ = guard_engaged_ || clamped;
+    theta = next;
+    guard = guard || clamped;
     return clamped ? Status::zoom_guard : Status::ok;
+  }
+
+  /// Adoption (docs/recovery.md, finish step 5): θ := a larger scale heard from a
+  /// neighbour (the caller checks that it is larger and within the clamp); the
+  /// guard flag is or-ed with that scale's.
+  void adopt(Scalar theta, bool guard) noexcept {
+    theta_ = theta;
+    guard_engaged_ = guard_engaged_ || guard;
   }
 
   Scalar theta() const noexcept { return theta_; }

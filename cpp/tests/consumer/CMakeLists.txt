@@ -23,7 +23,7 @@ target_link_libraries(capi_consumer PRIVATE scalar_capi)
 
 if(QCDOS_FIRMWARE_DIR)
   qcdos_add_c_api(TARGET golden_capi PREFIX qcdos_ SCALAR float STATES 2 INPUTS 2 OUTPUTS 1 MAX_NEIGHBOURS 4
-    HEADER_NAME qcdos_agent_c.h MODEL_STORAGE_BYTES 128 AGENT_STORAGE_BYTES 320)
+    HEADER_NAME qcdos_agent_c.h MODEL_STORAGE_BYTES 128 AGENT_STORAGE_BYTES 416)
   add_executable(gen_golden ${QCDOS_FIRMWARE_DIR}/host/gen_golden.cpp ${QCDOS_FIRMWARE_DIR}/c_agent.c)
   target_include_directories(gen_golden PRIVATE ${QCDOS_FIRMWARE_DIR})
   target_compile_definitions(gen_golden PRIVATE EIGEN_NO_MALLOC)

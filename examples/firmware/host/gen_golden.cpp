@@ -1,7 +1,8 @@
 // Host side of the golden-vector scheme: runs the self-test scenario twice on
 // the build machine (all four agents in C++, then agent 3 through the C API
 // from C) and writes the packet stream and per-instant state digests into a C
-// header that the MCU build compiles in.
+// header that the MCU build compiles in. The scenario loses single packets
+// (FW_DROPS), so the stream includes the recovery protocol's refresh packets.
 //
 //   gen_golden <out.h>            exit 0: header written; 1: the two host runs
 //                                 disagree (C API ≠ C++); 2: firmware error; 3: I/O
@@ -62,19 +63,32 @@ int main(int argc, char** argv) {
                static_cast<double>(a.max_disagreement));
   std::fprintf(f, "#ifndef QCDOS_FW_GOLDEN_PACKETS_H\n#define QCDOS_FW_GOLDEN_PACKETS_H\n#include <stdint.h>\n");
   std::fprintf(f, "#define FW_GOLDEN_STEPS %d\n#define FW_GOLDEN_AGENTS %d\n#define FW_GOLDEN_PACKET_BYTES %u\n",
-               FW_STEPS, FW_AGENTS, static_cast<unsigned>(fw::kPacketBytes));
+               FW_STEPS, FW_AGENTS, static_cast<unsigned>(fw::kMaxPacketBytes));
+  unsigned total = 0, refreshes = 0;
+  for (int k = 0; k < FW_STEPS; ++k)
+    for (int i = 0; i < FW_AGENTS; ++i) {
+      total += cpp_run.records[k].length[i];
+      refreshes += cpp_run.records[k].length[i] == fw::kMaxPacketBytes ? 1u : 0u;
+    }
+  std::fprintf(f, "#define FW_GOLDEN_TOTAL_BYTES %uu\n#define FW_GOLDEN_REFRESHES %uu\n", total, refreshes);
   std::fprintf(f, "#define FW_GOLDEN_OVERFLOWS %uu\n", a.overflows);
   std::fprintf(f, "static const uint8_t fw_golden_packets[%d][%d][%u] = {\n", FW_STEPS, FW_AGENTS,
-               static_cast<unsigned>(fw::kPacketBytes));
+               static_cast<unsigned>(fw::kMaxPacketBytes));
   for (int k = 0; k < FW_STEPS; ++k) {
     std::fprintf(f, "  { /* k = %d%s */\n", k + 1, fw::jammed(static_cast<std::uint32_t>(k + 1)) ? ", jammed" : "");
     for (int i = 0; i < FW_AGENTS; ++i) {
       std::fprintf(f, "    {");
-      for (std::size_t b = 0; b < fw::kPacketBytes; ++b)
+      for (std::size_t b = 0; b < fw::kMaxPacketBytes; ++b)
         std::fprintf(f, "%s0x%02x", b ? ", " : " ", cpp_run.records[k].packets[i][b]);
       std::fprintf(f, " },\n");
     }
     std::fprintf(f, "  },\n");
+  }
+  std::fprintf(f, "};\nstatic const uint8_t fw_golden_length[%d][%d] = {\n", FW_STEPS, FW_AGENTS);
+  for (int k = 0; k < FW_STEPS; ++k) {
+    std::fprintf(f, "  {");
+    for (int i = 0; i < FW_AGENTS; ++i) std::fprintf(f, "%s%u", i ? ", " : " ", cpp_run.records[k].length[i]);
+    std::fprintf(f, " },\n");
   }
   std::fprintf(f, "};\nstatic const uint8_t fw_golden_outcome[%d][%d] = {\n", FW_STEPS, FW_AGENTS);
   for (int k = 0; k < FW_STEPS; ++k) {
@@ -87,7 +101,8 @@ int main(int argc, char** argv) {
     std::fprintf(f, "  0x%08xu,%s", cpp_run.records[k].digest, (k % 6 == 5) ? "\n" : "");
   std::fprintf(f, "\n};\n#endif\n");
   if (std::fclose(f) != 0) return 3;
-  std::printf("gen_golden: wrote %s (%d instants, %u overflows, theta(end) = %g, max disagreement %g)\n", argv[1],
-              FW_STEPS, a.overflows, static_cast<double>(a.theta), static_cast<double>(a.max_disagreement));
+  std::printf("gen_golden: wrote %s (%d instants, %u refresh packets, %u overflows, theta(end) = %g, max disagreement %g)\n",
+              argv[1], FW_STEPS, refreshes, a.overflows, static_cast<double>(a.theta),
+              static_cast<double>(a.max_disagreement));
   return 0;
 }

@@ -22,17 +22,19 @@
 //
 // Channels
 //   global DoS      every transmission at a jammed instant fails (the paper).
-//   per-link loss   out of the paper's model, faithful mode only: at a
-//                   non-jammed instant each directed link j→i drops the packet
-//                   with probability link_loss, drawn from std::mt19937_64(seed)
-//                   with a 53-bit uniform conversion written here (portable,
-//                   unlike std::uniform_real_distribution), in the order
-//                   receiver i ascending, neighbour j ascending.
+//   dropped packets out of the paper's model, faithful mode only: an explicit
+//                   list of (instant k, sender j, receiver i) rows, "the packet
+//                   j → i of instant k is lost" (SimProblem::drops). The loss
+//                   models that produce such lists live in Python (qcdos.loss);
+//                   the simulator only applies them. The agents recover with
+//                   the protocol of docs/recovery.md.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <string>
+
+#include "qcdos/packet.hpp"  // PacketProfile
 
 namespace qcdos::host {
 
@@ -47,6 +49,8 @@ enum class SimStatus : std::uint8_t {
   link_loss_shared,   ///< per-link loss requested in shared mode
   too_many_agents,    ///< faithful mode: no 16-bit wire addressing exists for this graph
   firmware_error,     ///< a firmware call returned an error status inside the loop
+  drops_invalid,      ///< the drop list is malformed (shape, order, range, a link that does not exist), or given to shared mode
+  packet_format_refused,  ///< the packet profile / configuration id cannot carry this network (n, R, N)
 };
 
 const char* to_string(SimStatus s) noexcept;
@@ -74,8 +78,20 @@ struct SimProblem {
   const double* intervals = nullptr;      ///< n_intervals × 2 (start, length) in seconds
   std::int64_t n_intervals = 0;
   SimMode mode = SimMode::faithful;
+  /// Lost packets: n_drops rows (k, sender j, receiver i), row-major int64,
+  /// sorted by (k, i, j) without repeats, 1 <= k <= steps, j a neighbour of i.
+  /// Faithful mode only. Drops at a jammed instant change nothing.
+  const std::int64_t* drops = nullptr;
+  std::int64_t n_drops = 0;
+  /// Faithful mode: the packet format of every agent (docs/recovery.md): the
+  /// verification window (256 full, 16 compact) and, with wire_bytes, the bytes.
+  PacketProfile packet_profile = PacketProfile::full;
+  std::uint16_t config_id = 0;  ///< 0..65535 (full), 0..15 (compact)
+  /// Removed: per-link loss is an explicit drop list now. Kept so that callers
+  /// compiled against the old field fail at run time with a clear message
+  /// (run_network refuses link_loss > 0) instead of silently losing nothing.
   double link_loss = 0.0;
-  std::uint64_t seed = 0;
+  std::uint64_t seed = 0;  ///< unused (the drop list is the realisation)
   bool wire_bytes = false;     ///< faithful: send serialised packets (encode/CRC/decode)
   bool force_dynamic = false;  ///< use the run-time-size instantiation even for a fixed size
   /// Shared mode: threads for the agents' loops (results are the same for any
@@ -103,6 +119,21 @@ struct SimOutputs {
   std::int64_t* partial_deliveries = nullptr;
   std::int64_t* sync_mismatches = nullptr;
   std::int64_t* copy_mismatches = nullptr;
+  /// The recovery protocol's counts (optional: nullptr = not recorded), per
+  /// instant (steps + 1, entry 0 is 0 / θ0): drops applied at non-jammed
+  /// instants; (receiver, slot) pairs not live after the close; pairs that
+  /// became live again; agents whose packet was a refresh; agents that adopted
+  /// a larger θ; max and min over agents of their own θ_i(k).
+  std::int64_t* losses = nullptr;
+  std::int64_t* stale_links = nullptr;
+  std::int64_t* recoveries = nullptr;
+  std::int64_t* refreshes = nullptr;
+  std::int64_t* adoptions = nullptr;
+  Scalar* theta_max = nullptr;
+  Scalar* theta_min = nullptr;
+  /// Per link over the run, N × N [receiver, sender] (optional): losses and recoveries.
+  std::int64_t* link_losses = nullptr;
+  std::int64_t* link_recoveries = nullptr;
   /// Summary recording (simulate_many(summary=True)): the per-agent arrays x,
   /// xhat, xtilde, u, z and overflow then hold two rows only, instant 0 and the
   /// latest instant (row min(k, 1)), so memory does not grow with the number of
@@ -172,7 +203,7 @@ SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
 
 /// The argument checks run_network makes before it touches `out` (sizes, CSR
-/// lists, steps, link loss, mode): status ok, or invalid_argument /
+/// lists, steps, drops, packet format, mode): status ok, or invalid_argument /
 /// link_loss_shared with the message run_network would return. For a caller
 /// that sizes the outputs from the problem first (run_batch's scratch rows).
 SimReport check_problem(const SimProblem& problem);
