@@ -21,6 +21,7 @@ always exactly the schedule's mask.
 from __future__ import annotations
 
 import numbers
+import functools
 import weakref
 
 import numpy as np
@@ -30,17 +31,42 @@ from ._util import STORAGES, WIRES, available_cpus, check_choice, check_steps, c
 from ._util import dos_mask_and_intervals
 from .errors import ConfigError
 from .limits import check_memory, trace_bytes
+from .loss import IidLoss, realise
 from .scenario import Scenario
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
 
-__all__ = ["simulate", "BACKENDS", "MODES"]
+__all__ = ["simulate", "BACKENDS", "MODES", "PACKET_PROFILES", "core_supports_drops"]
 
 BACKENDS = ("cpp", "reference")
 #: "unquantized": the same controller and DoS with exact communication (no quantizer, no theta),
 #: cpp/src/unquantized_mode.cpp and qcdos.reference_unquantized; the baseline of qcdos.adversary.
 MODES = ("faithful", "shared", "unquantized")
+#: Packet profiles (docs/recovery.md): the verification window and the wire format of faithful mode.
+PACKET_PROFILES = ("full", "compact")
+#: Largest network configuration id of each profile.
+_CONFIG_ID_MAX = {"full": 65535, "compact": 15}
+
+
+@functools.lru_cache(maxsize=None)
+def core_supports_drops() -> bool:
+    """Whether the compiled simulator takes a loss realisation (``_core.simulate_network(drops=...)``).
+
+    Builds of ``qcdos._core`` from before the loss-recovery protocol had only
+    ``link_loss``/``seed`` with their own generator; ``qcdos.simulate`` then
+    refuses lost packets on the C++ backend rather than mixing the two. The
+    answer is computed once per process (the module cannot change under it).
+    """
+    import re
+
+    from . import _core
+
+    doc = getattr(_core.simulate_network, "__doc__", "") or ""
+    return re.search(r"\bdrops\s*[:=]", doc.split("\n\n")[0]) is not None
+
+
 def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: str = "faithful",
-             link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, wire: str = "indices",
+             link_loss: float = 0.0, seed: int = 0, dtype=np.float64, *, loss=None,
+             packet_profile: str = "full", config_id: int = 0, wire: str = "indices",
              storage: str = "auto", threads: int | None = None, record="all", max_memory=None) -> Trace:
     """Simulate a network of agents running the paper's scheme.
 
@@ -67,10 +93,26 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         no theta (``z`` = 0, ``theta`` NaN). With ``backend="reference"`` it
         runs :func:`qcdos.reference_unquantized.simulate_unquantized_reference`.
     link_loss : float in [0, 1]
-        Out-of-model per-link loss: at every non-jammed instant each directed
-        link drops its packet with this probability. Faithful C++ mode only.
+        Out-of-model per-link loss: each directed link drops its packet of
+        each instant with this probability, i.e. ``loss=IidLoss(link_loss)``
+        realised with ``seed`` (:class:`qcdos.loss.IidLoss`). Faithful mode
+        and the reference model.
     seed : int
-        Seed of the per-link loss generator (``std::mt19937_64``).
+        Seed of the loss realisation (``numpy.random.default_rng(seed)``).
+    loss : LossModel or array_like of shape (M, 3), keyword-only
+        Lost packets beyond the DoS: a model of :mod:`qcdos.loss` (realised
+        once with ``seed``) or a drops array of rows ``(k, sender,
+        receiver)``. The same realisation goes to whichever backend runs, so
+        the C++ simulator and the reference model see the same lost packets.
+        Not together with ``link_loss > 0``. The agents run the loss-recovery
+        protocol of docs/recovery.md; ``Trace`` reports losses, stale links,
+        refreshes, recoveries and adoptions per instant and per link.
+    packet_profile : {"full", "compact"}, keyword-only
+        The packet format (docs/recovery.md): it sets the verification window
+        (256 or 16 instants) and, with ``wire="bytes"``, the bytes sent.
+    config_id : int, keyword-only
+        The network configuration id written into every packet (0..65535
+        full, 0..15 compact). It does not change the trace.
     dtype : {numpy.float64, numpy.float32}
         Working precision. The C++ backend runs float32 with run-time-size
         (Eigen::Dynamic) kernels only.
@@ -79,9 +121,7 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         CPU the process may run on, ``available_cpus()``), each a contiguous
         range of at least 512 agents;
         the trace is the same bit for bit for any count. Shared mode uses more
-        than one with the fixed-size double kernels only, faithful mode not
-        with ``link_loss`` (its random draws are taken in link order).
-        ``meta["threads"]`` says how many ran.
+        than one with the fixed-size double kernels only. ``meta["threads"]`` says how many ran.
     wire : {"indices", "bytes"}, keyword-only
         Faithful mode: hand each receiver the packet header and indices
         (``Agent.receive``), or serialise and parse real packet bytes with CRC
@@ -129,8 +169,10 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     ------
     ConfigError
         Naming the offending argument: ``scenario``, ``dos``, ``steps``,
-        ``backend``, ``mode``, ``link_loss``, ``seed``, ``dtype``, ``wire``,
-        ``storage``, ``record``; ``steps`` also when the trace would exceed
+        ``backend``, ``mode``, ``link_loss``, ``seed``, ``loss``,
+        ``packet_profile``, ``config_id``, ``dtype``, ``wire``, ``storage``,
+        ``record`` (``link_loss``/``loss`` also in shared mode, which has one
+        decoder copy per sender and so only the paper's global DoS); ``steps`` also when the trace would exceed
         the memory limit (the message gives the estimate and the limit).
 
     Notes
@@ -160,33 +202,45 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
     check_memory(trace_bytes(scenario.N, scenario.n, scenario.w, steps, dt_.itemsize, record), "steps",
                  f"the trace of {scenario.N} agents over {steps} instants", max_memory)
+    packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
+    if isinstance(config_id, bool) or not isinstance(config_id, numbers.Integral) \
+            or not 0 <= config_id <= _CONFIG_ID_MAX[packet_profile]:
+        raise ConfigError("config_id", f"expected an integer in 0..{_CONFIG_ID_MAX[packet_profile]} for the "
+                                       f"{packet_profile} profile, got {config_id!r}")
+    if loss is not None and link_loss > 0:
+        raise ConfigError("loss", "give either link_loss (i.i.d. loss) or a loss model/drops array, not both")
+    lossy_arg = "loss" if loss is not None else ("link_loss" if link_loss > 0 else None)
+    if lossy_arg is not None and backend == "cpp" and mode == "shared":
+        raise ConfigError(lossy_arg, "shared mode keeps one decoder copy per sender, valid only under "
+                                     "global DoS; lost packets need mode='faithful' or backend='reference'")
     mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
+    # The loss is realised once, here: both backends get the same array.
+    model = IidLoss(link_loss) if link_loss > 0 else loss
+    drops = realise(model, scenario, steps, int(seed), name=lossy_arg or "loss")
 
-    if mode == "unquantized" and (link_loss > 0 or wire == "bytes"):
-        raise ConfigError("link_loss" if link_loss > 0 else "wire",
+    if mode == "unquantized" and (lossy_arg is not None or wire == "bytes"):
+        raise ConfigError(lossy_arg or "wire",
                           "mode='unquantized' has the paper's global DoS and exact values only")
     if backend == "reference" and mode == "unquantized":
         from .reference_unquantized import simulate_unquantized_reference
 
         return simulate_unquantized_reference(scenario, mask, steps, dtype=dt_.type, record=record)
     if backend == "reference":
-        if link_loss > 0:
-            raise ConfigError("link_loss", "the reference model has only the paper's global DoS; use backend='cpp'")
-        trace = _reference(scenario, mask, steps, dt_, record)
+        trace = _reference(scenario, mask, steps, dt_, record, drops, packet_profile)
     else:
-        if mode == "shared" and link_loss > 0:
-            raise ConfigError("link_loss", "shared mode keeps one decoder copy per sender, valid only under "
-                                           "global DoS; per-link loss needs mode='faithful'")
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-        trace = _cpp(scenario, mask, intervals, steps, mode, link_loss, int(seed), dt_, wire, storage, threads, record)
+        trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
+                     storage, threads, record, lossy_arg)
+    trace.meta.setdefault("packet_profile", packet_profile)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
-def _reference(scenario, mask, steps, dt_, record) -> Trace:
+def _reference(scenario, mask, steps, dt_, record, drops, packet_profile) -> Trace:
     from .reference import simulate_reference
 
-    return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record)
+    return simulate_reference(scenario, mask, steps, dtype=dt_.type, record=record, drops=drops,
+                              packet_profile=packet_profile)
 
 
 # Per scenario (immutable, compared by identity): the precision checks already
@@ -216,17 +270,26 @@ def _check_precision_once(scenario: Scenario, dt_: np.dtype) -> None:
         ok.add(dt_.name)
 
 
-def _cpp(scenario, mask, intervals, steps, mode, link_loss, seed, dt_, wire, storage, threads=1,
-         record=OPTIONAL_FIELDS) -> Trace:
+def _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, config_id, dt_, wire, storage, threads=1,
+         record=OPTIONAL_FIELDS, lossy_arg=None) -> Trace:
     from . import _core
 
+    loss_kwargs = {}
+    if core_supports_drops():
+        loss_kwargs = dict(drops=np.ascontiguousarray(drops, dtype=np.int64), packet_profile=packet_profile,
+                           config_id=config_id)
+    elif drops.shape[0] or packet_profile != "full":
+        # An old build: its link_loss has another generator and another protocol.
+        raise ConfigError(lossy_arg or "packet_profile",
+                          "this build of qcdos._core predates the loss-recovery protocol (no drops= argument); "
+                          "use backend='reference' or rebuild")
     if intervals is None:  # a mask: its runs of jammed instants, in C++
         intervals = _core.mask_intervals(mask, scenario.delta_t)
     out = _core.simulate_network(
         **_prepared(scenario)["arrays"], steps=steps, jammed=np.ascontiguousarray(mask, dtype=bool),
         intervals=np.ascontiguousarray(intervals, dtype=np.float64), delta_t=scenario.delta_t, mode=mode,
-        link_loss=link_loss, seed=seed, wire_bytes=(wire == "bytes"), dtype=dt_.name,
-        force_dynamic=(storage == "dynamic"), threads=threads, record=record)
+        wire_bytes=(wire == "bytes"), dtype=dt_.name,
+        force_dynamic=(storage == "dynamic"), threads=threads, record=record, **loss_kwargs)
     meta = dict(out.pop("meta"))
     # Trace.resolution_lost from the moments of x the simulator computed, in C++
     # (qcdos.trace.resolution_lost's formula, the same bits).
