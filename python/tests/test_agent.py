@@ -40,7 +40,9 @@ def run_network(model, graph, plants, steps, jammed, drop=None, rng=None):
                 for j in graph[i]:
                     if drop is None or not drop(k, i, j):
                         try:
-                            a.receive(packets[j])
+                            received = a.receive(packets[j])
+                            if received != "ok":  # heard without z: slot_stale, packet_sync_mismatch
+                                outcomes.append(received)
                         except qcdos.PacketError as err:  # recorded, the agent stays consistent
                             outcomes.append(err.status)
         for i, a in agents.items():
@@ -114,19 +116,57 @@ def test_decoder_copies_identical_over_long_random_runs():
         assert len(thetas) == 1  # θ identical everywhere
 
 
-def test_partial_delivery_is_reported_and_copies_then_differ():
+def test_lost_packet_is_detected_refreshed_and_copies_realign():
+    """docs/recovery.md on the star: the packet leaf 1 -> centre of instant 3 is lost. The leaf's copy of
+    the centre guessed right; the centre's copy of the leaf is detected stale at instant 4, kept out of
+    the control law, refreshed, and from then on every copy and every theta agree bit for bit."""
     model = paper_model()
-    jammed = np.zeros(31, bool)
-    # drop only the packet from leaf 1 to the centre at instant 3
-    agents, log, ok, outcomes = run_network(model, STAR, plants_for(X0), 30, jammed,
+    jammed = np.zeros(61, bool)
+    agents, log, ok, outcomes = run_network(model, STAR, plants_for(X0), 60, jammed,
                                             drop=lambda k, i, j: (k, i, j) == (3, 0, 1))
     assert "partial_delivery" in outcomes
-    assert agents[0].partial_count == 1
-    assert not ok  # the leaves updated their encoders, the centre predicted: copies differ
-    # From instant 4 on the centre's success count is one behind the leaves': every
-    # packet between them is refused for its sync byte instead of being misdecoded.
-    assert "packet_sync_mismatch" in outcomes
-    assert agents[0].sync_mismatch_count == 3 * 27 and agents[1].sync_mismatch_count == 27
+    assert agents[0].sync_mismatch_count == 1  # detected at the next packet, once
+    assert agents[0].refresh_received_count >= 1 and agents[1].refresh_sent_count >= 1
+    assert ok is False  # the one-instant wrong guess of the leaf (it stored z_0(3)) was visible
+    assert agents[0].slot_states == ["live"] * 3 and agents[0].not_live_count == 0
+    assert len({a.theta for a in agents.values()}) == 1
+    for i, a in agents.items():
+        for j, theta_j in zip(STAR[i], a.neighbour_thetas):
+            assert np.array_equal(a.decoded(j), agents[j].own_decoded) and theta_j == agents[j].theta
+    sizes = {len(p) for packets in log for p in packets.values()}
+    assert sizes == {18, 44}  # normal and refresh packets (float64, full profile)
+
+
+def test_compact_profile_agents_exchange_8_byte_packets():
+    model = paper_model()
+    a = qcdos.Agent(model, 0, [1], [1.0], profile="compact", config_id=6)
+    b = qcdos.Agent(model, 1, [0], [1.0], profile="compact", config_id=6)
+    full = qcdos.Agent(model, 2, [0], [1.0])
+    assert (a.profile, a.config_id, a.verification_window, full.verification_window) == ("compact", 6, 16, 256)
+    for ag in (a, b, full):
+        ag.start([0.5])
+        ag.measure([0.4])
+        ag.prepare()
+    assert len(a.packet()) == 8 and len(full.packet()) == 18
+    assert b.receive(a.packet()) == "ok"
+    with pytest.raises(qcdos.PacketError) as e:
+        full.receive(a.packet())
+    assert e.value.status == "packet_profile_mismatch"
+    other = qcdos.Agent(model, 3, [0], [1.0], profile="compact", config_id=7)
+    other.start([0.5])
+    other.measure([0.4])
+    other.prepare()
+    with pytest.raises(qcdos.PacketError) as e:
+        other.receive(a.packet())
+    assert e.value.status == "packet_config_mismatch"
+    for kw, field in [(dict(profile="compact", config_id=16), "config_id"), (dict(profile="big"), "profile"),
+                      (dict(config_id=-1), "config_id")]:
+        with pytest.raises(qcdos.ConfigError) as e:
+            qcdos.Agent(model, 0, [1], [1.0], **kw)
+        assert e.value.field == field
+    with pytest.raises(qcdos.ConfigError) as e:
+        qcdos.Agent(model, 300, [1], [1.0], profile="compact")
+    assert e.value.field == "id"
 
 
 def test_admission_rejections_and_call_order():
@@ -148,30 +188,38 @@ def test_admission_rejections_and_call_order():
         a.measure([1.0])
     assert e.value.status == "wrong_phase"
     pb = b.packet()
+    longer = bytearray(pb + b"\0")
+    crc = qcdos._core.crc16(bytes(longer[:-2]))
+    longer[-2], longer[-1] = crc >> 8, crc & 0xFF
     checks = {
         "packet_unknown_sender": c.packet(),
-        "packet_wrong_length": pb[:-1],
+        "packet_wrong_length": bytes(longer),
         "packet_bad_crc": pb[:-1] + bytes([pb[-1] ^ 1]),
-        "packet_stale_step": qcdos.encode_packet(1, 5, b.outgoing_indices, 5, sync=b.sync_byte),
-        "packet_sync_mismatch": qcdos.encode_packet(1, 1, b.outgoing_indices, 5, sync=b.sync_byte + 1),
+        "packet_stale_step": qcdos.encode_packet(1, 5, b.outgoing_indices, 5),
+        "packet_config_mismatch": qcdos.encode_packet(1, 1, b.outgoing_indices, 5, config_id=3),
+        "packet_range_mismatch": qcdos.encode_packet(1, 1, [0, 0], 6),
     }
     for status, data in checks.items():
         with pytest.raises(qcdos.PacketError) as e:
             a.receive(data)
         assert e.value.status == status
-    a.receive(pb)
+    assert a.slot_states == ["live", "live"]  # refusals change nothing but the counter
+    # Heard, but the age of its last success is not the one the copy expects: the slot becomes stale.
+    assert a.receive(qcdos.encode_packet(1, 1, b.outgoing_indices, 5, last_success_age=1)) == "packet_sync_mismatch"
+    assert a.slot_states == ["stale", "live"] and a.not_live_count == 1
     with pytest.raises(qcdos.PacketError) as e:
         a.receive(pb)
     assert e.value.status == "packet_repeated"
     assert a.rejected_count == len(checks) + 1 and a.sync_mismatch_count == 1
-    outcome, u = a.finish()  # only 1 of 2 neighbours
+    outcome, u = a.finish()  # heard 1 of 2, stored none: a success, nothing in the control law
     assert outcome == "partial_delivery" and np.array_equal(u, np.zeros(2))
+    assert a.slot_states == ["stale", "doubtful"] and a.last_success == 1
 
 
 def test_packet_from_an_older_instant_is_stale():
     """Instant 2's packet held back by the channel and delivered at instant 3 is refused
     as packet_stale_step (not repeated: the receiver never accepted instant 2's packet,
-    and its sync byte still matches because instant 2 was jammed)."""
+    and its epoch and age would still verify for instant 2)."""
     model = paper_model()
     a = qcdos.Agent(model, 0, [1], [1.0])
     b = qcdos.Agent(model, 1, [0], [1.0])
@@ -192,7 +240,7 @@ def test_packet_from_an_older_instant_is_stale():
     _, pb2 = begin(2)  # jammed: nothing delivered, the bytes of instant 2 are kept
     assert a.finish()[0] == "jammed" and b.finish()[0] == "jammed"
     pa3, pb3 = begin(3)
-    assert qcdos.decode_packet(pb2, 2, 5).sync == qcdos.decode_packet(pb3, 2, 5).sync  # only the step differs
+    assert (qcdos.decode_packet(pb2, 2, 5).step, qcdos.decode_packet(pb3, 2, 5).step) == (2, 3)
     rejected = a.rejected_count
     with pytest.raises(qcdos.PacketError) as e:
         a.receive(pb2)

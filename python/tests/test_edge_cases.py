@@ -478,12 +478,12 @@ def test_c_j_block_by_block_for_large_networks(monkeypatch):
 # ----------------------------------------------------------------- from the docs review
 
 def test_packet_size_checks_n_like_decode_packet():
-    for n in (-1, 4097):
-        with pytest.raises(ConfigError, match=r"state size in \[0, 4096\]") as err:
+    for n in (-1, 256):  # the full profile's n is one byte
+        with pytest.raises(ConfigError, match=r"state size in \[0, 255\]") as err:
             qcdos.packet_size(n, 5)
         assert err.value.field == "n"
-    assert qcdos.packet_size(4096, 5) == 8 + 4096 * 4 // 8 + 2
-    assert qcdos.packet_size(2, 5) == 11  # 8 header + 1 (2 x 4 bits) + 2 CRC
+    assert qcdos.packet_size(255, 5) == 15 + (255 * 4 + 7) // 8 + 2
+    assert qcdos.packet_size(2, 5) == 18  # 15 header + 1 (2 x 4 bits) + 2 CRC (packet format version 2, full)
 
 
 @pytest.mark.parametrize("field, kw", [("theta0", dict(theta0=1e308)), ("theta0", dict(theta0=1e-320)),

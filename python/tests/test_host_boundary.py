@@ -433,8 +433,10 @@ def test_packet_functions_strict():
             qcdos.encode_packet(bad, 1, [0], 5)
         with pytest.raises(ConfigError, match="^step:"):
             qcdos.encode_packet(1, bad, [0], 5)
-        with pytest.raises(ConfigError, match="^sync:"):
-            qcdos.encode_packet(1, 1, [0], 5, sync=bad)
+        with pytest.raises(ConfigError, match="^epoch:"):
+            qcdos.encode_packet(1, 1, [0], 5, epoch=bad)
+        with pytest.raises(ConfigError, match="^config_id:"):
+            qcdos.decode_packet(b"", 1, 5, config_id=bad)
         with pytest.raises(ConfigError, match="^n:"):
             qcdos.decode_packet(b"", bad, 5)
     for bad in (None, "abc", [1, 2]):

@@ -38,7 +38,8 @@ def test_firmware_packets_match_host_golden(tmp_path):
     proc = _run_firmware(tmp_path / "fw", perturb=False, expect=0)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
-    assert "PASS: 400 packets (4400 bytes) and 100 state digests identical to the host" in out
+    # the scenario loses 4 packets outside the DoS: the stream includes the recovery's refresh packets
+    assert "PASS: 400 packets (3732 bytes, 38 refresh packets) and 100 state digests identical to the host" in out
     assert "overflows=0 (host 0)" in out
 
 
@@ -48,7 +49,7 @@ def test_perturbed_firmware_reports_first_packet_mismatch(tmp_path):
     proc = _run_firmware(tmp_path / "fw", perturb=True, expect=1)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out  # the script checked QEMU's status was exactly 1
-    assert "MISMATCH packet k=19 agent=3 byte=8" in out
+    assert "MISMATCH packet k=18 agent=0 byte=5" in out
     assert "PASS" not in out
 
 
@@ -60,8 +61,8 @@ def test_size_report_table():
     # sizeof(Agent) as measured must be what docs/embedded.md states, and fit the C API's storage
     agent_row = next(line for line in proc.stdout.splitlines() if line.startswith("| `Agent<float,2,2,1,4>`"))
     assert agent_row in (ROOT / "docs" / "embedded.md").read_text()
-    assert int(agent_row.split("|")[2]) + 4 <= 320  # QCDOS_AGENT_STORAGE_BYTES, with the C API's 4-byte marker
-    assert "| packet for n = 2, R = 5 (bytes) | 11 | |" in proc.stdout
+    assert int(agent_row.split("|")[2]) + 4 <= 416  # QCDOS_AGENT_STORAGE_BYTES, with the C API's 4-byte marker
+    assert "| packet for n = 2, R = 5 (bytes) | 18 | |" in proc.stdout  # packet format version 2, full profile
     assert "malloc linked into the minimal ELF: no." in proc.stdout
     step = [line for line in proc.stdout.splitlines() if line.startswith("| agent step")]
     text = int(step[0].split("|")[3])

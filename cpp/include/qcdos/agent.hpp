@@ -155,6 +155,7 @@ class Agent {
     step_ = 0;
     epoch_ = last_success_ = 0;
     refresh_due_ = sending_refresh_ = request_out_ = request_heard_ = adopted_ = false;
+    uniform_ = true;  // every copy starts at θ0 with its guard clear, like the own θ
     heard_count_ = stored_count_ = not_live_count_ = 0;
     overflow_ = false;
     overflow_count_ = partial_count_ = sync_mismatch_count_ = rejected_count_ = 0;
@@ -249,8 +250,8 @@ class Agent {
   /// Same as receive() for a caller that already knows which neighbour slot the
   /// packet belongs to (a simulator, or a radio with per-link channels): skips
   /// the search by id but still checks that the sender matches the slot.
-  Status receive_from_slot(std::size_t slot, const PacketHeader& header, const std::int32_t* indices,
-                           const RefreshView<Scalar>* refresh = nullptr) noexcept {
+  QCDOS_ALWAYS_INLINE Status receive_from_slot(std::size_t slot, const PacketHeader& header, const std::int32_t* indices,
+                                               const RefreshView<Scalar>* refresh = nullptr) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     if (slot >= neighbours_.size() || neighbours_[slot].id != header.sender) {
       ++rejected_count_;
@@ -281,14 +282,15 @@ class Agent {
   /// Closes instant k (Finish) and writes u(k). Returns ok (every neighbour's z
   /// entered the control law), jammed (nothing heard) or partial_delivery
   /// (success, but some slot is not in the control law).
-  Status finish(Input& u_out) noexcept {
+  QCDOS_ALWAYS_INLINE Status finish(Input& u_out) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     // 1. An agent without neighbours cannot observe the channel; it counts as success.
     const bool success = heard_count_ != 0 || neighbours_.empty();
     const auto& A = model_->A();
     // 2. The own stream with θ_i(k−1), then θ_i(k).
+    const Scalar theta_prev = zoom_.theta();
     if (success) {
-      encoder_.update(A, zoom_.theta() * model_->two_sigma());
+      encoder_.update(A, theta_prev * model_->two_sigma());
       last_success_ = step_;
     } else {
       encoder_.predict(A);
@@ -297,21 +299,34 @@ class Agent {
     // zoom().guard_engaged(), and finish reports the channel's outcome.
     (void)zoom_.update(success);
     // 3.–4. Every copy, and the coupling over the slots that stored a z.
-    const Neighbour* largest = nullptr;  // the live slot with the largest θ_j (first in slot order)
+    // The common case — every slot live with θ_j, guard_j equal to the own
+    // ones (uniform_), and every slot stored a z or none was heard — takes a
+    // loop without the per-slot θ rule: each θ_j would get the own θ's update
+    // from the same value, so it gets its result (the same bits), no slot
+    // changes state and no adoption can happen.
+    const bool all_stored = stored_count_ == neighbours_.size();
+    const bool fast = uniform_ && (all_stored || heard_count_ == 0);
+    Largest largest;  // the largest θ_j over the live slots, and the guard flags of the slots holding it
     if constexpr (StateSize != Eigen::Dynamic) {
       // A local accumulator stays in registers (the member could alias the
       // decoder copies being written); same operations in the same order.
       State coupling;
-      largest = update_neighbours(A, success, coupling);
+      if (fast) update_uniform(A, all_stored, theta_prev, coupling);
+      else largest = update_neighbours(A, success, coupling);
       coupling_ = coupling;
+    } else if (fast) {  // run-time size: no temporary (no heap)
+      update_uniform(A, all_stored, theta_prev, coupling_);
     } else {
-      largest = update_neighbours(A, success, coupling_);  // run-time size: no temporary (no heap)
+      largest = update_neighbours(A, success, coupling_);
     }
     if (success) equations::control<EigenArithmetic>(model_->K(), coupling_, u_);
     else u_.setZero();
     // 5. Adoption of the largest θ over the live slots; 6. a heard request.
     adopted_ = false;
-    if (largest != nullptr && largest->theta > zoom_.theta()) adopt(*largest);
+    if (!fast) {
+      if (largest.any && largest.theta > zoom_.theta()) adopt(largest);
+      uniform_ = copies_uniform();
+    }
     if (request_heard_) refresh_due_ = true;
     // 7. The instant's status.
     const Status outcome = stored_count_ == neighbours_.size() ? Status::ok
@@ -377,8 +392,8 @@ class Agent {
   // valid indices) is tested first with a few comparisons, so that this stays
   // small enough to be inlined into the per-packet call; everything else goes
   // through admit_slow() in the documented order.
-  Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
-               const RefreshView<Scalar>* refresh) noexcept {
+  QCDOS_ALWAYS_INLINE Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
+                                   const RefreshView<Scalar>* refresh) noexcept {
     const std::uint32_t step = step_;
     if (((header.step ^ step) & step_mask_) == 0 && slot.last_step != step && !header.refresh &&
         slot.state == SlotState::live && verifies(slot, header)) {
@@ -408,8 +423,8 @@ class Agent {
 
   // The checks of the wire format in order — repeated, stale instant, index
   // range, refresh body — then Receive steps 1–4 of docs/recovery.md.
-  Status admit_slow(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
-                    const RefreshView<Scalar>* refresh) noexcept {
+  QCDOS_COLD Status admit_slow(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
+                               const RefreshView<Scalar>* refresh) noexcept {
     Status verdict = Status::ok;
     if (((header.step ^ slot.last_step) & step_mask_) == 0 && slot.last_step != 0) {
       verdict = Status::packet_repeated;  // again this instant, or a replay of the last accepted one
@@ -424,7 +439,9 @@ class Agent {
       ++rejected_count_;
       return verdict;
     }
-    // 1. Heard, whatever the slot's state.
+    // 1. Heard, whatever the slot's state. (The copies may now differ from
+    // the own scale or leave `live`: finish takes its general path.)
+    uniform_ = false;
     slot.last_step = step_;
     ++heard_count_;
     request_heard_ = request_heard_ || header.request;
@@ -492,18 +509,60 @@ class Agent {
     return !out_of_range;
   }
 
+  // Finish steps 3–4 when uniform_ holds and every slot stored a z (success)
+  // or none was heard (jammed): the general loop's operations on the copies,
+  // with θ_j(k) := θ_i(k) and guard_j := guard_i (what ZoomParameter::advance
+  // gives from θ_j(k−1) = θ_i(k−1)). `theta_prev` is θ_i(k−1).
+  void update_uniform(const typename Model::StateMatrix& A, bool stored, Scalar theta_prev, State& coupling) noexcept {
+    coupling.setZero();
+    const Scalar theta = zoom_.theta();
+    const bool guard = zoom_.guard_engaged();
+    const std::uint32_t step = step_;
+    if (stored) {
+      const Scalar decode_step = theta_prev * model_->two_sigma();
+      for (Neighbour& nb : neighbours_) {
+        nb.decoder.update(A, decode_step, nb.z);
+        nb.last_success = step;
+        nb.theta = theta;
+        nb.guard = guard;
+        equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
+      }
+    } else {
+      for (Neighbour& nb : neighbours_) {
+        nb.decoder.predict(A);
+        nb.theta = theta;
+        nb.guard = guard;
+      }
+    }
+  }
+
+  // Every slot live and its θ_j and guard flag equal to the own (bit for bit).
+  bool copies_uniform() const noexcept {
+    if (not_live_count_ != 0) return false;
+    const Scalar theta = zoom_.theta();
+    const bool guard = zoom_.guard_engaged();
+    for (const Neighbour& nb : neighbours_)
+      if (!(nb.theta == theta) || nb.guard != guard || std::signbit(nb.theta) != std::signbit(theta)) return false;
+    return true;
+  }
+
+  struct Largest {
+    Scalar theta = Scalar(0);
+    bool guard = false;  ///< or of the guard flags of every live slot holding `theta`
+    bool any = false;
+  };
+
   // Finish step 3: each slot in slot order. A slot that stored a z decodes it
   // with its copy θ_j (zoom in, ℓ_j' := k) and enters the coupling
   // Σ_j a_ij (x̃_j − x̃_i); a live or doubtful slot without one predicts (zoom
   // out) and, if the agent succeeded, becomes doubtful; a stale one is frozen.
-  // Returns the live slot (after the step) with the largest θ_j, the first in
-  // slot order among equals, for step 5 (null if none is live).
-  const Neighbour* update_neighbours(const typename Model::StateMatrix& A, bool success, State& coupling) noexcept {
+  // Returns the largest θ_j over the slots live after the step, for step 5.
+  Largest update_neighbours(const typename Model::StateMatrix& A, bool success, State& coupling) noexcept {
     coupling.setZero();
     const ZoomParameter<Scalar>& rule = model_->zoom();
     const Scalar two_sigma = model_->two_sigma();
     const std::uint32_t step = step_;
-    const Neighbour* largest = nullptr;
+    Largest largest;
     for (Neighbour& nb : neighbours_) {
       if (nb.state == SlotState::live && nb.last_step == step) {
         nb.decoder.update(A, nb.theta * two_sigma, nb.z);
@@ -515,14 +574,20 @@ class Agent {
         (void)rule.advance(nb.theta, nb.guard, false);
         if (success && nb.state == SlotState::live) set_state(nb, SlotState::doubtful);
       }
-      if (nb.state == SlotState::live && (largest == nullptr || nb.theta > largest->theta)) largest = &nb;
+      if (nb.state != SlotState::live) continue;
+      if (!largest.any || nb.theta > largest.theta) {
+        largest = Largest{nb.theta, nb.guard, true};
+      } else if (nb.theta == largest.theta) {
+        largest.guard = largest.guard || nb.guard;
+      }
     }
     return largest;
   }
 
-  // Finish step 5: θ_i adopts a larger θ_j of a live slot; the epoch counts the
-  // change and the next packet is a refresh that announces it.
-  void adopt(const Neighbour& from) noexcept {
+  // Finish step 5: θ_i adopts a larger θ_j of the live slots (the guard flag
+  // or-ed with those of the copies holding it); the epoch counts the change
+  // and the next packet is a refresh that announces it.
+  void adopt(const Largest& from) noexcept {
     zoom_.adopt(from.theta, from.guard);
     ++epoch_;
     ++adoption_count_;
@@ -560,6 +625,7 @@ class Agent {
   bool request_out_ = false;      ///< the prepared packet's request flag
   bool request_heard_ = false;    ///< a packet heard this instant carried the request flag
   bool adopted_ = false;
+  bool uniform_ = true;  ///< every slot live, every θ_j and guard_j equal to the own: finish's common path
   bool overflow_ = false;
   std::uint32_t overflow_count_ = 0, partial_count_ = 0, sync_mismatch_count_ = 0, rejected_count_ = 0;
   std::uint32_t refresh_sent_count_ = 0, refresh_received_count_ = 0, adoption_count_ = 0;

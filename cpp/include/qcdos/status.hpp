@@ -17,6 +17,16 @@
 #endif
 #endif
 
+// For rarely taken paths kept out of the per-packet code (the recovery protocol's
+// slow admission): out of line, so that the common path stays small and inlined.
+#ifndef QCDOS_COLD
+#if defined(__GNUC__)
+#define QCDOS_COLD __attribute__((noinline, cold))
+#else
+#define QCDOS_COLD
+#endif
+#endif
+
 namespace qcdos {
 
 // [[nodiscard]] on the type: every function returning a Status warns when its
