@@ -32,7 +32,7 @@ int main() {
     u[i].setZero();
   }
   for (int k = 1; k <= 80; ++k) {
-    std::uint8_t buf[2][16];
+    std::uint8_t buf[2][48];  // a normal packet is 18 bytes here (n = 1, R = 19), a refresh 36
     std::size_t len[2];
     for (int i = 0; i < 2; ++i) {
       x[i] = 1.1 * x[i] + u[i](0);
