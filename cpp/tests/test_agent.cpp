@@ -169,12 +169,9 @@ void recovery_after_one_lost_packet() {
   const double one[1] = {1.0};
   QCDOS_CHECK(a.configure(&net.model, 0, to_b, one, 1) == Status::ok);
   QCDOS_CHECK(b.configure(&net.model, 1, to_a, one, 1) == Status::ok);
-  qcdos::LinearPlant<double, 2, 2, 1> pa, pb;
-  Net::Plant::State xa, xb;
-  xa << 1.0, -2.0;
-  xb << -1.5, 0.5;
-  QCDOS_CHECK(pa.configure(net.model.A(), net.model.B(), net.model.C(), xa) == Status::ok);
-  QCDOS_CHECK(pb.configure(net.model.A(), net.model.B(), net.model.C(), xb) == Status::ok);
+  // The plants of agents 0 and 1 of the fixture (x(0) = (1, -2) and (-1.5, 0.5)), not stepped yet.
+  Net::Plant& pa = net.plants[0];
+  Net::Plant& pb = net.plants[1];
   QCDOS_CHECK(a.start(pa.output()) == Status::ok && b.start(pb.output()) == Status::ok);
   AgentT::Input ua, ub;
   ua.setZero();

@@ -8,6 +8,13 @@
 // independent parser of packet_oracle.hpp, leave its outputs untouched on
 // every refusal, and re-encode what it accepts to the same bytes; an Agent fed
 // random bytes changes nothing but its counters.
+// GCC 12 at -O2 (Release) inlines decode_packet into fuzz_agent() with a
+// random buffer of at most 23 bytes and warns that the refresh body's reads
+// could pass its end, not seeing that the exact-length check returns first
+// (the sanitizer build runs the same code under ASan without a report).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Warray-bounds"
+#endif
 #include <array>
 #include <cstdint>
 #include <random>
