@@ -47,6 +47,7 @@ import numpy as np
 from .limits import MASK_BYTES_PER_INSTANT
 from .errors import ConfigError
 from .limits import check_memory, trace_bytes
+from .loss import IidLoss, realise
 from .scenario import Scenario
 from ._util import STORAGES, WIRES, check_choice, check_steps, check_threads, dos_mask_and_intervals
 from .simulate import MODES
@@ -400,9 +401,44 @@ def simulate_runs(scenario: Scenario, steps: int, dos=None, *, seeds=0, mode: st
         raise ConfigError("dos", "expected a 2-D boolean array (one mask per run), a DosSchedule, a boolean "
                                  f"mask or None, got {type(dos).__name__}")
     dt_ = float_dtype(dtype)
+    if link_loss > 0:
+        return _runs_with_loss(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads,
+                               threshold, divergence, allow_overflow, max_memory)
     res = _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold,
                       divergence, allow_overflow, max_memory)
     res["meta"].update(dtype=dt_.name, wire=wire)
+    return res
+
+
+_PER_RUN_META = ("dos_events", "zoom_guard", "rejected_packets", "theta_mismatches")
+
+
+def _runs_with_loss(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold,
+                    divergence, allow_overflow, max_memory) -> dict:
+    """simulate_runs with per-link loss: every run has its own drop list
+    (realised in Python from its seed), so the runs go through simulate_many's
+    per-run path; the result is put in simulate_runs' array form."""
+    if _is_mask_array(dos):
+        dos_arg = [row for row in np.asarray(dos)]
+        if not dos_arg:
+            raise ConfigError("dos", "expected at least one run")
+    else:
+        dos_arg = dos
+    seed_arr = _seed_array(seeds)
+    seeds_arg = seeds if seed_arr is None else [int(v) for v in seed_arr]
+    # simulate_many broadcasts a single DoS or seed over the other's list.
+    res = simulate_many(scenario, dos_arg, steps, seeds=seeds_arg, mode=mode, link_loss=link_loss,
+                        dtype=dt_.type, wire=wire, storage=storage, summary=True, threads=threads,
+                        threshold=threshold, progress=False, divergence=divergence, allow_overflow=allow_overflow,
+                        max_memory=max_memory)
+    metas = res.pop("meta")
+    common = {k: v for k, v in metas[0].items() if k not in _PER_RUN_META}
+    for k in _PER_RUN_META:
+        values = [m.get(k) for m in metas]
+        if k == "zoom_guard":
+            values = [-1 if v is None else v for v in values]
+        common[k] = np.asarray(values, dtype=np.int64)
+    res["meta"] = common
     return res
 
 
@@ -487,7 +523,7 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
     dt_ = float_dtype(dtype)
 
     if summary and isinstance(scenarios, Scenario) and (_is_mask_array(dos) or _is_single_dos(dos)) \
-            and (progress is False or (progress is None and not sys.stderr.isatty())):
+            and link_loss == 0 and (progress is False or (progress is None and not sys.stderr.isatty())):
         # One scenario under one DoS or a 2-D mask array, and/or an array of
         # seeds: the whole batch goes to C++ as arrays (no per-run Python).
         res = _run_arrays(scenarios, steps, dos, seeds, mode, link_loss, dt_, wire, storage, threads, threshold,
@@ -573,10 +609,16 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
                 intervals = _core.mask_intervals(mask, base["delta_t"])
             got = (np.ascontiguousarray(mask, dtype=bool), np.ascontiguousarray(intervals, dtype=np.float64))
             dos_cache[key] = got
-        tasks.append(dict(base, steps=steps, jammed=got[0], intervals=got[1], seed=int(seed_list[r])))
+        task = dict(base, steps=steps, jammed=got[0], intervals=got[1], seed=int(seed_list[r]))
+        if link_loss > 0:
+            # The loss is realised in Python, as qcdos.simulate does (the same
+            # drops for the same scenario, steps and seed): the compiled
+            # simulator consumes an explicit drop list.
+            task["drops"] = realise(IidLoss(link_loss), sc, steps, int(seed_list[r]), name="link_loss")
+        tasks.append(task)
 
     def run(chunk):
-        return _core.simulate_batch(chunk, mode=mode, link_loss=link_loss, wire_bytes=(wire == "bytes"),
+        return _core.simulate_batch(chunk, mode=mode, link_loss=0.0, wire_bytes=(wire == "bytes"),
                                     dtype=dt_.name, force_dynamic=(storage == "dynamic"), summary=bool(summary),
                                     threads=int(threads), threshold=float(threshold), record=record)
 
