@@ -175,6 +175,12 @@ qcdos::host::SimProblem problem_of(py::dict d, Keep& keep, std::size_t r, qcdos:
   keep.arrays.push_back(intervals);
   p.delta_t = d["delta_t"].cast<double>();
   p.seed = d["seed"].cast<unsigned long long>();
+  if (d.contains("drops")) {  // this run's lost packets (qcdos.batch realises them per run, as qcdos.simulate)
+    auto drops = qcdos::bindings::drops_array(d["drops"]);
+    p.drops = drops.data();
+    p.n_drops = drops.shape(0);
+    keep.arrays.push_back(drops);
+  }
   p.mode = m;
   p.link_loss = link_loss;
   p.wire_bytes = wire_bytes;

@@ -19,6 +19,7 @@ namespace py = pybind11;
 using qcdos::bindings::as_array;
 using qcdos::bindings::CArray;
 using qcdos::bindings::raise_config;
+using qcdos::bindings::drops_array;
 
 namespace {
 
@@ -30,24 +31,6 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
                              ", expected " + std::to_string(s));
     ++d;
   }
-}
-
-// `drops`: an integer array of shape (M, 3), rows (k, sender, receiver). Only
-// integer dtypes (a float array would be truncated silently); order and range
-// are checked by the simulator (SimStatus::drops_invalid -> ConfigError("drops")).
-CArray<std::int64_t> drops_array(py::handle obj) {
-  if (obj.is_none()) return CArray<std::int64_t>(std::vector<py::ssize_t>{0, 3});
-  py::array a = py::array::ensure(obj);
-  if (!a) {
-    PyErr_Clear();
-    raise_config("drops", "expected an integer array of shape (M, 3): rows (instant, sender, receiver)");
-  }
-  const char kind = a.dtype().kind();
-  if (a.size() > 0 && kind != 'i' && kind != 'u')
-    raise_config("drops", std::string("expected an integer array, got dtype ") + std::string(py::str(a.dtype())));
-  if (a.ndim() != 2 || a.shape(1) != 3)
-    raise_config("drops", "expected shape (M, 3): rows (instant, sender, receiver), got ndim " + std::to_string(a.ndim()));
-  return CArray<std::int64_t>::ensure(a);
 }
 
 template <class Scalar>

@@ -190,4 +190,22 @@ inline py::dict meta_of(const host::SimReport& rep) {
   }
 }
 
+// `drops`: an integer array of shape (M, 3), rows (k, sender, receiver). Only
+// integer dtypes (a float array would be truncated silently); order and range
+// are checked by the simulator (SimStatus::drops_invalid -> ConfigError("drops")).
+inline CArray<std::int64_t> drops_array(py::handle obj) {
+  if (obj.is_none()) return CArray<std::int64_t>(std::vector<py::ssize_t>{0, 3});
+  py::array a = py::array::ensure(obj);
+  if (!a) {
+    PyErr_Clear();
+    raise_config("drops", "expected an integer array of shape (M, 3): rows (instant, sender, receiver)");
+  }
+  const char kind = a.dtype().kind();
+  if (a.size() > 0 && kind != 'i' && kind != 'u')
+    raise_config("drops", std::string("expected an integer array, got dtype ") + std::string(py::str(a.dtype())));
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    raise_config("drops", "expected shape (M, 3): rows (instant, sender, receiver), got ndim " + std::to_string(a.ndim()));
+  return CArray<std::int64_t>::ensure(a);
+}
+
 }  // namespace qcdos::bindings

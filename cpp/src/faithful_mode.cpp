@@ -7,6 +7,7 @@
 // the agents. After every instant each live decoder copy (x̃_j and θ_j) is
 // compared bitwise with the sender's own (copy_mismatches).
 #include <algorithm>
+#include <limits>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -212,8 +213,10 @@ struct FaithfulLoop {
     if (first >= last) return PhaseError{};
     drop = std::lower_bound(drop, drop_end, indptr[first]);
     std::int64_t sync = 0, partial = 0, stale = 0, adoptions = 0;
-    Scalar theta_max = counts.any ? counts.theta_max : agents[first].theta();
-    Scalar theta_min = counts.any ? counts.theta_min : theta_max;
+    // The extremes of θ_i(k) after each agent's finish: start from the empty
+    // range (an agent's θ before its finish is θ_i(k−1), not a value of k).
+    Scalar theta_max = counts.any ? counts.theta_max : -std::numeric_limits<Scalar>::infinity();
+    Scalar theta_min = counts.any ? counts.theta_min : std::numeric_limits<Scalar>::infinity();
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
       AgentT& a = agents[i];

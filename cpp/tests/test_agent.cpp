@@ -154,8 +154,10 @@ void rejections() {
 // The case: two agents, the packet b -> a of instant 5 dropped. The
 // loss is detected at the next packet (instant 6, both ways: a's copy of b and
 // b's copy of a both guessed wrong), the stale slots stay out of the control
-// law, the requests (instants 7 and 8) bring refreshes (instants 8 and 9), b
-// adopts a's larger theta at 8 and announces it with its refresh at 9; from then on
+// law, each failed verification makes the detecting agent's own refresh due
+// (instant 7, with the request flag: both zoom out), the requests heard at 7
+// bring a second refresh at 8, b adopts a's larger theta at 7 and announces it
+// with its refresh at 8; from then on
 // every copy equals its sender's state bit for bit and both theta are equal,
 // within the bound of docs/recovery.md (D + 4 = 5 non-jammed instants after
 // the loss, D = 1).
@@ -193,34 +195,33 @@ void recovery_after_one_lost_packet() {
     QCDOS_CHECK(a.write_packet(bytes_a.data(), bytes_a.size(), len_a) == Status::ok);
     QCDOS_CHECK(b.write_packet(bytes_b.data(), bytes_b.size(), len_b) == Status::ok);
     const qcdos::PacketHeader ha = a.outgoing_header(), hb = b.outgoing_header();
-    // Requests while a slot is stale at prepare (7, 8); refreshes at the next
-    // instant of each request heard (8, 9; b's adoption at 8 also asks for one at 9).
-    QCDOS_CHECK(ha.refresh == (k == 8 || k == 9) && hb.refresh == (k == 8 || k == 9));
-    QCDOS_CHECK(ha.request == (k == 7 || k == 8) && hb.request == (k == 7 || k == 8));
+    // A request while a slot is stale at prepare (7); refreshes after each
+    // failed verification (7) and each request heard (8; b's adoption at 7 also asks for one at 8).
+    QCDOS_CHECK(ha.refresh == (k == 7 || k == 8) && hb.refresh == (k == 7 || k == 8));
+    QCDOS_CHECK(ha.request == (k == 7) && hb.request == (k == 7));
     QCDOS_CHECK_EQ(len_a, qcdos::packet_size(2, 5, qcdos::PacketProfile::full, ha.refresh));
     const Status ra = k == 5 ? Status::ok : a.receive_packet(bytes_b.data(), len_b);  // b -> a lost at 5
     const Status rb = b.receive_packet(bytes_a.data(), len_a);
     if (k == 6) QCDOS_CHECK(ra == Status::packet_sync_mismatch && rb == Status::packet_sync_mismatch);
-    else if (k == 7) QCDOS_CHECK(ra == Status::slot_stale && rb == Status::slot_stale);
     else QCDOS_CHECK(ra == Status::ok && rb == Status::ok);
     const Status fa = a.finish(ua), fb = b.finish(ub);
     if (k == 5) QCDOS_CHECK(fa == Status::jammed && fb == Status::ok);
-    else if (k == 6 || k == 7) QCDOS_CHECK(fa == Status::partial_delivery && fb == Status::partial_delivery);
+    else if (k == 6) QCDOS_CHECK(fa == Status::partial_delivery && fb == Status::partial_delivery);
     else QCDOS_CHECK(fa == Status::ok && fb == Status::ok);
     // Stale slots stay out of the control law: nothing stored, u = 0.
-    if (k == 6 || k == 7) QCDOS_CHECK(ua.isZero(0.0) && ub.isZero(0.0));
-    const bool stale = k == 6 || k == 7;
+    if (k == 6) QCDOS_CHECK(ua.isZero(0.0) && ub.isZero(0.0));
+    const bool stale = k == 6;
     QCDOS_CHECK(a.not_live_count() == (stale ? 1u : 0u) && b.not_live_count() == (stale ? 1u : 0u));
-    QCDOS_CHECK(b.adopted() == (k == 8) && !a.adopted());
-    if (k < 5 || k >= 9) QCDOS_CHECK(copies_equal());
-    if (k >= 9) QCDOS_CHECK(a.theta() == b.theta() && a.epoch() == 0u && b.epoch() == 1u);
+    QCDOS_CHECK(b.adopted() == (k == 7) && !a.adopted());
+    if (k < 5 || k >= 8) QCDOS_CHECK(copies_equal());
+    if (k >= 8) QCDOS_CHECK(a.theta() == b.theta() && a.epoch() == 0u && b.epoch() == 1u);
     if (k == 5) QCDOS_CHECK(a.theta() > b.theta());  // a zoomed out, b in: the scales drifted apart
   }
   QCDOS_CHECK(a.sync_mismatch_count() == 1u && b.sync_mismatch_count() == 1u);
   QCDOS_CHECK(a.refresh_sent_count() == 2u && b.refresh_sent_count() == 2u);
   QCDOS_CHECK(a.refresh_received_count() == 2u && b.refresh_received_count() == 2u);
   QCDOS_CHECK(a.rejected_count() == 0u && b.rejected_count() == 0u);
-  // theta stayed bounded (it zooms in from instant 9 on) and the pair reached consensus.
+  // theta stayed bounded (it zooms in from instant 8 on) and the pair reached consensus.
   QCDOS_CHECK(a.theta() < 2.0 * std::pow(0.85, 60));
   const double d1 = (pa.state() - pb.state()).norm();
   if (!(d1 < 1e-3 * d0)) std::printf("two agents after a loss: disagreement ratio %g\n", d1 / d0);

@@ -56,18 +56,18 @@ static void recovery(void) {
       CHECK(qcdos_agent_write_packet(&ab[i], bytes[i], sizeof bytes[i], &len[i]) == QCDOS_OK);
       CHECK(len[i] == qcdos_agent_packet_size(&ab[i]));
     }
-    CHECK(qcdos_agent_sending_refresh(&ab[0]) == (k == 5 || k == 6) && qcdos_agent_sending_refresh(&ab[1]) == (k == 5 || k == 6));
-    CHECK(qcdos_agent_request(&ab[0]) == (k == 4 || k == 5) && qcdos_agent_request(&ab[1]) == (k == 4 || k == 5));
-    if (k == 5) CHECK(len[0] == 22u && len[1] == 22u);
+    /* refreshes after the failed verifications of 3 and the requests heard at 4 */
+    CHECK(qcdos_agent_sending_refresh(&ab[0]) == (k == 4 || k == 5) && qcdos_agent_sending_refresh(&ab[1]) == (k == 4 || k == 5));
+    CHECK(qcdos_agent_request(&ab[0]) == (k == 4) && qcdos_agent_request(&ab[1]) == (k == 4));
+    if (k == 4) CHECK(len[0] == 22u && len[1] == 22u);
     r[0] = k == 2 ? QCDOS_OK : qcdos_agent_receive_packet(&ab[0], bytes[1], len[1]);
     r[1] = qcdos_agent_receive_packet(&ab[1], bytes[0], len[0]);
     if (k == 3) CHECK(r[0] == QCDOS_PACKET_SYNC_MISMATCH && r[1] == QCDOS_PACKET_SYNC_MISMATCH);
-    else if (k == 4) CHECK(r[0] == QCDOS_SLOT_STALE && r[1] == QCDOS_SLOT_STALE);
     else CHECK(r[0] == QCDOS_OK && r[1] == QCDOS_OK);
     for (int i = 0; i < 2; ++i) {
       const qcdos_status f = qcdos_agent_finish(&ab[i], uv[i]);
       if (k == 2) CHECK(f == (i == 0 ? QCDOS_JAMMED : QCDOS_OK));
-      else if (k == 3 || k == 4) CHECK(f == QCDOS_PARTIAL_DELIVERY && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_IS_STALE);
+      else if (k == 3) CHECK(f == QCDOS_PARTIAL_DELIVERY && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_IS_STALE);
       else CHECK(f == QCDOS_OK && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_LIVE);
     }
     if (k >= 6) CHECK(qcdos_agent_theta(&ab[0]) == qcdos_agent_theta(&ab[1]));

@@ -115,17 +115,18 @@ void long_dos_stays_finite(int jammed_instants) {
     }
     // A DoS run longer than the verification window (W = 256) leaves copies the
     // packets cannot verify: the first packets after it make the slots stale,
-    // the requests bring refreshes, and the third instant is a normal one again
-    // (docs/recovery.md). Shorter runs are the paper's scheme throughout.
+    // each agent then refreshes its own state (and requests one) at the second
+    // instant, which is a normal one again; the requests bring a second refresh
+    // at the third (docs/recovery.md). Shorter runs are the paper's scheme throughout.
     const int after = k - jammed_instants;  // 1, 2, … once the DoS is over
-    const bool recovering = jammed_instants >= 255 && after >= 1 && after <= 2;
+    const bool recovering = jammed_instants >= 255 && after == 1;
     if (!jammed)
       for (int i = 0; i < 2; ++i) {
         const qcdos::PacketHeader h = agents[1 - i].outgoing_header();
         const qcdos::RefreshView<S> body = agents[1 - i].outgoing_refresh();
         const Status r = agents[i].receive(h, agents[1 - i].outgoing_indices().data(), h.refresh ? &body : nullptr);
-        QCDOS_CHECK(r == (!recovering ? Status::ok : after == 1 ? Status::packet_sync_mismatch : Status::slot_stale));
-        QCDOS_CHECK(h.refresh == (jammed_instants >= 255 && (after == 3 || after == 4)));  // the requests of 2 and 3
+        QCDOS_CHECK(r == (!recovering ? Status::ok : Status::packet_sync_mismatch));
+        QCDOS_CHECK(h.refresh == (jammed_instants >= 255 && (after == 2 || after == 3)));  // the mismatch of 1, the requests of 2
       }
     for (int i = 0; i < 2; ++i)
       QCDOS_CHECK(agents[i].finish(u[i]) ==

@@ -141,8 +141,8 @@ def lossy_cases(draw, measured: bool):
     return sc, mask, drops, profile, wire
 
 
-#: Every array of the trace but theta_max/theta_min, which test_cpp_theta_extremes_match_reference checks.
-LOSSY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "z", "overflow", "losses", "stale_links", "recoveries",
+#: Every array of the trace.
+LOSSY_FIELDS = ("x", "xhat", "xtilde", "u", "theta", "theta_max", "theta_min", "z", "overflow", "losses", "stale_links", "recoveries",
                 "refreshes", "adoptions", "partial_deliveries", "sync_mismatches", "copy_mismatches",
                 "link_losses", "link_recoveries", "jammed")
 
@@ -173,9 +173,6 @@ def test_cpp_matches_reference_with_lost_packets_measured_state(case):
 
 
 @needs_drops
-@pytest.mark.xfail(strict=True, reason="faithful mode records theta_max/theta_min(k) seeded with the first "
-                                       "agent's theta(k-1) (cpp/src/faithful_mode.cpp, close phase): the trace's "
-                                       "theta_max lags one instant; firmware side, reported")
 def test_cpp_theta_extremes_match_reference():
     from qcdos import examples
 

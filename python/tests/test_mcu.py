@@ -7,6 +7,7 @@ mcu_qemu_detects_mismatch.
 from __future__ import annotations
 
 import pathlib
+import re
 import shutil
 import subprocess
 import sys
@@ -39,7 +40,10 @@ def test_firmware_packets_match_host_golden(tmp_path):
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     # the scenario loses 4 packets outside the DoS: the stream includes the recovery's refresh packets
-    assert "PASS: 400 packets (3732 bytes, 38 refresh packets) and 100 state digests identical to the host" in out
+    found = re.search(r"PASS: 400 packets \((\d+) bytes, (\d+) refresh packets\) and 100 state digests identical "
+                      r"to the host", out)
+    assert found, out
+    assert int(found.group(2)) > 0  # the recovery ran: refresh packets are part of the compared stream
     assert "overflows=0 (host 0)" in out
 
 

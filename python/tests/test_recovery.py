@@ -52,16 +52,17 @@ def test_two_agents_one_packet_b_to_a_lost_at_k5():
          now wrong: 2 copy mismatches (used once, never again).
     k=6: a's header says last success 4 (b's copy believes 5), b's says 5
          (a's copy believes 4): both verifications fail -> both slots stale,
-         2 sync mismatches; both heard a packet: success with no slot in the
-         control law (partial_delivery, u = 0).
-    k=7: both packets carry the request flag -> a refresh is due at both.
-    k=8: both packets are refreshes: both copies reset to the sender's
-         x~(7), theta(7) and verified -> live again (2 recoveries). b's copy
-         of a holds theta_a = 0.0625 > theta_b = 0.015625: b adopts it (epoch
-         1, refresh due); a's copy of b still holds b's old theta (1 copy
-         mismatch until b's refresh).
-    k=9: both send a refresh (a: b's request of k=8; b: adoption and a's
-         request): every copy equals its sender, theta_a = theta_b.
+         2 sync mismatches, and each makes its own refresh due; both heard a
+         packet: success with no slot in the control law (partial_delivery,
+         u = 0); their packets of 6 had no request flag: theta zooms in.
+    k=7: both packets are refreshes carrying the request flag: both copies
+         reset to the sender's x~(6), theta(6) and verified -> live again
+         (2 recoveries), control resumes. Both instants are degraded (request
+         flag): every theta zooms out, own and copies. b's copy of a holds
+         theta_a = 0.5 > theta_b = 0.125: b adopts it (epoch 1, refresh due);
+         a's copy of b still holds b's old theta (1 copy mismatch until b's
+         refresh). Each heard the other's request: a refresh is due at both.
+    k=8: both send a refresh: every copy equals its sender, theta_a = theta_b.
     Bound: L = 5, D = 1: by the 5th non-jammed instant after L (k=10).
     """
     sc = two_agents()
@@ -69,33 +70,34 @@ def test_two_agents_one_packet_b_to_a_lost_at_k5():
     t = simulate_reference(sc, np.zeros(steps + 1, bool), drops=[[5, 1, 0]])
     assert counts(t, 4, 11) == {
         "losses": [0, 1, 0, 0, 0, 0, 0],
-        "stale_links": [0, 0, 2, 2, 0, 0, 0],
-        "recoveries": [0, 0, 0, 0, 2, 0, 0],
-        "refreshes": [0, 0, 0, 0, 2, 2, 0],
-        "adoptions": [0, 0, 0, 0, 1, 0, 0],
-        "partial_deliveries": [0, 0, 2, 2, 0, 0, 0],
+        "stale_links": [0, 0, 2, 0, 0, 0, 0],
+        "recoveries": [0, 0, 0, 2, 0, 0, 0],
+        "refreshes": [0, 0, 0, 2, 2, 0, 0],
+        "adoptions": [0, 0, 0, 1, 0, 0, 0],
+        "partial_deliveries": [0, 0, 2, 0, 0, 0, 0],
         "sync_mismatches": [0, 0, 2, 0, 0, 0, 0],
-        "copy_mismatches": [0, 2, 0, 0, 1, 0, 0],
+        "copy_mismatches": [0, 2, 0, 1, 0, 0, 0],
     }
     for name in COUNTERS:  # nothing else happens in the run
         assert getattr(t, name).sum() == sum(counts(t, 4, 11)[name]), name
-    theta_a = [4, 2, 1, 0.5, 0.25, 0.5, 0.25, 0.125, 0.0625, 0.03125]
-    theta_b = [4, 2, 1, 0.5, 0.25, 0.125, 0.0625, 0.03125, 0.0625, 0.03125]
+    theta_a = [4, 2, 1, 0.5, 0.25, 0.5, 0.25, 0.5, 0.25, 0.125]
+    theta_b = [4, 2, 1, 0.5, 0.25, 0.125, 0.0625, 0.5, 0.25, 0.125]
     np.testing.assert_array_equal(t.theta[:10], theta_a)  # agent 0 = a
     np.testing.assert_array_equal(t.theta_max[:10], np.maximum(theta_a, theta_b))
     np.testing.assert_array_equal(t.theta_min[:10], np.minimum(theta_a, theta_b))
-    np.testing.assert_array_equal(t.theta_max[9:], t.theta_min[9:])
-    np.testing.assert_array_equal(t.theta[9:], 0.03125 * 0.5 ** np.arange(steps - 8))
-    # a is jammed at 5 (u = 0) and has no slot in its control law at 6 and 7; so has b at 6, 7
-    np.testing.assert_array_equal(t.u[5:8, 0, 0], [0, 0, 0])
-    np.testing.assert_array_equal(t.u[6:8, 1, 0], [0, 0])
-    assert t.u[5, 1, 0] != 0 and np.all(t.u[8, :, 0] != 0)
+    np.testing.assert_array_equal(t.theta_max[8:], t.theta_min[8:])
+    np.testing.assert_array_equal(t.theta[8:], 0.25 * 0.5 ** np.arange(steps - 7))
+    # a is jammed at 5 (u = 0) and has no slot in its control law at 6; so has b at 6
+    np.testing.assert_array_equal(t.u[5:7, 0, 0], [0, 0])
+    assert t.u[6, 1, 0] == 0
+    assert t.u[5, 1, 0] != 0 and np.all(t.u[7, :, 0] != 0)
     # a's encoder predicted at 5 (jammed): x~_a(5) = A x~_a(4)
     assert t.xtilde[5, 0, 0] == t.xtilde[4, 0, 0]
     np.testing.assert_array_equal(t.link_losses, [[0, 1], [0, 0]])  # [receiver, sender]
     np.testing.assert_array_equal(t.link_recoveries, [[0, 1], [1, 0]])
-    # the scheme then reaches consensus as without the loss
-    d = t.disagreement()
+    # the scheme then reaches consensus as without the loss (here exactly: delta = 0, which the
+    # masked disagreement would hide as unresolved)
+    d = t.disagreement(masked=False)
     assert d[-1] < CONSENSUS_THRESHOLD * d[0]
 
 
@@ -108,14 +110,19 @@ def test_receiver_down_hub_of_the_star():
           are wrong (6 copy mismatches; the hub uses none: it is jammed).
     k=21: the hub's header says last success 19, the leaves' copies believe
           20: the leaves' 3 slots go stale (3 sync mismatches, 3 partial
-          deliveries); they request a refresh from k=22 on, which the hub
-          cannot hear until its radio is back.
+          deliveries); each leaf makes its own refresh due (sent at 22, lost
+          at the hub) and requests one from k=22 on, which the hub cannot
+          hear until its radio is back.
     k=25: the hub hears the leaves (last success 24, its copies believe 19):
           its 3 slots go stale (6 stale slots); it hears their requests.
     k=26: the hub's refresh brings the leaves' 3 slots back; their copy holds
-          the hub's larger theta, which the 3 leaves adopt.
+          the hub's larger theta, which the 3 leaves adopt (everyone was
+          degraded at 26: request flags set, every theta zoomed out).
     k=27: the leaves' refreshes (the hub's request of k=26, their adoption)
-          bring the hub's 3 slots back: every slot live, every copy equal.
+          bring the hub's 3 slots back. The hub's packet of 27 still had the
+          request flag: it zoomed out while the leaves zoomed in, so the leaves
+          adopt its theta once more (3 copy mismatches at the hub).
+    k=28: the leaves' refreshes announce it: every slot live, every copy equal.
     Bound: L = 24, D = 2, so by the 6th non-jammed instant after L (k = 30).
     """
     ex = examples.paper_general()
@@ -125,11 +132,11 @@ def test_receiver_down_hub_of_the_star():
         "losses": [3, 3, 3, 3, 3, 0, 0, 0, 0, 0],
         "stale_links": [0, 3, 3, 3, 3, 6, 3, 0, 0, 0],
         "recoveries": [0, 0, 0, 0, 0, 0, 3, 3, 0, 0],
-        "refreshes": [0, 0, 0, 0, 0, 0, 1, 4, 3, 0],
-        "adoptions": [0, 0, 0, 0, 0, 0, 3, 0, 0, 0],
+        "refreshes": [0, 0, 3, 0, 0, 0, 1, 4, 3, 0],
+        "adoptions": [0, 0, 0, 0, 0, 0, 3, 3, 0, 0],
         "partial_deliveries": [0, 3, 3, 3, 3, 4, 1, 0, 0, 0],
         "sync_mismatches": [0, 3, 0, 0, 0, 3, 0, 0, 0, 0],
-        "copy_mismatches": [6, 3, 3, 3, 3, 0, 0, 0, 0, 0],
+        "copy_mismatches": [6, 3, 3, 3, 3, 0, 0, 3, 0, 0],
     }
     for name in COUNTERS:
         assert getattr(t, name).sum() == sum(counts(t, 20, 30)[name]), name
@@ -145,13 +152,15 @@ def test_receiver_down_hub_of_the_star():
 
 def test_adoption_zooms_out_to_the_largest_scale_around():
     """Leaf 1 misses the hub at 10..13 (receiver down): its theta zooms out above the others;
-    the hub and then the other leaves adopt it (zoom out, never in), so every theta ends equal."""
+    the hub and then the other leaves adopt it (zoom out, never in). Degraded instants zoom out
+    too, at different agents at different instants, so the largest theta moves several times
+    before every theta ends equal, within the bound (last loss 13, D = 2: by k = 19)."""
     sc = examples.paper_general().scenario
     t = simulate_reference(sc, np.zeros(41, bool), drops=ReceiverDown(1, 10, 14).drops(sc, 40))
-    first = int(np.flatnonzero(t.adoptions)[0])
-    assert t.adoptions.sum() == 3  # hub, then leaves 2 and 3
+    assert t.adoptions.sum() >= 3  # at least the hub, then leaves 2 and 3
     # after the adoptions every theta is the largest one, zoomed in from then on
     settle = int(np.flatnonzero(t.adoptions)[-1]) + 1
+    assert settle <= 13 + 2 + 4
     assert np.all(t.theta_max[settle:] == t.theta_min[settle:])
     # theta only ever left the zoom-in sequence upward: nobody's scale is below the no-loss one
     plain = simulate_reference(sc, np.zeros(41, bool))
@@ -177,8 +186,9 @@ def test_compact_profile_window():
         if compact_differs:
             assert compact.sync_mismatches[last_jammed + 1] == 6
             assert compact.losses.sum() == 0
-            assert compact.stale_links[last_jammed + 1: last_jammed + 3].tolist() == [6, 6]
-            assert compact.stale_links[last_jammed + 3:].sum() == 0
+            # every agent failed a verification: each refreshes its own state at the next instant
+            assert compact.stale_links[last_jammed + 1: last_jammed + 3].tolist() == [6, 0]
+            assert compact.stale_links[last_jammed + 2:].sum() == 0
 
 
 def test_drops_at_jammed_instants_change_nothing():
@@ -294,20 +304,22 @@ def test_issue_snippet_link_loss_reaches_consensus_and_theta_stays_bounded(backe
     assert t.link_losses[1, 0] == 1 and t.link_losses.sum() == 1
     assert t.recoveries.sum() == t.link_recoveries.sum() > 0
     assert t.stale_links[230:].sum() == 0 and t.copy_mismatches[230:].sum() == 0
-    if backend == "reference":  # faithful mode's theta_max lags one instant (test_conformance.py's xfail)
-        assert np.all(t.theta_max[230:] == t.theta_min[230:])
+    assert np.all(t.theta_max[230:] == t.theta_min[230:])
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation of the protocol of docs/recovery.md, measured in "
-                                       "docs/reliability.md: one packet 0 -> 3 lost at k = 45 leaves the "
-                                       "disagreement above the shrinking quantizer range after the resync; "
-                                       "the encoders saturate from k = 50 and the run diverges")
-def test_single_loss_at_45_still_reaches_consensus():
+@pytest.mark.parametrize("backend", ["reference", "cpp"])
+def test_single_loss_at_45_still_reaches_consensus(backend):
+    """One packet 0 -> 3 lost at k = 45: without the degraded zoom-out the disagreement outgrew the
+    shrinking quantizer range after the resync, the encoders saturated from k = 50 and the run
+    diverged; with it the run recovers and reaches consensus."""
+    if backend not in _backends():
+        pytest.skip("qcdos._core.simulate_network has no drops= keyword")
     sc = examples.paper_general().scenario
-    t = qcdos.simulate(sc, None, 100, backend="reference", loss=[[45, 0, 3]])
-    assert t.stale_links[50:].sum() == 0  # the protocol itself recovered ...
+    t = qcdos.simulate(sc, None, 100, backend=backend, loss=[[45, 0, 3]])
+    assert t.stale_links[52:].sum() == 0  # the protocol recovered ...
+    assert not t.overflow.any()
     d = t.disagreement()
-    assert d[85] < CONSENSUS_THRESHOLD * d[0]  # ... but consensus is lost
+    assert d[85] < CONSENSUS_THRESHOLD * d[0]  # ... and consensus is kept
 
 
 def _cpp_has_drops() -> bool:
@@ -379,14 +391,14 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
             ag["Axt"] = mv(A, ag["xt"])
             ag["z"] = [index((xhn[c] - ag["Axt"][c]) / ag["theta"]) for c in range(n)]
             age = 0 if ag["last"] == 0 or k - ag["last"] >= W else k - ag["last"]
-            pk = dict(z=ag["z"], epoch=ag["epoch"] % W, age=age,
-                      request=any(s.state != "live" for s in ag["slots"]),
+            ag["degraded"] = any(s.state != "live" for s in ag["slots"])
+            pk = dict(z=ag["z"], epoch=ag["epoch"] % W, age=age, request=ag["degraded"],
                       refresh=(list(ag["xt"]), ag["theta"], ag["guard"]) if ag["due"] else None)
             out["refreshes"][k] += pk["refresh"] is not None
             ag["due"] = False
             packets.append(pk)
         for i, ag in enumerate(agents):  # receive
-            ag["heard"], ag["req"] = False, False
+            ag["heard"], ag["req"], ag["mismatch"] = False, False, False
             for s in ag["slots"]:
                 s.stored = False
                 if jammed[k] or (k, s.sender, i) in lost:
@@ -405,6 +417,7 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                     s.state, s.stored = "live", True
                 else:
                     s.state = "stale"
+                    ag["mismatch"] = True
                     out["sync_mismatches"][k] += 1
         for i, ag in enumerate(agents):  # finish
             ok = ag["heard"]
@@ -412,7 +425,7 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                 step = ag["theta"] * two_sigma
                 ag["xt"] = [ag["Axt"][c] + step * ag["z"][c] for c in range(n)]
                 ag["last"] = k
-                ag["theta"] = clamp(g1 * ag["theta"])
+                ag["theta"] = clamp((g2 if ag["degraded"] else g1) * ag["theta"])
             else:
                 ag["xt"] = ag["Axt"]
                 ag["theta"] = clamp(g2 * ag["theta"])
@@ -421,7 +434,8 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                     Ax = mv(A, s.xt)
                     step = s.theta * two_sigma
                     s.xt = [Ax[c] + step * packets[s.sender]["z"][c] for c in range(n)]
-                    s.theta, s.last = clamp(g1 * s.theta), k
+                    degraded = packets[s.sender]["request"]
+                    s.theta, s.last = clamp((g2 if degraded else g1) * s.theta), k
                 elif s.state != "stale":
                     s.xt, s.theta = mv(A, s.xt), clamp(g2 * s.theta)
                     if ok:
@@ -440,7 +454,7 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                 ag["epoch"] += 1
                 ag["due"] = True
                 out["adoptions"][k] += 1
-            ag["due"] |= ag["req"]
+            ag["due"] |= ag["req"] or ag["mismatch"]
             stored = sum(s.stored for s in ag["slots"])
             out["partial_deliveries"][k] += ok and stored < len(ag["slots"])
         for i, ag in enumerate(agents):

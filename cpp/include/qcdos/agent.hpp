@@ -80,6 +80,10 @@ class Agent {
     std::uint32_t epoch = 0;         ///< e_j': the epoch field the copy expects
     std::uint32_t last_success = 0;  ///< ℓ_j': the last success the copy believes j had (0 = none)
     bool guard = false;              ///< θ_j's guard flag
+    /// The request flag of the packet heard this instant: its sender was
+    /// degraded (some slot of its not live), so its θ_j zooms out even if it
+    /// succeeds (docs/recovery.md, Finish step 2).
+    bool request = false;
     SlotState state = SlotState::live;
   };
 
@@ -295,9 +299,13 @@ class Agent {
     } else {
       encoder_.predict(A);
     }
-    // A clamp of θ is not an error of this instant: it stays visible through
-    // zoom().guard_engaged(), and finish reports the channel's outcome.
-    (void)zoom_.update(success);
+    // A degraded instant (the packet sent for k carried the request flag:
+    // some slot was not live) zooms out like a jammed one even when it
+    // succeeds: the disagreement grows while a neighbour is out of the control
+    // law, as it does under DoS. A clamp of θ is not an error of this instant:
+    // it stays visible through zoom().guard_engaged(), and finish reports the
+    // channel's outcome.
+    (void)zoom_.update(success && !request_out_);
     // 3.–4. Every copy, and the coupling over the slots that stored a z.
     // The common case — every slot live with θ_j, guard_j equal to the own
     // ones (uniform_), and every slot stored a z or none was heard — takes a
@@ -305,7 +313,9 @@ class Agent {
     // from the same value, so it gets its result (the same bits), no slot
     // changes state and no adoption can happen.
     const bool all_stored = stored_count_ == neighbours_.size();
-    const bool fast = uniform_ && (all_stored || heard_count_ == 0);
+    // (uniform_ implies that no own slot was not live, so the own θ zoomed in
+    // on success; a heard request flag makes that copy zoom out instead.)
+    const bool fast = uniform_ && !request_heard_ && (all_stored || heard_count_ == 0);
     Largest largest;  // the largest θ_j over the live slots, and the guard flags of the slots holding it
     if constexpr (StateSize != Eigen::Dynamic) {
       // A local accumulator stays in registers (the member could alias the
@@ -406,6 +416,7 @@ class Agent {
           slot.last_step = step;
           ++heard_count_;
           ++stored_count_;
+          slot.request = header.request;
           request_heard_ = request_heard_ || header.request;
           return Status::ok;
         }
@@ -414,6 +425,7 @@ class Agent {
         slot.last_step = step;
         ++heard_count_;
         ++stored_count_;
+        slot.request = header.request;
         request_heard_ = request_heard_ || header.request;
         return Status::ok;
       }
@@ -444,6 +456,7 @@ class Agent {
     uniform_ = false;
     slot.last_step = step_;
     ++heard_count_;
+    slot.request = header.request;
     request_heard_ = request_heard_ || header.request;
     // 2. A refresh resets the copy.
     if (header.refresh) {
@@ -463,6 +476,10 @@ class Agent {
     if (!verifies(slot, header)) {
       set_state(slot, SlotState::stale);
       ++sync_mismatch_count_;
+      // j decided otherwise than this copy guessed, so j's copy of this agent
+      // is most likely wrong too: announce the own state at the next instant
+      // rather than wait for j's request (one instant less without control).
+      refresh_due_ = true;
       return Status::packet_sync_mismatch;
     }
     set_state(slot, SlotState::live);
@@ -566,7 +583,9 @@ class Agent {
     for (Neighbour& nb : neighbours_) {
       if (nb.state == SlotState::live && nb.last_step == step) {
         nb.decoder.update(A, nb.theta * two_sigma, nb.z);
-        (void)rule.advance(nb.theta, nb.guard, true);  // a clamp shows in nb.guard, as for the own θ
+        // A degraded sender zoomed out (its request flag); a clamp shows in
+        // nb.guard, as for the own θ.
+        (void)rule.advance(nb.theta, nb.guard, !nb.request);
         nb.last_success = step;
         equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
       } else if (nb.state != SlotState::stale) {
