@@ -88,7 +88,7 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
   if (!summary) {
     outs.resize(runs);
     for (std::size_t r = 0; r < runs; ++r) {
-      traces.append(qcdos::bindings::allocate_trace(problems[r], outs[r], record, scratch));
+      traces.append(qcdos::bindings::allocate_trace(problems[r], outs[r], record, scratch, /*recovery=*/true));
     }
   }
   std::vector<qcdos::host::SimReport> reports;

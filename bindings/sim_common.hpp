@@ -7,6 +7,7 @@
 #include <pybind11/pybind11.h>
 
 #include <algorithm>
+#include <limits>
 #include <cstdlib>
 #include <string>
 
@@ -81,10 +82,24 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   py::array_t<Scalar> theta_max(S), theta_min(S);
   // The per-link counts are N x N: recorded up to N = kMaxLinkMatrixAgents
   // (32 MiB each); None beyond (the per-instant counts are always there).
-  const bool link_matrices = recovery && N <= kMaxLinkMatrixAgents;
+  // Only faithful mode can lose or recover a link: with drops, or after a
+  // jammed run long enough to exceed a verification window (16 instants in the
+  // compact profile, 256 in the full one: docs/recovery.md). Other runs get
+  // None, which Trace turns into zero-memory zero arrays.
+  bool links_can_change = p.mode == host::SimMode::faithful && p.n_drops > 0;
+  if (p.mode == host::SimMode::faithful && !links_can_change && p.jammed != nullptr) {
+    long long run = 0;
+    for (long long k = 0; k <= p.steps && !links_can_change; ++k) {
+      run = p.jammed[k] ? run + 1 : 0;
+      links_can_change = run >= 15;
+    }
+  }
+  const bool link_matrices = recovery && links_can_change && N <= kMaxLinkMatrixAgents;
   py::object link_losses = py::none(), link_recoveries = py::none();
   if (link_matrices) {
     py::array_t<std::int64_t> ll({N, N}), lr({N, N});
+    std::fill_n(ll.mutable_data(), N * N, std::int64_t{0});
+    std::fill_n(lr.mutable_data(), N * N, std::int64_t{0});
     out.link_losses = ll.mutable_data();
     out.link_recoveries = lr.mutable_data();
     link_losses = ll;
@@ -102,6 +117,12 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
   out.sync_mismatches = sync.mutable_data();
   out.copy_mismatches = copies.mutable_data();
   if (recovery) {
+    // Modes without the protocol leave these as they are: no loss, no
+    // recovery, and (unquantized mode, which has no θ) NaN extremes.
+    for (py::array_t<std::int64_t>* a : {&losses, &stale, &recoveries, &refreshes, &adoptions})
+      std::fill_n(a->mutable_data(), S, std::int64_t{0});
+    std::fill_n(theta_max.mutable_data(), S, std::numeric_limits<Scalar>::quiet_NaN());
+    std::fill_n(theta_min.mutable_data(), S, std::numeric_limits<Scalar>::quiet_NaN());
     out.losses = losses.mutable_data();
     out.stale_links = stale.mutable_data();
     out.recoveries = recoveries.mutable_data();

@@ -240,9 +240,17 @@ def test_long_dos_clamps_theta_so_that_decoders_stay_finite(dtype, jammed):
         assert t.theta.max() == upper and t.meta["zoom_guard"] is not None
         assert np.isfinite(t.xtilde).all() and np.isfinite(t.u).all()  # was NaN: Inf * 0 in the decoders
         assert not t.copy_mismatches.any()
-    assert runs[0].equals(runs[1])
-    assert np.array_equal(runs[0].x, runs[2].x, equal_nan=True) and np.array_equal(runs[0].z, runs[2].z)
-    assert np.array_equal(runs[0].theta, runs[2].theta)
+    faithful, shared, reference = runs
+    assert faithful.equals(reference)  # the loss-recovery protocol, implemented twice
+    # Both DoS runs are longer than the full profile's verification window (256
+    # instants): the first packets after them cannot be verified, both slots go
+    # stale for one instant and are refreshed (docs/recovery.md). Up to that
+    # instant faithful mode is shared mode's (the paper's) scheme bit for bit.
+    k1 = jammed + 1
+    assert faithful.sync_mismatches[k1] == 2 and faithful.sync_mismatches.sum() == 2
+    assert faithful.stale_links[k1 + 1:].sum() == 0
+    np.testing.assert_array_equal(faithful.x[:k1 + 1], shared.x[:k1 + 1])
+    np.testing.assert_array_equal(faithful.theta[:k1], shared.theta[:k1])
 
 
 def test_theta0_above_the_clamp_is_refused_by_every_path():

@@ -539,9 +539,12 @@ def test_hundred_thousand_agents_ring_bounded_memory(peak_rss_growth):
     assert r["kernel"] == "faithful<double,2,2,1,nb4>"
     # N > 65536: 16-bit wire ids come from a distance-2 colouring (<= degree^2 + 1 ids)
     assert r["short"] and 5 <= r["colours"] <= 17
-    # per-agent state (n = 2, degree 4): firmware Agent + plant in faithful mode;
+    # per-agent state (n = 2, degree 4): firmware Agent + plant in faithful mode
+    # (717 bytes measured: each of the 4 slots carries the loss-recovery protocol's
+    # copy of the sender's theta, its epoch, last success, guard/state/request
+    # flags, about 24 bytes more per slot than before the protocol);
     # x, observer, encoder (with its cached A x~(k-1)) and u in shared mode
-    assert r["bytes_f"] < 600 and r["bytes_s"] < 160
+    assert r["bytes_f"] < 760 and r["bytes_s"] < 160
     assert r["equal"] and r["copies"] == 0
     assert r["shape"] == [4, 100_000, 2]
     # The faithful run's agents, plants and tables alone are N * bytes_f (57 MB):
