@@ -86,8 +86,9 @@ struct Snapshot {
   std::size_t slot_count = 0;
   std::uint32_t rejected = 0, sync_mismatches = 0, refreshes_received = 0;
   std::size_t heard = 0, stored = 0, not_live = 0;
+  bool refresh_due = false;  ///< a failed verification makes the own refresh due (docs/recovery.md)
   bool operator==(const Snapshot& o) const {
-    if (!(rest == o.rest) || slot_count != o.slot_count || rejected != o.rejected ||
+    if (!(rest == o.rest) || slot_count != o.slot_count || rejected != o.rejected || refresh_due != o.refresh_due ||
         sync_mismatches != o.sync_mismatches || refreshes_received != o.refreshes_received || heard != o.heard ||
         stored != o.stored || not_live != o.not_live)
       return false;
@@ -124,7 +125,6 @@ void snapshot(const AgentT& a, Snapshot& s) {
   s.rest.put(a.partial_count());
   s.rest.put(a.epoch());
   s.rest.put(a.last_success());
-  s.rest.put(a.refresh_due());
   s.rest.put(a.refresh_sent_count());
   s.rest.put(a.adoption_count());
   const qcdos::PacketHeader h = a.outgoing_header();  // the packet of this instant is already prepared
@@ -163,6 +163,7 @@ void snapshot(const AgentT& a, Snapshot& s) {
   s.heard = a.heard_count();
   s.stored = a.stored_count();
   s.not_live = a.not_live_count();
+  s.refresh_due = a.refresh_due();
 }
 
 const Fixture& fixture() {
@@ -261,6 +262,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         } else {
           set_state(qcdos::SlotState::stale);
           ++expected.sync_mismatches;
+          expected.refresh_due = true;
           verdict = qcdos::Status::packet_sync_mismatch;
         }
       }
@@ -284,7 +286,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                                : expected.heard == 0                  ? qcdos::Status::jammed
                                                                       : qcdos::Status::partial_delivery;
     const S theta = agent.theta();
-    const S gamma = expected.heard != 0 ? agent.zoom().gamma1() : agent.zoom().gamma2();
+    // A degraded instant (the prepared packet carries the request flag) zooms out even on success.
+    const bool degraded = agent.outgoing_header().request;
+    const S gamma = expected.heard != 0 && !degraded ? agent.zoom().gamma1() : agent.zoom().gamma2();
     typename AgentT::Input u = AgentT::Input::Constant(2, S(7));
     QCDOS_FUZZ_CHECK(agent.finish(u) == want);
     QCDOS_FUZZ_CHECK(agent.phase() == AgentT::Phase::idle);
