@@ -267,7 +267,8 @@ class LossModel:
             Rows ``(k, sender, receiver)``, sorted by (k, receiver, sender),
             unique.
         """
-        raise NotImplementedError
+        # The abstract base: IidLoss, GilbertElliott, ReceiverDown, ExplicitDrops and LossUnion define it.
+        raise NotImplementedError(f"{type(self).__name__} is a LossModel without drops(); subclasses must define it")
 
     def __or__(self, other: "LossModel") -> "LossUnion":
         if not isinstance(other, LossModel):
