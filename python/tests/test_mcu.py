@@ -1,4 +1,4 @@
-"""Cortex-M4F firmware under QEMU (docs/embedded.md): golden packets and size report.
+"""Cortex-M4F firmware under QEMU (docs/embedded.md): golden packets, size report, instruction counts.
 
 Skipped when arm-none-eabi-g++ / qemu-system-arm / cmake are not installed.
 These drive the same scripts as the CTest tests mcu_qemu_golden and
@@ -6,6 +6,7 @@ mcu_qemu_detects_mismatch.
 """
 from __future__ import annotations
 
+import json
 import pathlib
 import re
 import shutil
@@ -77,3 +78,34 @@ def test_size_report_table():
     step = [line for line in proc.stdout.splitlines() if line.startswith("| agent step")]
     text = int(step[0].split("|")[3])
     assert 0 < text < 8192  # the agent step fits comfortably in a small part's flash
+
+
+@pytest.mark.slow
+def test_instruction_count_methods_agree(tmp_path):
+    """benchmarks/mcu_instructions.py: the SysTick reading under -icount and the exact count agree.
+
+    No expected counts: only that they are positive, that the loop of known length is counted as
+    such, and that the two methods agree (the script's own check, exit status 1 otherwise).
+    """
+    _require("arm-none-eabi-g++", "arm-none-eabi-gcc", "qemu-system-arm")
+    if shutil.which("arm-none-eabi-nm") is None:
+        pytest.skip("not installed: arm-none-eabi-nm")
+    out = tmp_path / "counts.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mcu_instructions.py"), "--opt", "Os",
+                           "--runs", "2", "--json", str(out)], capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (res,) = json.loads(out.read_text())
+    assert res["overflows"] == 0 and res["refresh_sent"] > 0 and res["refresh_received"] > 0
+    # the calibration loop is 2 x 100000 instructions plus its call's few
+    assert 200000 <= res["calibration_exact"] <= 200010
+    assert res["empty_bracket_exact"] and len(res["empty_bracket_exact"]) == 1  # the stamps cost a constant
+    # each bracket's SysTick reading is within one tick (and the stamps' few instructions) of the exact count
+    assert res["max_bracket_deviation"] < res["instructions_per_tick"] + 8
+    classes = {row["class"] for row in res["rows"]}
+    assert {"delivered", "jammed", "refresh"} <= classes
+    for row in res["rows"]:
+        exact = row["exact"]
+        assert all(exact[call] > 0 for call in ("measure", "prepare", "write_packet", "finish")), row
+        assert (exact["receive_packet"] > exact["measure"]) == (row["delivered"] > 0), row
+        assert exact["instant"] == sum(exact[c] for c in ("measure", "prepare", "write_packet", "receive_packet",
+                                                          "finish"))
