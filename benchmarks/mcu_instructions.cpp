@@ -7,7 +7,8 @@
 // the full slot loop. The model, DoS mask and packet format are the self-test's
 // (examples/firmware/scenario_params.h); a few single packet losses outside
 // the DoS start the loss-recovery protocol, so that refresh packets are sent
-// and received. The scenario is run several times, each from start().
+// and received. The scenario is run several times, each from start(): 4, or
+// the last number on the semihosting command line.
 //
 // Agent 0's calls of each instant are bracketed by calls of
 // qcdos_icount_stamp(), 8 per instant:

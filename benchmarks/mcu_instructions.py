@@ -15,12 +15,13 @@ packets, finish) in two independent ways:
 * ``exec``: QEMU translating one instruction per block (``-singlestep``, or
   ``-accel tcg,one-insn-per-tb=on`` from QEMU 8.1) with ``-d exec,nochain``
   logs every executed instruction; the instructions between the entries of
-  the stamp function are counted exactly. The log (≈ 1.8 GB for the default 4
-  runs) is streamed, not stored.
+  the stamp function are counted exactly, in one run of the scenario (every
+  run executes the same instructions). The log (≈ 450 MB) is streamed, not
+  stored.
 
-From every bracket the empty bracket of the same instant (two stamps back to
-back) is subtracted, so a call's count is the call itself: argument set-up,
-``bl``, the body and the return. Prints a Markdown table per optimisation
+From every bracket the empty bracket (two stamps back to back: its exact
+count, or under -icount its mean reading) is subtracted, so a call's count is
+the call itself: argument set-up, ``bl``, the body and the return. Prints a Markdown table per optimisation
 level (mean over the instants of each class, [min–max]) and the agreement of
 the two methods.
 
@@ -295,7 +296,7 @@ def fmt(stat: dict, exact: bool) -> str:
 
 def table(results: list[dict], method: str, version: str, qemu: str) -> str:
     exact = method == "exact"
-    how = ("exact count: `-singlestep -d exec,nochain`, instructions between the stamps" if exact else
+    how = ("exact count (one instruction per translation block, `-d exec,nochain`)" if exact else
            "`-icount shift=0`, SysTick × instructions per tick (±1 tick per bracket)")
     lines = [f"Instructions per call of agent 0 (`Agent<float, 2, 2, 1, 4>`, 4 neighbours), {how}; "
              f"mean over the instants of each class [min–max]; {version}, {qemu}:", "",
