@@ -59,7 +59,7 @@ constexpr int kMeasured = 0;
 // fall on other phases of the 40-instruction tick.
 constexpr std::uint32_t kDefaultRuns = 4;
 constexpr int kStamps = 8;
-// Laplacian eigenvalues 5·a = 2.5: inside the star's spectrum {1, 4}, for
+// Laplacian eigenvalues 5·a = 2.5: between the star's 1 and 4, for
 // which the self-test's K was designed, so the loop converges without
 // quantizer overflow.
 constexpr float kWeight = 0.5f;
