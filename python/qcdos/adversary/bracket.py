@@ -144,6 +144,27 @@ def _negate(e: dict) -> dict:
     return e
 
 
+def _narrow(evaluate, a, e_a, b, e_b, midpoint, close_enough):
+    """Shrink [a, b], whose ends evaluate differently (``passes``), to two ends
+    ``close_enough`` apart that still do; returns (a, e_a, b, e_b)."""
+    while not close_enough(a, b):
+        mid = midpoint(a, b)
+        e = evaluate(mid)
+        if e["passes"] == e_a["passes"]:
+            a, e_a = mid, e
+        else:
+            b, e_b = mid, e
+    return a, e_a, b, e_b
+
+
+def _integer_midpoint(a, b):
+    return (a + b) // 2
+
+
+def _adjacent(a, b):
+    return b - a <= 1
+
+
 def _last_passing(evaluate, lo, hi):
     """Largest integer in [lo, hi] that passes (bisection; passing assumed at small values)."""
     e_lo = evaluate(lo)
@@ -152,21 +173,15 @@ def _last_passing(evaluate, lo, hi):
     e_hi = evaluate(hi)
     if e_hi["passes"]:
         return hi, e_hi, None
-    at, beyond = e_lo, e_hi
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        e = evaluate(mid)
-        if e["passes"]:
-            lo, at = mid, e
-        else:
-            hi, beyond = mid, e
-    return lo, at, beyond
+    last, at, _, beyond = _narrow(evaluate, lo, e_lo, hi, e_hi, _integer_midpoint, _adjacent)
+    return last, at, beyond
 
 
 def _first_passing(evaluate, lo, hi):
     """Smallest integer in [lo, hi] that passes (exponential search, then bisection)."""
     prev, cur = lo - 1, lo
     e = evaluate(cur)
+    beyond = None
     while not e["passes"]:
         if cur >= hi:
             return None, None, e
@@ -175,33 +190,20 @@ def _first_passing(evaluate, lo, hi):
         e = evaluate(cur)
     if prev < lo:
         return cur, e, None
-    at = e
-    lo_, hi_ = prev, cur
-    while hi_ - lo_ > 1:
-        mid = (lo_ + hi_) // 2
-        em = evaluate(mid)
-        if em["passes"]:
-            hi_, at = mid, em
-        else:
-            lo_, beyond = mid, em
-    return hi_, at, beyond
+    _, beyond, first, at = _narrow(evaluate, prev, beyond, cur, e, _integer_midpoint, _adjacent)
+    return first, at, beyond
 
 
 def _first_passing_real(evaluate, lo, hi, tol):
+    """Smallest value in [lo, hi] that passes, to within ``tol`` (bisection)."""
     e_lo, e_hi = evaluate(lo), evaluate(hi)
     if e_lo["passes"]:
         return lo, e_lo, None
     if not e_hi["passes"]:
         return None, None, e_hi
-    at, beyond = e_hi, e_lo
-    while hi - lo > tol:
-        mid = round(0.5 * (lo + hi), 12)
-        e = evaluate(mid)
-        if e["passes"]:
-            hi, at = mid, e
-        else:
-            lo, beyond = mid, e
-    return hi, at, beyond
+    _, beyond, first, at = _narrow(evaluate, lo, e_lo, hi, e_hi, lambda a, b: round(0.5 * (a + b), 12),
+                                   lambda a, b: b - a <= tol)
+    return first, at, beyond
 
 
 def run_bracket(example=None, *, effort: str | BracketEffort = "default", jammed: int | None = None,
