@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <cstring>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "modes.hpp"
@@ -108,17 +109,13 @@ struct FaithfulLoop {
     return a.receive_from_slot(slot, h, z, &body);
   }
 
-  static QCDOS_ALWAYS_INLINE void count(Status s, std::int64_t& sync, std::int64_t& rejected) {
-    if (s == Status::ok || s == Status::slot_stale) return;
-    if (s == Status::packet_sync_mismatch) ++sync;
-    else ++rejected;
-  }
-
   /// Instant k's deliveries to agent i: every link j → i in slot order, except
   /// the dropped ones (`drop`: the next drop of this instant at or after i's
-  /// first link; advanced past i's).
+  /// first link; advanced past i's). The statuses are not looked at here: the
+  /// agent counts verification failures and refusals itself, and close()
+  /// takes the differences of its counters.
   QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, const std::int64_t*& drop,
-                                      const std::int64_t* drop_end, std::int64_t& sync, std::int64_t& rejected) const {
+                                      const std::int64_t* drop_end) const {
     const std::int64_t begin = indptr[i], end = indptr[i + 1];
     AgentT& a = agents[i];
     const bool dropped_here = drop != drop_end && *drop < end;
@@ -127,7 +124,7 @@ struct FaithfulLoop {
       // agent i is its link begin + s (Agent::configure took them in CSR order).
       // A loop of its own, without the per-link tests of the options below.
       std::size_t slot = 0;
-      for (std::int64_t e = begin; e < end; ++e, ++slot) count(deliver_one(a, slot, indices[e], z_row), sync, rejected);
+      for (std::int64_t e = begin; e < end; ++e, ++slot) (void)deliver_one(a, slot, indices[e], z_row);
       return;
     }
     for (std::int64_t e = begin; e < end; ++e) {
@@ -136,9 +133,8 @@ struct FaithfulLoop {
         continue;
       }
       const std::int64_t j = indices[e];
-      const Status s = wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
-                                  : deliver_one(a, static_cast<std::size_t>(e - begin), j, z_row);
-      count(s, sync, rejected);
+      (void)(wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
+                        : deliver_one(a, static_cast<std::size_t>(e - begin), j, z_row));
     }
   }
 
@@ -221,7 +217,15 @@ struct FaithfulLoop {
       failed_at = i;
       AgentT& a = agents[i];
       const std::size_t not_live_before = a.not_live_count();
-      if (deliveries) deliver_to(i, z_row, drop, drop_end, sync, rejected);
+      if (deliveries) {
+        // Every sync_mismatch status counts once in the agent's counter, every
+        // refusal once in its rejected counter (a phase error cannot occur here:
+        // the agent was prepared in open()).
+        const std::uint32_t sync_before = a.sync_mismatch_count(), rejected_before = a.rejected_count();
+        deliver_to(i, z_row, drop, drop_end);
+        sync += a.sync_mismatch_count() - sync_before;
+        rejected += a.rejected_count() - rejected_before;
+      }
       const Status s = a.finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
       else if (is_error(s)) return PhaseError{"finish", s};
@@ -302,7 +306,7 @@ struct FaithfulLoop {
           const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(nb.decoder.value().data()));
           const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + *j * kStateSize));
           equal_ = _mm_and_si128(equal_, _mm_cmpeq_epi8(held, own));
-          theta_equal_ = theta_equal_ && same_bits(nb.theta, loop_.theta_row[*j]);
+          theta_differ_ |= bits(nb.theta) ^ bits(loop_.theta_row[*j]);
         }
         return;
       }
@@ -313,7 +317,7 @@ struct FaithfulLoop {
     std::int64_t mismatches(std::int64_t first, std::int64_t last) const noexcept {
 #if QCDOS_QUANTIZER_SSE2
       if constexpr (kOneRegister)
-        if (exact_ && theta_equal_ && _mm_movemask_epi8(equal_) == 0xFFFF) return 0;
+        if (exact_ && theta_differ_ == 0 && _mm_movemask_epi8(equal_) == 0xFFFF) return 0;
 #endif
       const Eigen::Index sn = loop_.state_size();
       std::int64_t differ = 0;
@@ -336,7 +340,14 @@ struct FaithfulLoop {
     const FaithfulLoop& loop_;
     const Scalar* row_;
     bool exact_ = true;
-    bool theta_equal_ = true;
+    /// OR of the XORs of the θ copies' bits with the senders': 0 iff all equal.
+    std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t> theta_differ_ = 0;
+    static auto bits(Scalar v) noexcept {
+      std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t> b;
+      static_assert(sizeof b == sizeof v, "theta's bits in one integer");
+      std::memcpy(&b, &v, sizeof b);
+      return b;
+    }
 #if QCDOS_QUANTIZER_SSE2
     __m128i equal_ = _mm_set1_epi8(-1);
 #endif

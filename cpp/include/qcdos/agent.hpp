@@ -24,6 +24,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 
 #include <Eigen/Core>
 
@@ -67,19 +68,33 @@ class Agent {
 
   enum class Phase : std::uint8_t { unconfigured, idle, measured, prepared };
 
+  // Members ordered by alignment (the decoder's fixed-size vector may need 16
+  // bytes), so that the slot has no padding inside: 64 bytes for double and
+  // n = 2, 48 for float.
   struct Neighbour {
-    std::uint16_t id = 0;
-    Scalar weight = Scalar(0);
     StateDecoder<Scalar, StateSize> decoder;  ///< x̃_j, the copy of j's decoder state
     Indices z;                                ///< indices received for the current instant
-    Scalar theta = Scalar(1);                 ///< θ_j, the copy of j's own scale
+    Scalar weight = Scalar(0);
+    Scalar theta = Scalar(1);  ///< θ_j, the copy of j's own scale
+    /// The verification word (header bytes step … refresh, see
+    /// verification_word) that a packet of the current instant (of the next
+    /// one, between finish and prepare) must carry to take admit's fast path:
+    /// this slot's instant, epoch field and expected age, no refresh. A slot
+    /// that cannot verify (not live, or outside the window) holds a word whose
+    /// step bits are complemented, which no packet of the instant matches, so
+    /// that its packets take the full checks. Derived state: recomputed
+    /// whenever last_success, epoch or state may have changed.
+    /// Kept as bytes (read and written through expected_word_of / set_expected)
+    /// so that it does not raise the slot's alignment to 8 for float agents.
+    unsigned char expected[8] = {};
     /// Last instant a packet from this sender was accepted (heard): it arrived
     /// for the current instant exactly when last_step == step() (instants start
     /// at 1). It stored a z this instant exactly when also state == live.
     std::uint32_t last_step = 0;
-    std::uint32_t epoch = 0;         ///< e_j': the epoch field the copy expects
     std::uint32_t last_success = 0;  ///< ℓ_j': the last success the copy believes j had (0 = none)
-    bool guard = false;              ///< θ_j's guard flag
+    std::uint16_t id = 0;
+    std::uint8_t epoch = 0;  ///< e_j': the epoch field (e mod W) the copy expects
+    bool guard = false;      ///< θ_j's guard flag
     /// The request flag of the packet heard this instant: its sender was
     /// degraded (some slot of its not live), so its θ_j zooms out even if it
     /// succeeds (docs/recovery.md, Finish step 2).
@@ -116,6 +131,17 @@ class Agent {
     format_ = format;
     window_ = qcdos::verification_window(format.profile);
     step_mask_ = compact ? 0xFFu : 0xFFFFFFFFu;
+    {
+      // The bits of the verification word that admit's fast path compares:
+      // the step bits the profile carries, epoch, age and the refresh flag
+      // (a bool's byte is 0 or 1); not the request flag, which any packet may carry.
+      PacketHeader compared;
+      compared.step = step_mask_;
+      compared.epoch = compared.age = 0xFF;
+      compared.request = false;
+      compared.refresh = true;
+      compared_bits_ = verification_word(compared);
+    }
     const Eigen::Index n = model->state_size();
     neighbours_.clear();
     for (std::size_t a = 0; a < count; ++a) {
@@ -125,6 +151,7 @@ class Agent {
       slot.decoder.resize(n);
       slot.z.setZero(n);
       slot.theta = model->zoom().theta0();
+      set_expected(slot, expected_word(slot, 1));
       neighbours_.push_back(slot);
     }
     encoder_.resize(n);
@@ -151,8 +178,10 @@ class Agent {
       nb.z.setZero();
       nb.theta = zoom_.theta();
       nb.guard = false;
-      nb.last_step = nb.epoch = nb.last_success = 0;
+      nb.last_step = nb.last_success = 0;
+      nb.epoch = 0;
       nb.state = SlotState::live;
+      set_expected(nb, expected_word(nb, 1));
     }
     observer_.start(*model_, y0);
     u_.setZero();
@@ -160,7 +189,7 @@ class Agent {
     epoch_ = last_success_ = 0;
     refresh_due_ = sending_refresh_ = request_out_ = request_heard_ = adopted_ = false;
     uniform_ = true;  // every copy starts at θ0 with its guard clear, like the own θ
-    heard_count_ = stored_count_ = not_live_count_ = 0;
+    heard_only_count_ = stored_count_ = not_live_count_ = 0;
     overflow_ = false;
     overflow_count_ = partial_count_ = sync_mismatch_count_ = rejected_count_ = 0;
     refresh_sent_count_ = refresh_received_count_ = adoption_count_ = 0;
@@ -191,7 +220,7 @@ class Agent {
     refresh_due_ = false;
     if (sending_refresh_) ++refresh_sent_count_;
     request_out_ = not_live_count_ != 0;
-    heard_count_ = stored_count_ = 0;
+    heard_only_count_ = stored_count_ = 0;
     request_heard_ = false;
     phase_ = Phase::prepared;
     return overflow_ ? Status::quantizer_overflow : Status::ok;
@@ -289,7 +318,8 @@ class Agent {
   QCDOS_ALWAYS_INLINE Status finish(Input& u_out) noexcept {
     if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
     // 1. An agent without neighbours cannot observe the channel; it counts as success.
-    const bool success = heard_count_ != 0 || neighbours_.empty();
+    const std::size_t heard = heard_count();
+    const bool success = heard != 0 || neighbours_.empty();
     const auto& A = model_->A();
     // 2. The own stream with θ_i(k−1), then θ_i(k).
     const Scalar theta_prev = zoom_.theta();
@@ -315,7 +345,7 @@ class Agent {
     const bool all_stored = stored_count_ == neighbours_.size();
     // (uniform_ implies that no own slot was not live, so the own θ zoomed in
     // on success; a heard request flag makes that copy zoom out instead.)
-    const bool fast = uniform_ && !request_heard_ && (all_stored || heard_count_ == 0);
+    const bool fast = uniform_ && !request_heard_ && (all_stored || heard == 0);
     Largest largest;  // the largest θ_j over the live slots, and the guard flags of the slots holding it
     if constexpr (StateSize != Eigen::Dynamic) {
       // A local accumulator stays in registers (the member could alias the
@@ -340,7 +370,7 @@ class Agent {
     if (request_heard_) refresh_due_ = true;
     // 7. The instant's status.
     const Status outcome = stored_count_ == neighbours_.size() ? Status::ok
-                           : heard_count_ == 0                ? Status::jammed
+                           : heard == 0                       ? Status::jammed
                                                               : Status::partial_delivery;
     if (outcome == Status::partial_delivery) ++partial_count_;
     phase_ = Phase::idle;
@@ -381,7 +411,7 @@ class Agent {
   /// The last finish() adopted a larger θ from a neighbour.
   bool adopted() const noexcept { return adopted_; }
   /// Packets heard / z stored for the current instant (since prepare()).
-  std::size_t heard_count() const noexcept { return heard_count_; }
+  std::size_t heard_count() const noexcept { return stored_count_ + heard_only_count_; }
   std::size_t stored_count() const noexcept { return stored_count_; }
   bool overflowed() const noexcept { return overflow_; }
   std::uint32_t overflow_count() const noexcept { return overflow_count_; }
@@ -405,8 +435,9 @@ class Agent {
   QCDOS_ALWAYS_INLINE Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
                                    const RefreshView<Scalar>* refresh) noexcept {
     const std::uint32_t step = step_;
-    if (((header.step ^ step) & step_mask_) == 0 && slot.last_step != step && !header.refresh &&
-        slot.state == SlotState::live && verifies(slot, header)) {
+    // One comparison for instant, epoch, age, no refresh, slot live and in
+    // the window (slot.expected), then the repeat check.
+    if (((verification_word(header) ^ expected_word_of(slot)) & compared_bits_) == 0 && slot.last_step != step) {
       if constexpr (StateSize != Eigen::Dynamic) {
         // Read the indices once into registers: the stores below (int32 and
         // uint32) could alias them and the header, and would force reloads.
@@ -414,19 +445,17 @@ class Agent {
         if (indices_in_range(z.data())) {
           slot.z = z;
           slot.last_step = step;
-          ++heard_count_;
-          ++stored_count_;
+          ++stored_count_;  // heard too: heard_count() adds the heard-only ones
           slot.request = header.request;
-          request_heard_ = request_heard_ || header.request;
+          request_heard_ |= header.request;
           return Status::ok;
         }
       } else if (indices_in_range(indices)) {  // run-time size: no temporary (no heap)
         slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
         slot.last_step = step;
-        ++heard_count_;
         ++stored_count_;
         slot.request = header.request;
-        request_heard_ = request_heard_ || header.request;
+        request_heard_ |= header.request;
         return Status::ok;
       }
     }
@@ -455,9 +484,8 @@ class Agent {
     // the own scale or leave `live`: finish takes its general path.)
     uniform_ = false;
     slot.last_step = step_;
-    ++heard_count_;
     slot.request = header.request;
-    request_heard_ = request_heard_ || header.request;
+    request_heard_ |= header.request;
     // 2. A refresh resets the copy.
     if (header.refresh) {
       State x = slot.decoder.value();
@@ -471,10 +499,14 @@ class Agent {
       ++refresh_received_count_;
     }
     // 3. A stale slot ignores z.
-    if (slot.state == SlotState::stale) return Status::slot_stale;
+    if (slot.state == SlotState::stale) {
+      ++heard_only_count_;
+      return Status::slot_stale;
+    }
     // 4. Verification.
     if (!verifies(slot, header)) {
       set_state(slot, SlotState::stale);
+      ++heard_only_count_;
       ++sync_mismatch_count_;
       // j decided otherwise than this copy guessed, so j's copy of this agent
       // is most likely wrong too: announce the own state at the next instant
@@ -496,6 +528,52 @@ class Agent {
     const bool in_window = ls != 0 ? age < window_ : k < window_;
     const std::uint32_t expected_age = ls != 0 ? age : 0u;
     return in_window && header.age == expected_age && header.epoch == (slot.epoch & (window_ - 1));
+  }
+
+  // Header bytes step, epoch, age, request, refresh as one word (adjacent in
+  // PacketHeader, checked in packet.hpp): admit's fast path compares them at
+  // once with the slot's expected word. Both words are read from the same
+  // struct layout, so the comparison does not depend on byte order.
+  static std::uint64_t verification_word(const PacketHeader& h) noexcept {
+    std::uint64_t word;
+    std::memcpy(&word, reinterpret_cast<const unsigned char*>(&h) + offsetof(PacketHeader, step), sizeof word);
+    return word;
+  }
+
+  static std::uint64_t expected_word_of(const Neighbour& slot) noexcept {
+    std::uint64_t word;
+    std::memcpy(&word, slot.expected, sizeof word);
+    return word;
+  }
+  static void set_expected(Neighbour& slot, std::uint64_t word) noexcept {
+    std::memcpy(slot.expected, &word, sizeof word);
+  }
+
+  // The word a packet of instant k passes verifies() with for this slot (and
+  // the fast path's other conditions: slot live, no refresh): k's step bits,
+  // the epoch field, the expected age; for a slot that cannot pass at k, the
+  // complement of k's step bits (no packet of instant k carries them).
+  std::uint64_t expected_word(const Neighbour& slot, std::uint32_t k) const noexcept {
+    const std::uint32_t ls = slot.last_success;
+    const std::uint32_t age = k - ls;
+    const bool in_window = ls != 0 ? age < window_ : k < window_;
+    PacketHeader h;
+    h.step = in_window && slot.state == SlotState::live ? k : k ^ step_mask_;
+    h.epoch = static_cast<std::uint8_t>(slot.epoch & (window_ - 1));
+    h.age = static_cast<std::uint8_t>(ls != 0 ? age : 0u);
+    h.request = h.refresh = false;
+    return verification_word(h);
+  }
+  // expected_word(slot, step + 1) for a live slot whose packet of `step` took
+  // the fast path (its word `accepted`: the same epoch field) and stored a z,
+  // so that its last success is now `step` (age 1, always inside the window):
+  // finish's common path.
+  static std::uint64_t expected_after_success(std::uint64_t accepted, std::uint32_t step) noexcept {
+    PacketHeader h;
+    std::memcpy(reinterpret_cast<unsigned char*>(&h) + offsetof(PacketHeader, step), &accepted, sizeof accepted);
+    h.step = step + 1;
+    h.age = 1;
+    return verification_word(h);
   }
 
   // A refresh body the copy can take: finite x̃, θ within the clamp, an age
@@ -530,7 +608,8 @@ class Agent {
   // or none was heard (jammed): the general loop's operations on the copies,
   // with θ_j(k) := θ_i(k) and guard_j := guard_i (what ZoomParameter::advance
   // gives from θ_j(k−1) = θ_i(k−1)). `theta_prev` is θ_i(k−1).
-  void update_uniform(const typename Model::StateMatrix& A, bool stored, Scalar theta_prev, State& coupling) noexcept {
+  QCDOS_ALWAYS_INLINE void update_uniform(const typename Model::StateMatrix& A, bool stored, Scalar theta_prev,
+                                          State& coupling) noexcept {
     coupling.setZero();
     const Scalar theta = zoom_.theta();
     const bool guard = zoom_.guard_engaged();
@@ -542,6 +621,7 @@ class Agent {
         nb.last_success = step;
         nb.theta = theta;
         nb.guard = guard;
+        set_expected(nb, expected_after_success(expected_word_of(nb), step));
         equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
       }
     } else {
@@ -549,6 +629,7 @@ class Agent {
         nb.decoder.predict(A);
         nb.theta = theta;
         nb.guard = guard;
+        set_expected(nb, expected_word(nb, step + 1));
       }
     }
   }
@@ -593,6 +674,7 @@ class Agent {
         (void)rule.advance(nb.theta, nb.guard, false);
         if (success && nb.state == SlotState::live) set_state(nb, SlotState::doubtful);
       }
+      set_expected(nb, expected_word(nb, step + 1));
       if (nb.state != SlotState::live) continue;
       if (!largest.any || nb.theta > largest.theta) {
         largest = Largest{nb.theta, nb.guard, true};
@@ -625,6 +707,7 @@ class Agent {
   PacketFormat format_;
   std::uint32_t window_ = 256;
   std::uint32_t step_mask_ = 0xFFFFFFFFu;  ///< bits of k the packets carry (compact: k mod 256)
+  std::uint64_t compared_bits_ = 0;        ///< the verification-word bits admit's fast path compares
   Slots neighbours_;
   StateEncoder<Scalar, StateSize> encoder_;
   Observer<Scalar, StateSize, InputSize, OutputSize> observer_;
@@ -635,7 +718,7 @@ class Agent {
   std::uint32_t step_ = 0;
   std::uint32_t epoch_ = 0;         ///< e_i
   std::uint32_t last_success_ = 0;  ///< ℓ_i
-  std::size_t heard_count_ = 0;     ///< neighbour packets heard for the current instant
+  std::size_t heard_only_count_ = 0;  ///< neighbour packets heard for the current instant that stored no z
   std::size_t stored_count_ = 0;    ///< of which stored a z for the close
   std::size_t not_live_count_ = 0;  ///< slots doubtful or stale
   Phase phase_ = Phase::unconfigured;

@@ -81,6 +81,12 @@ struct PacketHeader {
   bool request = false;     ///< the sender has a doubtful or stale slot
   bool refresh = false;     ///< a refresh body follows the indices
 };
+// Agent's admission reads step … refresh as one 8-byte word: keep them adjacent.
+static_assert(sizeof(bool) == 1 && offsetof(PacketHeader, epoch) == offsetof(PacketHeader, step) + 4 &&
+                  offsetof(PacketHeader, age) == offsetof(PacketHeader, step) + 5 &&
+                  offsetof(PacketHeader, request) == offsetof(PacketHeader, step) + 6 &&
+                  offsetof(PacketHeader, refresh) == offsetof(PacketHeader, step) + 7,
+              "PacketHeader: step, epoch, age, request and refresh must be adjacent");
 
 /// The refresh body a sender writes: its x̃(k−1) (n values), θ(k−1) and θ's guard flag.
 template <class Scalar>

@@ -72,9 +72,18 @@ enum class [[nodiscard]] Status : std::uint8_t {
 /// packet_sync_mismatch and slot_stale are outcomes of an admitted packet (it
 /// counts as heard; docs/recovery.md), so they are not errors.
 constexpr bool is_error(Status s) noexcept {
-  return s != Status::ok && s != Status::jammed && s != Status::partial_delivery &&
-         s != Status::quantizer_overflow && s != Status::zoom_guard && s != Status::packet_sync_mismatch &&
-         s != Status::slot_stale;
+  // One bit test instead of a chain of comparisons (it runs once per agent and instant).
+  constexpr std::uint64_t kNotErrors =
+      (std::uint64_t{1} << static_cast<unsigned>(Status::ok)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::jammed)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::partial_delivery)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::quantizer_overflow)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::zoom_guard)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::packet_sync_mismatch)) |
+      (std::uint64_t{1} << static_cast<unsigned>(Status::slot_stale));
+  static_assert(static_cast<unsigned>(Status::slot_stale) < 64, "every Status value is a bit of kNotErrors");
+  const unsigned v = static_cast<unsigned>(s);
+  return v >= 64 || ((kNotErrors >> v) & 1u) == 0;
 }
 
 constexpr const char* to_string(Status s) noexcept {
