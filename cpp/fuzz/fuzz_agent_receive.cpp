@@ -22,9 +22,11 @@
 // slot. After every call the agent's whole observable state (every getter,
 // every neighbour slot) must equal the oracle's expectation. finish must
 // report ok / partial_delivery / jammed from the oracle's counts (heard,
-// stored), θ must zoom by γ1 on a success and γ2 otherwise (unless it adopted
-// a larger copy), and with the genuine packets u equals u(7) of the fixture
-// bit for bit.
+// stored), θ must zoom by γ1 on a success and γ2 otherwise whatever the
+// request flags (unless it adopted a larger copy), the next packet must be a
+// refresh exactly after a failed verification, an adoption, or a heard request
+// flag when the agent's own packet of the instant was not a refresh, and with
+// the genuine packets u equals u(7) of the fixture bit for bit.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -186,6 +188,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   snapshot(agent, expected);
   bool genuine[3] = {false, false, false};  // slot stored the genuine packet's indices
   bool any_refresh = false;
+  bool request_heard = false;  // a heard packet carried the request flag
 
   // At most kMaxRecords packets per input: longer inputs add run time, not states.
   constexpr int kMaxRecords = 8;
@@ -230,6 +233,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       const qcdos::PacketHeader& h = parsed.header;
       slot.last_step = step;
       ++expected.heard;
+      request_heard = request_heard || h.request;
       auto set_state = [&](qcdos::SlotState next) {
         if (slot.state == qcdos::SlotState::live && next != qcdos::SlotState::live) ++expected.not_live;
         if (slot.state != qcdos::SlotState::live && next == qcdos::SlotState::live) --expected.not_live;
@@ -286,14 +290,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
                                : expected.heard == 0                  ? qcdos::Status::jammed
                                                                       : qcdos::Status::partial_delivery;
     const S theta = agent.theta();
-    // A degraded instant (the prepared packet carries the request flag) zooms out even on success.
-    const bool degraded = agent.outgoing_header().request;
-    const S gamma = expected.heard != 0 && !degraded ? agent.zoom().gamma1() : agent.zoom().gamma2();
+    // The paper's zoom: the request flags (own or heard) play no part.
+    const S gamma = expected.heard != 0 ? agent.zoom().gamma1() : agent.zoom().gamma2();
+    const bool sent_refresh = agent.outgoing_header().refresh;
     typename AgentT::Input u = AgentT::Input::Constant(2, S(7));
     QCDOS_FUZZ_CHECK(agent.finish(u) == want);
     QCDOS_FUZZ_CHECK(agent.phase() == AgentT::Phase::idle);
     if (agent.adopted()) QCDOS_FUZZ_CHECK(agent.theta() > theta * gamma && agent.refresh_due());
     else QCDOS_FUZZ_CHECK(agent.theta() == theta * gamma);  // no clamp this close to θ0
+    // A refresh sent for this instant answers the requests heard in it.
+    QCDOS_FUZZ_CHECK(agent.refresh_due() ==
+                     (expected.refresh_due || agent.adopted() || (request_heard && !sent_refresh)));
     if (expected.stored == 0) QCDOS_FUZZ_CHECK(u.isZero(0));
     if (all_genuine) {
       const auto& ref = f.u_all_delivered[receiver];

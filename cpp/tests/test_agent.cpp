@@ -155,9 +155,10 @@ void rejections() {
 // loss is detected at the next packet (instant 6, both ways: a's copy of b and
 // b's copy of a both guessed wrong), the stale slots stay out of the control
 // law, each failed verification makes the detecting agent's own refresh due
-// (instant 7, with the request flag: both zoom out), the requests heard at 7
-// bring a second refresh at 8, b adopts a's larger theta at 7 and announces it
-// with its refresh at 8; from then on
+// (instant 7, with the request flag; the zoom is the paper's, in on every
+// success), b adopts a's larger theta at 7 (a was jammed at 5) and announces it
+// with its refresh at 8, and the requests heard at 7 ask for nothing more (each
+// side's packet of 7 was a refresh); from then on
 // every copy equals its sender's state bit for bit and both theta are equal,
 // within the bound of docs/recovery.md (D + 4 = 5 non-jammed instants after
 // the loss, D = 1).
@@ -196,8 +197,9 @@ void recovery_after_one_lost_packet() {
     QCDOS_CHECK(b.write_packet(bytes_b.data(), bytes_b.size(), len_b) == Status::ok);
     const qcdos::PacketHeader ha = a.outgoing_header(), hb = b.outgoing_header();
     // A request while a slot is stale at prepare (7); refreshes after each
-    // failed verification (7) and each request heard (8; b's adoption at 7 also asks for one at 8).
-    QCDOS_CHECK(ha.refresh == (k == 7 || k == 8) && hb.refresh == (k == 7 || k == 8));
+    // failed verification (7) and b's adoption at 7 (8). The requests heard at
+    // 7 ask for nothing more: each side's own packet of 7 was a refresh.
+    QCDOS_CHECK(ha.refresh == (k == 7) && hb.refresh == (k == 7 || k == 8));
     QCDOS_CHECK(ha.request == (k == 7) && hb.request == (k == 7));
     QCDOS_CHECK_EQ(len_a, qcdos::packet_size(2, 5, qcdos::PacketProfile::full, ha.refresh));
     const Status ra = k == 5 ? Status::ok : a.receive_packet(bytes_b.data(), len_b);  // b -> a lost at 5
@@ -218,8 +220,8 @@ void recovery_after_one_lost_packet() {
     if (k == 5) QCDOS_CHECK(a.theta() > b.theta());  // a zoomed out, b in: the scales drifted apart
   }
   QCDOS_CHECK(a.sync_mismatch_count() == 1u && b.sync_mismatch_count() == 1u);
-  QCDOS_CHECK(a.refresh_sent_count() == 2u && b.refresh_sent_count() == 2u);
-  QCDOS_CHECK(a.refresh_received_count() == 2u && b.refresh_received_count() == 2u);
+  QCDOS_CHECK(a.refresh_sent_count() == 1u && b.refresh_sent_count() == 2u);
+  QCDOS_CHECK(a.refresh_received_count() == 2u && b.refresh_received_count() == 1u);
   QCDOS_CHECK(a.rejected_count() == 0u && b.rejected_count() == 0u);
   // theta stayed bounded (it zooms in from instant 8 on) and the pair reached consensus.
   QCDOS_CHECK(a.theta() < 2.0 * std::pow(0.85, 60));

@@ -27,9 +27,12 @@ static const float A[4] = {1.1162f, 0.1109f, 0.2218f, 1.1162f}, B[4] = {0.1052f,
 static const float C[2] = {1.0f, 2.0f}, F[2] = {0.2757f, 0.2134f}, K[4] = {4.2f, 0.0f, 0.0f, 4.2f};
 
 /* Two agents in the compact profile (configuration id 3): the packet b -> a of
- * instant 2 is lost. Detected at instant 3 (both copies fail verification),
- * requests at 4 and 5, refreshes at 5 and 6 (22 bytes: float body), b adopts
- * a's larger θ at 5; from 6 on both slots are live and both θ equal. */
+ * instant 2 is lost. Detected at instant 3 (both copies fail verification,
+ * each makes its own refresh due), requests and refreshes at 4 (22 bytes:
+ * float body), b adopts a's larger θ at 4 (a was jammed at 2) and announces it
+ * with a refresh at 5; the requests heard at 4 ask for nothing more (both
+ * packets of 4 were refreshes). From 5 on both slots are live, every copy
+ * equal and both θ equal. */
 static void recovery(void) {
   static qcdos_model m;
   static qcdos_agent ab[2];
@@ -56,8 +59,8 @@ static void recovery(void) {
       CHECK(qcdos_agent_write_packet(&ab[i], bytes[i], sizeof bytes[i], &len[i]) == QCDOS_OK);
       CHECK(len[i] == qcdos_agent_packet_size(&ab[i]));
     }
-    /* refreshes after the failed verifications of 3 and the requests heard at 4 */
-    CHECK(qcdos_agent_sending_refresh(&ab[0]) == (k == 4 || k == 5) && qcdos_agent_sending_refresh(&ab[1]) == (k == 4 || k == 5));
+    /* refreshes after the failed verifications of 3 and b's adoption at 4 */
+    CHECK(qcdos_agent_sending_refresh(&ab[0]) == (k == 4) && qcdos_agent_sending_refresh(&ab[1]) == (k == 4 || k == 5));
     CHECK(qcdos_agent_request(&ab[0]) == (k == 4) && qcdos_agent_request(&ab[1]) == (k == 4));
     if (k == 4) CHECK(len[0] == 22u && len[1] == 22u);
     r[0] = k == 2 ? QCDOS_OK : qcdos_agent_receive_packet(&ab[0], bytes[1], len[1]);
@@ -70,11 +73,11 @@ static void recovery(void) {
       else if (k == 3) CHECK(f == QCDOS_PARTIAL_DELIVERY && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_IS_STALE);
       else CHECK(f == QCDOS_OK && qcdos_agent_slot_state(&ab[i], 0) == QCDOS_SLOT_LIVE);
     }
-    if (k >= 6) CHECK(qcdos_agent_theta(&ab[0]) == qcdos_agent_theta(&ab[1]));
+    if (k >= 4) CHECK(qcdos_agent_theta(&ab[0]) == qcdos_agent_theta(&ab[1]));
   }
   CHECK(qcdos_agent_epoch(&ab[0]) == 0u && qcdos_agent_epoch(&ab[1]) == 1u && qcdos_agent_adoption_count(&ab[1]) == 1u);
-  CHECK(qcdos_agent_refresh_sent_count(&ab[0]) == 2u && qcdos_agent_refresh_sent_count(&ab[1]) == 2u);
-  CHECK(qcdos_agent_refresh_received_count(&ab[0]) == 2u && qcdos_agent_refresh_received_count(&ab[1]) == 2u);
+  CHECK(qcdos_agent_refresh_sent_count(&ab[0]) == 1u && qcdos_agent_refresh_sent_count(&ab[1]) == 2u);
+  CHECK(qcdos_agent_refresh_received_count(&ab[0]) == 2u && qcdos_agent_refresh_received_count(&ab[1]) == 1u);
   CHECK(qcdos_agent_sync_mismatch_count(&ab[0]) == 1u && qcdos_agent_last_success(&ab[0]) == 12u);
   CHECK(qcdos_agent_not_live_count(&ab[0]) == 0u && qcdos_agent_slot_state(&ab[0], 5) == QCDOS_SLOT_IS_STALE);
 }

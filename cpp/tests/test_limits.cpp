@@ -116,8 +116,9 @@ void long_dos_stays_finite(int jammed_instants) {
     // A DoS run longer than the verification window (W = 256) leaves copies the
     // packets cannot verify: the first packets after it make the slots stale,
     // each agent then refreshes its own state (and requests one) at the second
-    // instant, which is a normal one again; the requests bring a second refresh
-    // at the third (docs/recovery.md). Shorter runs are the paper's scheme throughout.
+    // instant, which is a normal one again; the requests heard there ask for
+    // nothing more, the own packets of that instant were refreshes
+    // (docs/recovery.md). Shorter runs are the paper's scheme throughout.
     const int after = k - jammed_instants;  // 1, 2, … once the DoS is over
     const bool recovering = jammed_instants >= 255 && after == 1;
     if (!jammed)
@@ -126,7 +127,7 @@ void long_dos_stays_finite(int jammed_instants) {
         const qcdos::RefreshView<S> body = agents[1 - i].outgoing_refresh();
         const Status r = agents[i].receive(h, agents[1 - i].outgoing_indices().data(), h.refresh ? &body : nullptr);
         QCDOS_CHECK(r == (!recovering ? Status::ok : Status::packet_sync_mismatch));
-        QCDOS_CHECK(h.refresh == (jammed_instants >= 255 && (after == 2 || after == 3)));  // the mismatch of 1, the requests of 2
+        QCDOS_CHECK(h.refresh == (jammed_instants >= 255 && after == 2));  // the mismatch of 1
       }
     for (int i = 0; i < 2; ++i)
       QCDOS_CHECK(agents[i].finish(u[i]) ==

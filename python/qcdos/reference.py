@@ -377,18 +377,18 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
     6. own stream: success (some packet heard) -> ``x~_i[k] = (A x~_i[k-1]) +
        (theta_i[k-1] * (2 sigma)) * z_i[k]`` (``2 sigma`` computed once as
        ``2*sigma`` in dtype), ``l_i = k``, ``theta_i = gamma1 * theta_i``
-       (``gamma2`` instead when i's packet of k carried the request flag: a
-       degraded instant zooms out); jammed -> ``x~_i[k] = A x~_i[k-1]``,
-       ``theta_i = gamma2 * theta_i``;
+       (the paper's rule: the request flag does not change the zoom); jammed
+       -> ``x~_i[k] = A x~_i[k-1]``, ``theta_i = gamma2 * theta_i``;
        theta clamped to ``[finfo.tiny, theta_upper_clamp(R, sigma)]``;
-    7. slots: z stored -> the same update with the copy's theta_j (zooming
-       out when the packet carried the request flag) and ``l' = k``; live/doubtful without z -> prediction and gamma2, and
+    7. slots: z stored -> the same update with the copy's theta_j (gamma1)
+       and ``l' = k``; live/doubtful without z -> prediction and gamma2, and
        ``doubtful`` if i succeeded; stale -> unchanged;
     8. control: success -> ``c_i = 0; c_i += a_ij * (x~_ij - x~_i)`` over the
        slots that stored a z, in slot order, ``u_i[k] = K c_i``; else 0;
     9. adoption: the largest theta of i's live copies, if larger than
-       theta_i, becomes theta_i (epoch + 1, refresh due); a heard request or
-       a failed verification makes a refresh due as well.
+       theta_i, becomes theta_i (epoch + 1, refresh due); a failed
+       verification makes a refresh due as well, and so does a heard request
+       unless i's own packet of k was a refresh (which answered it already).
 
     With drops empty every agent decides alike at every instant, every slot
     stays live and every copy equals its sender's: steps 1-9 are then the
@@ -531,8 +531,8 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
             success = heard
             xt = np.where(success, Axt + (th * two_sigma) * zk.astype(dt_), Axt)
             last = np.where(success, k, last)
-            # a degraded agent (its packet of k carried the request flag) zooms out even on success
-            th_new = np.where(success & ~request, g1 * th, g2 * th)
+            # the paper's zoom: in on success, out when jammed (the request flag plays no part)
+            th_new = np.where(success, g1 * th, g2 * th)
             clamped = ~((tiny <= th_new) & (th_new <= huge))
             if clamped.any():
                 th_new = np.where(th_new < tiny, tiny, np.where(th_new > huge, huge, th_new))
@@ -547,7 +547,7 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
             predicted = (state != STALE) & ~stored
             cxt = np.where(stored, Acxt + (cth * two_sigma) * zs, np.where(predicted, Acxt, cxt))
             moved = stored | predicted
-            cth_new = np.where(stored & ~request[send], g1 * cth, g2 * cth)
+            cth_new = np.where(stored, g1 * cth, g2 * cth)
             cclamped = moved & ~((tiny <= cth_new) & (cth_new <= huge))
             cth_new = np.where(cth_new < tiny, tiny, np.where(cth_new > huge, huge, cth_new))
             cth = np.where(moved, cth_new, cth)
@@ -572,7 +572,7 @@ def simulate_reference(scenario: Scenario, jammed, steps: int | None = None, dty
                 th = np.where(adopt, biggest, th)
                 epoch += adopt
                 refresh_due |= adopt
-            refresh_due |= request_heard
+            refresh_due |= request_heard & ~refresh  # a refresh sent at k already answers a request heard at k
             refresh_due |= links.count(mismatch) > 0  # a failed verification: announce the own state too
             counters["adoptions"][k] = int(adopt.sum())
             counters["partial_deliveries"][k] = int((success & (links.count(stored) < links.degree)).sum())

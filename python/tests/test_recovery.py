@@ -56,13 +56,16 @@ def test_two_agents_one_packet_b_to_a_lost_at_k5():
          packet: success with no slot in the control law (partial_delivery,
          u = 0); their packets of 6 had no request flag: theta zooms in.
     k=7: both packets are refreshes carrying the request flag: both copies
-         reset to the sender's x~(6), theta(6) and verified -> live again
-         (2 recoveries), control resumes. Both instants are degraded (request
-         flag): every theta zooms out, own and copies. b's copy of a holds
-         theta_a = 0.5 > theta_b = 0.125: b adopts it (epoch 1, refresh due);
-         a's copy of b still holds b's old theta (1 copy mismatch until b's
-         refresh). Each heard the other's request: a refresh is due at both.
-    k=8: both send a refresh: every copy equals its sender, theta_a = theta_b.
+         reset to the sender's x~(6), theta(6) (theta_a = 0.25, theta_b =
+         0.0625) and verified -> live again (2 recoveries), control resumes.
+         The request flag does not change the zoom: every theta zooms in, own
+         and copies (theta_a = 0.125, theta_b = 0.03125). b's copy of a holds
+         theta_a = 0.125 > theta_b: b adopts it (epoch 1, refresh due); a's
+         copy of b still holds b's old theta (1 copy mismatch until b's
+         refresh). Each heard the other's request, but its own packet of 7
+         was a refresh, which answered it: no refresh is due at a.
+    k=8: b's refresh (its adoption) is the only one: every copy equals its
+         sender, theta_a = theta_b = 0.0625, zooming in from then on.
     Bound: L = 5, D = 1: by the 5th non-jammed instant after L (k=10).
     """
     sc = two_agents()
@@ -72,7 +75,7 @@ def test_two_agents_one_packet_b_to_a_lost_at_k5():
         "losses": [0, 1, 0, 0, 0, 0, 0],
         "stale_links": [0, 0, 2, 0, 0, 0, 0],
         "recoveries": [0, 0, 0, 2, 0, 0, 0],
-        "refreshes": [0, 0, 0, 2, 2, 0, 0],
+        "refreshes": [0, 0, 0, 2, 1, 0, 0],
         "adoptions": [0, 0, 0, 1, 0, 0, 0],
         "partial_deliveries": [0, 0, 2, 0, 0, 0, 0],
         "sync_mismatches": [0, 0, 2, 0, 0, 0, 0],
@@ -80,13 +83,14 @@ def test_two_agents_one_packet_b_to_a_lost_at_k5():
     }
     for name in COUNTERS:  # nothing else happens in the run
         assert getattr(t, name).sum() == sum(counts(t, 4, 11)[name]), name
-    theta_a = [4, 2, 1, 0.5, 0.25, 0.5, 0.25, 0.5, 0.25, 0.125]
-    theta_b = [4, 2, 1, 0.5, 0.25, 0.125, 0.0625, 0.5, 0.25, 0.125]
+    theta_a = [4, 2, 1, 0.5, 0.25, 0.5, 0.25, 0.125, 0.0625, 0.03125]
+    theta_b = [4, 2, 1, 0.5, 0.25, 0.125, 0.0625, 0.125, 0.0625, 0.03125]
     np.testing.assert_array_equal(t.theta[:10], theta_a)  # agent 0 = a
     np.testing.assert_array_equal(t.theta_max[:10], np.maximum(theta_a, theta_b))
     np.testing.assert_array_equal(t.theta_min[:10], np.minimum(theta_a, theta_b))
-    np.testing.assert_array_equal(t.theta_max[8:], t.theta_min[8:])
-    np.testing.assert_array_equal(t.theta[8:], 0.25 * 0.5 ** np.arange(steps - 7))
+    np.testing.assert_array_equal(t.theta_max[7:], t.theta_min[7:])
+    # one zoom-out (a's jammed instant 5) and zoom-ins otherwise: 4 * 2 * 0.5^7 at k = 8
+    np.testing.assert_array_equal(t.theta[8:], 0.0625 * 0.5 ** np.arange(steps - 7))
     # a is jammed at 5 (u = 0) and has no slot in its control law at 6; so has b at 6
     np.testing.assert_array_equal(t.u[5:7, 0, 0], [0, 0])
     assert t.u[6, 1, 0] == 0
@@ -114,15 +118,19 @@ def test_receiver_down_hub_of_the_star():
           at the hub) and requests one from k=22 on, which the hub cannot
           hear until its radio is back.
     k=25: the hub hears the leaves (last success 24, its copies believe 19):
-          its 3 slots go stale (6 stale slots); it hears their requests.
-    k=26: the hub's refresh brings the leaves' 3 slots back; their copy holds
-          the hub's larger theta, which the 3 leaves adopt (everyone was
-          degraded at 26: request flags set, every theta zoomed out).
-    k=27: the leaves' refreshes (the hub's request of k=26, their adoption)
-          bring the hub's 3 slots back. The hub's packet of 27 still had the
-          request flag: it zoomed out while the leaves zoomed in, so the leaves
-          adopt its theta once more (3 copy mismatches at the hub).
-    k=28: the leaves' refreshes announce it: every slot live, every copy equal.
+          its 3 slots go stale (6 stale slots; partial deliveries at the hub
+          and the 3 leaves); it hears their requests, and its failed
+          verifications make its own refresh due.
+    k=26: the hub's refresh (with the request flag) brings the leaves' 3
+          slots back; their copy holds the hub's larger theta (5 jammed
+          instants), which the 3 leaves adopt. The hub still has no live slot
+          (partial delivery). Every theta zoomed in: the request flags do not
+          change the zoom. The leaves heard the hub's request and sent no
+          refresh at 26: their refresh is due (also by their adoption).
+    k=27: the leaves' refreshes bring the hub's 3 slots back (its packet of 27
+          carries the request flag, which the leaves' own refreshes of 27
+          answer: no further refresh). Every theta zooms in from the same
+          value: every slot live, every copy equal, no adoption.
     Bound: L = 24, D = 2, so by the 6th non-jammed instant after L (k = 30).
     """
     ex = examples.paper_general()
@@ -132,11 +140,11 @@ def test_receiver_down_hub_of_the_star():
         "losses": [3, 3, 3, 3, 3, 0, 0, 0, 0, 0],
         "stale_links": [0, 3, 3, 3, 3, 6, 3, 0, 0, 0],
         "recoveries": [0, 0, 0, 0, 0, 0, 3, 3, 0, 0],
-        "refreshes": [0, 0, 3, 0, 0, 0, 1, 4, 3, 0],
-        "adoptions": [0, 0, 0, 0, 0, 0, 3, 3, 0, 0],
+        "refreshes": [0, 0, 3, 0, 0, 0, 1, 3, 0, 0],
+        "adoptions": [0, 0, 0, 0, 0, 0, 3, 0, 0, 0],
         "partial_deliveries": [0, 3, 3, 3, 3, 4, 1, 0, 0, 0],
         "sync_mismatches": [0, 3, 0, 0, 0, 3, 0, 0, 0, 0],
-        "copy_mismatches": [6, 3, 3, 3, 3, 0, 0, 3, 0, 0],
+        "copy_mismatches": [6, 3, 3, 3, 3, 0, 0, 0, 0, 0],
     }
     for name in COUNTERS:
         assert getattr(t, name).sum() == sum(counts(t, 20, 30)[name]), name
@@ -152,9 +160,8 @@ def test_receiver_down_hub_of_the_star():
 
 def test_adoption_zooms_out_to_the_largest_scale_around():
     """Leaf 1 misses the hub at 10..13 (receiver down): its theta zooms out above the others;
-    the hub and then the other leaves adopt it (zoom out, never in). Degraded instants zoom out
-    too, at different agents at different instants, so the largest theta moves several times
-    before every theta ends equal, within the bound (last loss 13, D = 2: by k = 19)."""
+    the hub and then the other leaves adopt it (zoom out, never in), so the largest theta moves
+    hop by hop before every theta ends equal, within the bound (last loss 13, D = 2: by k = 19)."""
     sc = examples.paper_general().scenario
     t = simulate_reference(sc, np.zeros(41, bool), drops=ReceiverDown(1, 10, 14).drops(sc, 40))
     assert t.adoptions.sum() >= 3  # at least the hub, then leaves 2 and 3
@@ -309,15 +316,19 @@ def test_issue_snippet_link_loss_reaches_consensus_and_theta_stays_bounded(backe
 
 @pytest.mark.parametrize("backend", ["reference", "cpp"])
 def test_single_loss_at_45_still_reaches_consensus(backend):
-    """One packet 0 -> 3 lost at k = 45: without the degraded zoom-out the disagreement outgrew the
-    shrinking quantizer range after the resync, the encoders saturated from k = 50 and the run
-    diverged; with it the run recovers and reaches consensus."""
+    """One packet 0 -> 3 lost at k = 45: in the protocol's first version (no own refresh after a
+    failed verification, so the leaf's copy of the hub stayed stale one instant longer) the
+    disagreement outgrew the shrinking quantizer range after the resync, the encoders saturated
+    from k = 50 and the run diverged; now the run recovers and reaches consensus. The zoom is the
+    paper's (no zoom-out for the stale instants), so the leaf's correcting input saturates one
+    index once, at k = 48 (this example runs at the edge of its range: without the loss it
+    saturates at k = 83 and 100), and never again."""
     if backend not in _backends():
         pytest.skip("qcdos._core.simulate_network has no drops= keyword")
     sc = examples.paper_general().scenario
     t = qcdos.simulate(sc, None, 100, backend=backend, loss=[[45, 0, 3]])
     assert t.stale_links[52:].sum() == 0  # the protocol recovered ...
-    assert not t.overflow.any()
+    assert np.argwhere(t.overflow).tolist() == [[48, 3]]  # one saturated instant, at the leaf, not the old run's
     d = t.disagreement()
     assert d[85] < CONSENSUS_THRESHOLD * d[0]  # ... and consensus is kept
 
@@ -391,8 +402,8 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
             ag["Axt"] = mv(A, ag["xt"])
             ag["z"] = [index((xhn[c] - ag["Axt"][c]) / ag["theta"]) for c in range(n)]
             age = 0 if ag["last"] == 0 or k - ag["last"] >= W else k - ag["last"]
-            ag["degraded"] = any(s.state != "live" for s in ag["slots"])
-            pk = dict(z=ag["z"], epoch=ag["epoch"] % W, age=age, request=ag["degraded"],
+            ag["requesting"] = any(s.state != "live" for s in ag["slots"])
+            pk = dict(z=ag["z"], epoch=ag["epoch"] % W, age=age, request=ag["requesting"],
                       refresh=(list(ag["xt"]), ag["theta"], ag["guard"]) if ag["due"] else None)
             out["refreshes"][k] += pk["refresh"] is not None
             ag["due"] = False
@@ -425,7 +436,7 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                 step = ag["theta"] * two_sigma
                 ag["xt"] = [ag["Axt"][c] + step * ag["z"][c] for c in range(n)]
                 ag["last"] = k
-                ag["theta"] = clamp((g2 if ag["degraded"] else g1) * ag["theta"])
+                ag["theta"] = clamp(g1 * ag["theta"])  # the request flag does not change the zoom
             else:
                 ag["xt"] = ag["Axt"]
                 ag["theta"] = clamp(g2 * ag["theta"])
@@ -434,8 +445,7 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                     Ax = mv(A, s.xt)
                     step = s.theta * two_sigma
                     s.xt = [Ax[c] + step * packets[s.sender]["z"][c] for c in range(n)]
-                    degraded = packets[s.sender]["request"]
-                    s.theta, s.last = clamp((g2 if degraded else g1) * s.theta), k
+                    s.theta, s.last = clamp(g1 * s.theta), k
                 elif s.state != "stale":
                     s.xt, s.theta = mv(A, s.xt), clamp(g2 * s.theta)
                     if ok:
@@ -454,7 +464,8 @@ def naive_protocol(sc: Scenario, jammed, drops, profile="full"):
                 ag["epoch"] += 1
                 ag["due"] = True
                 out["adoptions"][k] += 1
-            ag["due"] |= ag["req"] or ag["mismatch"]
+            # a request heard at k is answered by the own refresh of k if there was one
+            ag["due"] |= (ag["req"] and packets[i]["refresh"] is None) or ag["mismatch"]
             stored = sum(s.stored for s in ag["slots"])
             out["partial_deliveries"][k] += ok and stored < len(ag["slots"])
         for i, ag in enumerate(agents):

@@ -80,9 +80,9 @@ class Agent {
     std::uint32_t epoch = 0;         ///< e_j': the epoch field the copy expects
     std::uint32_t last_success = 0;  ///< ℓ_j': the last success the copy believes j had (0 = none)
     bool guard = false;              ///< θ_j's guard flag
-    /// The request flag of the packet heard this instant: its sender was
-    /// degraded (some slot of its not live), so its θ_j zooms out even if it
-    /// succeeds (docs/recovery.md, Finish step 2).
+    /// The request flag of the packet heard this instant (some slot of its
+    /// sender was not live). Observation only: the flag asks for refreshes and
+    /// does not change the zoom (docs/recovery.md, "The zoom is the paper's").
     bool request = false;
     SlotState state = SlotState::live;
   };
@@ -299,13 +299,12 @@ class Agent {
     } else {
       encoder_.predict(A);
     }
-    // A degraded instant (the packet sent for k carried the request flag:
-    // some slot was not live) zooms out like a jammed one even when it
-    // succeeds: the disagreement grows while a neighbour is out of the control
-    // law, as it does under DoS. A clamp of θ is not an error of this instant:
-    // it stays visible through zoom().guard_engaged(), and finish reports the
-    // channel's outcome.
-    (void)zoom_.update(success && !request_out_);
+    // The paper's zoom: in on success, out when jammed, whatever the request
+    // flag (a zoom-out at instants with a slot not live cost one jammed
+    // instant's worth of θ per lost packet and more, docs/reliability.md). A
+    // clamp of θ is not an error of this instant: it stays visible through
+    // zoom().guard_engaged(), and finish reports the channel's outcome.
+    (void)zoom_.update(success);
     // 3.–4. Every copy, and the coupling over the slots that stored a z.
     // The common case — every slot live with θ_j, guard_j equal to the own
     // ones (uniform_), and every slot stored a z or none was heard — takes a
@@ -313,9 +312,7 @@ class Agent {
     // from the same value, so it gets its result (the same bits), no slot
     // changes state and no adoption can happen.
     const bool all_stored = stored_count_ == neighbours_.size();
-    // (uniform_ implies that no own slot was not live, so the own θ zoomed in
-    // on success; a heard request flag makes that copy zoom out instead.)
-    const bool fast = uniform_ && !request_heard_ && (all_stored || heard_count_ == 0);
+    const bool fast = uniform_ && (all_stored || heard_count_ == 0);
     Largest largest;  // the largest θ_j over the live slots, and the guard flags of the slots holding it
     if constexpr (StateSize != Eigen::Dynamic) {
       // A local accumulator stays in registers (the member could alias the
@@ -337,7 +334,10 @@ class Agent {
       if (largest.any && largest.theta > zoom_.theta()) adopt(largest);
       uniform_ = copies_uniform();
     }
-    if (request_heard_) refresh_due_ = true;
+    // A refresh sent for this instant already answers a request heard in it:
+    // the requester reset its copy from it (or, if it was lost, asks again at
+    // the next instant). Answering again would only cost another refresh round.
+    if (request_heard_ && !sending_refresh_) refresh_due_ = true;
     // 7. The instant's status.
     const Status outcome = stored_count_ == neighbours_.size() ? Status::ok
                            : heard_count_ == 0                ? Status::jammed
@@ -583,9 +583,9 @@ class Agent {
     for (Neighbour& nb : neighbours_) {
       if (nb.state == SlotState::live && nb.last_step == step) {
         nb.decoder.update(A, nb.theta * two_sigma, nb.z);
-        // A degraded sender zoomed out (its request flag); a clamp shows in
+        // The copy guesses that j succeeded (zoom in); a clamp shows in
         // nb.guard, as for the own θ.
-        (void)rule.advance(nb.theta, nb.guard, !nb.request);
+        (void)rule.advance(nb.theta, nb.guard, true);
         nb.last_success = step;
         equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
       } else if (nb.state != SlotState::stale) {
