@@ -27,14 +27,22 @@ namespace {
 
 struct Keep {
   std::vector<py::object> arrays;  // keeps every converted input alive during the run
+  /// as_array(obj, name, ndim), kept alive with the others.
   template <class T>
-  const T* add(py::handle obj, const std::string& name, py::ssize_t ndim) {
+  CArray<T> add(py::handle obj, const std::string& name, py::ssize_t ndim) {
     CArray<T> a = as_array<T>(obj, name, ndim);
-    const T* p = a.data();
-    arrays.push_back(std::move(a));
-    return p;
+    arrays.push_back(a);
+    return a;
   }
 };
+
+/// The `mode` argument of both batch calls.
+qcdos::host::SimMode mode_of(const std::string& mode) {
+  if (mode == "faithful") return qcdos::host::SimMode::faithful;
+  if (mode == "shared") return qcdos::host::SimMode::shared;
+  if (mode == "unquantized") return qcdos::host::SimMode::unquantized;
+  raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
+}
 
 /// The summary fields of every run as NumPy arrays (keys as RunSummary's members).
 py::dict summary_dict(const std::vector<qcdos::host::RunSummary>& sums) {
@@ -115,10 +123,8 @@ py::dict run(std::vector<qcdos::host::SimProblem>& problems, bool summary, unsig
 qcdos::host::SimProblem problem_of(py::dict d, Keep& keep, std::size_t r, qcdos::host::SimMode m, double link_loss,
                                    bool wire_bytes, bool force_dynamic) {
   qcdos::host::SimProblem p;
-  auto A = as_array<double>(d["A"], "A", 2);
-  auto B = as_array<double>(d["B"], "B", 2);
-  auto C = as_array<double>(d["C"], "C", 2);
-  auto K = as_array<double>(d["K"], "K", 2);
+  const auto A = keep.add<double>(d["A"], "A", 2), B = keep.add<double>(d["B"], "B", 2),
+             C = keep.add<double>(d["C"], "C", 2), K = keep.add<double>(d["K"], "K", 2);
   p.n = static_cast<int>(A.shape(0));
   p.w = static_cast<int>(B.shape(1));
   p.v = static_cast<int>(C.shape(0));
@@ -128,15 +134,10 @@ qcdos::host::SimProblem problem_of(py::dict d, Keep& keep, std::size_t r, qcdos:
   p.B = B.data();
   p.C = C.data();
   p.K = K.data();
-  keep.arrays.push_back(A);
-  keep.arrays.push_back(B);
-  keep.arrays.push_back(C);
-  keep.arrays.push_back(K);
   if (!d["F"].is_none()) {
-    auto F = as_array<double>(d["F"], "F", 2);
+    const auto F = keep.add<double>(d["F"], "F", 2);
     if (F.shape(0) != p.n || F.shape(1) != p.v) raise_config("scenarios", "F has the wrong shape");
     p.F = F.data();
-    keep.arrays.push_back(F);
   }
   p.gamma1 = d["gamma1"].cast<double>();
   p.gamma2 = d["gamma2"].cast<double>();
@@ -145,38 +146,32 @@ qcdos::host::SimProblem problem_of(py::dict d, Keep& keep, std::size_t r, qcdos:
   const long long R = d["R"].cast<long long>();
   if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("scenarios", "R out of range");
   p.R = static_cast<std::int32_t>(R);
-  auto indptr = as_array<std::int64_t>(d["indptr"], "indptr", 1);
+  const auto indptr = keep.add<std::int64_t>(d["indptr"], "indptr", 1);
   p.N = indptr.shape(0) - 1;
   if (p.N < 1) raise_config("scenarios", "expected N >= 1 agents");
-  auto indices = as_array<std::int64_t>(d["indices"], "indices", 1);
-  auto weights = as_array<double>(d["weights"], "weights", 1);
+  const auto indices = keep.add<std::int64_t>(d["indices"], "indices", 1);
+  const auto weights = keep.add<double>(d["weights"], "weights", 1);
   const std::int64_t nnz = indptr.data()[p.N];
   if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("scenarios", "indices/weights must have indptr[-1] entries");
   p.indptr = indptr.data();
   p.indices = indices.data();
   p.weights = weights.data();
-  keep.arrays.push_back(indptr);
-  keep.arrays.push_back(indices);
-  keep.arrays.push_back(weights);
-  auto x0 = as_array<double>(d["x0"], "x0", 2);
+  const auto x0 = keep.add<double>(d["x0"], "x0", 2);
   if (x0.shape(0) != p.N || x0.shape(1) != p.n) raise_config("scenarios", "x0 has the wrong shape");
   p.x0 = x0.data();
-  keep.arrays.push_back(x0);
   p.steps = d["steps"].cast<long long>();
   if (p.steps < 0) raise_config("steps", "expected an integer >= 0");
-  auto jammed = as_array<bool>(d["jammed"], "dos", 1);
+  const auto jammed = keep.add<bool>(d["jammed"], "dos", 1);
   if (jammed.shape(0) != p.steps + 1) raise_config("dos", "mask must have steps + 1 entries");
   p.jammed = jammed.data();
-  keep.arrays.push_back(jammed);
-  auto intervals = as_array<double>(d["intervals"], "dos", 2);
+  const auto intervals = keep.add<double>(d["intervals"], "dos", 2);
   if (intervals.shape(1) != 2) raise_config("dos", "intervals must have shape (Q, 2)");
   p.intervals = intervals.data();
   p.n_intervals = intervals.shape(0);
-  keep.arrays.push_back(intervals);
   p.delta_t = d["delta_t"].cast<double>();
   p.seed = d["seed"].cast<unsigned long long>();
   if (d.contains("drops")) {  // this run's lost packets (qcdos.batch realises them per run, as qcdos.simulate)
-    auto drops = qcdos::bindings::drops_array(d["drops"]);
+    const auto drops = qcdos::bindings::drops_array(d["drops"]);
     p.drops = drops.data();
     p.n_drops = drops.shape(0);
     keep.arrays.push_back(drops);
@@ -196,11 +191,7 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
   Keep keep;
   std::vector<qcdos::host::SimProblem> problems;
   problems.reserve(runs.size());
-  qcdos::host::SimMode m;
-  if (mode == "faithful") m = qcdos::host::SimMode::faithful;
-  else if (mode == "shared") m = qcdos::host::SimMode::shared;
-  else if (mode == "unquantized") m = qcdos::host::SimMode::unquantized;
-  else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
+  const qcdos::host::SimMode m = mode_of(mode);
   for (std::size_t r = 0; r < runs.size(); ++r)
     problems.push_back(problem_of(runs[r].cast<py::dict>(), keep, r, m, link_loss, wire_bytes, force_dynamic));
   if (dtype == "float64") return run<double>(problems, summary, threads, threshold, record);
@@ -215,48 +206,43 @@ py::dict simulate_batch(py::list runs, const std::string& mode, double link_loss
 py::dict simulate_batch_masks(py::dict base, py::object masks_o, py::object seeds_o, std::size_t runs,
                               const std::string& mode, double link_loss, bool wire_bytes, const std::string& dtype,
                               bool force_dynamic, unsigned threads, double threshold) {
-  qcdos::host::SimMode m;
-  if (mode == "faithful") m = qcdos::host::SimMode::faithful;
-  else if (mode == "shared") m = qcdos::host::SimMode::shared;
-  else if (mode == "unquantized") m = qcdos::host::SimMode::unquantized;
-  else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
+  const qcdos::host::SimMode m = mode_of(mode);
   if (dtype != "float64" && dtype != "float32") raise_config("dtype", "expected 'float64' or 'float32'");
   Keep keep;
   const qcdos::host::SimProblem p = problem_of(base, keep, 0, m, link_loss, wire_bytes, force_dynamic);
   const bool* masks = nullptr;
   if (!masks_o.is_none()) {
-    auto a = as_array<bool>(masks_o, "dos", 2);
+    const auto a = keep.add<bool>(masks_o, "dos", 2);
     if (static_cast<std::size_t>(a.shape(0)) != runs || a.shape(1) != p.steps + 1)
       raise_config("dos", "masks must have shape (runs, steps + 1)");
     masks = a.data();
-    keep.arrays.push_back(a);
   }
   const std::uint64_t* seeds = nullptr;
   if (!seeds_o.is_none()) {
-    auto a = as_array<std::uint64_t>(seeds_o, "seeds", 1);
+    const auto a = keep.add<std::uint64_t>(seeds_o, "seeds", 1);
     if (static_cast<std::size_t>(a.shape(0)) != runs) raise_config("seeds", "seeds must have one entry per run");
     seeds = a.data();
-    keep.arrays.push_back(a);
   }
-  std::vector<qcdos::host::SimReport> reports;
+  qcdos::host::BatchReport report;
   std::vector<qcdos::host::RunSummary> sums;
   {
     py::gil_scoped_release release;
-    qcdos::host::run_batch_masks(p, masks, seeds, runs, dtype == "float32", reports, sums, threads, threshold);
+    qcdos::host::run_batch_masks(p, masks, seeds, runs, dtype == "float32", report, sums, threads, threshold);
   }
-  for (std::size_t r = 0; r < runs; ++r)
-    if (reports[r].status != qcdos::host::SimStatus::ok)
-      qcdos::bindings::raise_status(reports[r], "scenarios", "scenarios", "run " + std::to_string(r) + ": ");
+  if (report.failed_run >= 0)
+    qcdos::bindings::raise_status(report.failure, "scenarios", "scenarios",
+                                  "run " + std::to_string(report.failed_run) + ": ");
   const py::ssize_t R = static_cast<py::ssize_t>(runs);
   py::array_t<std::int64_t> events(R), guard(R), rejected(R), theta_mm(R);
   for (std::size_t r = 0; r < runs; ++r) {
-    events.mutable_data()[r] = static_cast<std::int64_t>(reports[r].dos_events);
-    guard.mutable_data()[r] = reports[r].zoom_guard_from;
-    rejected.mutable_data()[r] = reports[r].rejected_packets;
-    theta_mm.mutable_data()[r] = reports[r].theta_mismatches;
+    const qcdos::host::RunCounts& c = report.runs[r];
+    events.mutable_data()[r] = static_cast<std::int64_t>(c.dos_events);
+    guard.mutable_data()[r] = c.zoom_guard_from;
+    rejected.mutable_data()[r] = c.rejected_packets;
+    theta_mm.mutable_data()[r] = c.theta_mismatches;
   }
   py::dict meta;
-  if (runs > 0) meta = qcdos::bindings::meta_of(reports[0]);
+  if (runs > 0) meta = qcdos::bindings::meta_of(report.first);
   meta["dos_events"] = events;
   meta["zoom_guard"] = guard;
   meta["rejected_packets"] = rejected;
@@ -291,22 +277,7 @@ py::array_t<bool> resolution_from_moments(py::array_t<Scalar, py::array::c_style
     raise_config("moments", "expected three (steps + 1, n) arrays");
   const py::ssize_t S = hi.shape(0), n = hi.shape(1);
   py::array_t<bool> lost(S);
-  const Scalar *h = hi.data(), *l = lo.data(), *m = mean.data();
-  bool* out = lost.mutable_data();
-  const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
-  auto nan_max = [](Scalar a, Scalar b) {  // np.maximum: NaN propagates
-    if (std::isnan(a) || std::isnan(b)) return std::numeric_limits<Scalar>::quiet_NaN();
-    return a < b ? b : a;
-  };
-  for (py::ssize_t k = 0; k < S; ++k) {
-    Scalar mag = 0, dev = 0;
-    for (py::ssize_t c = 0; c < n; ++c) {
-      const py::ssize_t e = k * n + c;
-      mag = nan_max(mag, nan_max(std::abs(h[e]), std::abs(l[e])));
-      dev = nan_max(dev, nan_max(static_cast<Scalar>(h[e] - m[e]), static_cast<Scalar>(m[e] - l[e])));
-    }
-    out[k] = (dev <= static_cast<Scalar>(scale * mag) && mag > 0) || !std::isfinite(mag);
-  }
+  qcdos::bindings::resolution_from_moments(hi.data(), lo.data(), mean.data(), S, n, lost.mutable_data());
   return lost;
 }
 

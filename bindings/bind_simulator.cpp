@@ -5,6 +5,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,8 @@
 #include "strict_args.hpp"
 #include "qcdos/packet.hpp"
 #include "qcdos/uniform_quantizer.hpp"
+#include "qcdos_host/batch.hpp"  // mask_intervals
+#include "qcdos_host/dos_timeline.hpp"
 #include "qcdos_host/simulator.hpp"
 
 namespace py = pybind11;
@@ -39,22 +42,29 @@ py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& re
   py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
   py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch, /*recovery=*/true);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
-  py::array_t<Scalar> x_max({rows, py::ssize_t(p.n)}), x_min({rows, py::ssize_t(p.n)}), x_mean({rows, py::ssize_t(p.n)});
-  // For Trace.resolution_lost (see state_moments): shared mode fills them during the run.
-  out.moments_hi = x_max.mutable_data();
-  out.moments_lo = x_min.mutable_data();
-  out.moments_mean = x_mean.mutable_data();
+  // The moments of x for Trace.resolution_lost (see state_moments): shared
+  // mode fills them during the run. One array for the three (hi, lo, mean =
+  // x_moments): the flags are set here from them.
+  py::array_t<Scalar> moments({py::ssize_t(3), rows, py::ssize_t(p.n)});
+  out.moments_hi = moments.mutable_data();
+  out.moments_lo = out.moments_hi + rows * p.n;
+  out.moments_mean = out.moments_lo + rows * p.n;
+  py::array_t<bool> lost(rows);
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
     qcdos::host::prefault(out, p.steps + 1, p.N, p.n, p.w, p.threads);  // fresh NumPy memory, mapped in parallel
     rep = qcdos::host::run_network(p, out);
     if (rep.status == qcdos::host::SimStatus::ok && !rep.moments_filled)
-      qcdos::host::state_moments(out.x, p.steps + 1, p.N, p.n, x_max.mutable_data(), x_min.mutable_data(),
-                                 x_mean.mutable_data(), p.threads);
+      qcdos::host::state_moments(out.x, p.steps + 1, p.N, p.n, out.moments_hi, out.moments_lo, out.moments_mean,
+                                 p.threads);
+    if (rep.status == qcdos::host::SimStatus::ok)
+      qcdos::bindings::resolution_from_moments(out.moments_hi, out.moments_lo, out.moments_mean, rows,
+                                               py::ssize_t(p.n), lost.mutable_data());
   }
-  d["x_moments"] = py::make_tuple(x_max, x_min, x_mean);
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
+  d["resolution_lost"] = lost;
+  d["x_moments"] = moments;
   d["meta"] = qcdos::bindings::meta_of(rep);
   return d;
 }
@@ -93,10 +103,34 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
   auto x0 = as_array<double>(x0_o, "x0", 2);
   check_shape(x0, "x0", {N, n});
   if (steps < 0) raise_config("steps", "expected an integer >= 0");
-  auto jammed = as_array<bool>(jammed_o, "jammed", 1);
-  check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
-  auto intervals = as_array<double>(intervals_o, "intervals", 2);
-  if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
+  if (jammed_o.is_none() && intervals_o.is_none()) raise_config("jammed", "expected a mask, intervals or both");
+  // A schedule's mask (jammed None): the events of its intervals at the
+  // instants, DosSchedule.jammed's rule (DosTimeline::mask). A mask's intervals
+  // (intervals None): its runs of jammed instants, those of
+  // DosSchedule.from_steps (mask_intervals). run_network checks that the two agree.
+  CArray<double> intervals;
+  if (!intervals_o.is_none()) {
+    intervals = as_array<double>(intervals_o, "intervals", 2);
+    if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
+  }
+  CArray<bool> jammed;
+  if (!jammed_o.is_none()) {
+    jammed = as_array<bool>(jammed_o, "jammed", 1);
+    check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
+  } else {
+    jammed = CArray<bool>(py::ssize_t(steps + 1));
+    bool* mask = jammed.mutable_data();
+    std::fill_n(mask, steps + 1, false);
+    qcdos::host::DosTimeline timeline;
+    // Intervals the timeline refuses leave the mask empty; run_network then reports them.
+    if (timeline.build(intervals.data(), intervals.shape(0), delta_t, steps)) timeline.mask(steps, mask);
+  }
+  if (intervals_o.is_none()) {
+    std::vector<double> iv;
+    qcdos::host::mask_intervals(jammed.data(), steps, delta_t, iv);
+    intervals = CArray<double>({static_cast<py::ssize_t>(iv.size() / 2), py::ssize_t{2}});
+    std::copy(iv.begin(), iv.end(), intervals.mutable_data());
+  }
 
   qcdos::host::SimProblem p;
   p.n = static_cast<int>(n);

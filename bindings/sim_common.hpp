@@ -7,8 +7,9 @@
 #include <pybind11/pybind11.h>
 
 #include <algorithm>
-#include <limits>
+#include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <string>
 
 #include "common.hpp"
@@ -164,6 +165,29 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
     d["link_recoveries"] = link_recoveries;
   }
   return d;
+}
+
+/// Trace.resolution_lost from the per-instant moments of x (hi, lo, mean: S × n
+/// each, row-major): the formula of qcdos.trace.resolution_lost (ulps = 64)
+/// in the working type, the same bits, without the dozen NumPy calls that
+/// formula costs on a short run.
+template <class Scalar>
+void resolution_from_moments(const Scalar* hi, const Scalar* lo, const Scalar* mean, py::ssize_t S, py::ssize_t n,
+                             bool* lost) {
+  const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
+  auto nan_max = [](Scalar a, Scalar b) {  // np.maximum: NaN propagates
+    if (std::isnan(a) || std::isnan(b)) return std::numeric_limits<Scalar>::quiet_NaN();
+    return a < b ? b : a;
+  };
+  for (py::ssize_t k = 0; k < S; ++k) {
+    Scalar mag = 0, dev = 0;
+    for (py::ssize_t c = 0; c < n; ++c) {
+      const py::ssize_t e = k * n + c;
+      mag = nan_max(mag, nan_max(std::abs(hi[e]), std::abs(lo[e])));
+      dev = nan_max(dev, nan_max(static_cast<Scalar>(hi[e] - mean[e]), static_cast<Scalar>(mean[e] - lo[e])));
+    }
+    lost[k] = (dev <= static_cast<Scalar>(scale * mag) && mag > 0) || !std::isfinite(mag);
+  }
 }
 
 /// QCDOS_SIMD=baseline in the environment: run the SSE2 copy of the shared

@@ -38,17 +38,45 @@ Scalar nan_max(Scalar a, Scalar b) {
   return a < b ? b : a;
 }
 
+}  // namespace
+
+/// A worker's buffers for summarize: reused from run to run.
+template <class Scalar>
+struct SummaryScratch {
+  std::vector<Scalar> hi, lo, mean;  ///< state_moments of x, when the kernel did not fill them
+  std::vector<char> lost, nonfinite;
+};
+
+/// summarize with a worker's scratch; `moments_filled`: the run's kernel filled
+/// out.moments_* (SimReport::moments_filled), which the flags then read.
+template <class Scalar>
+RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold, bool moments_filled,
+                         SummaryScratch<Scalar>& scratch);
+
+namespace {
+
 /// Resolution and finiteness of `rows` consecutive instants of x (C order,
 /// rows × N × n): the formula of qcdos.trace.resolution_lost (ulps = 64) on
 /// the moments of state_moments, in Scalar, so the flags are the same bits.
+/// `filled`: out's moments_* already hold them (the shared kernel computes them
+/// during the run); else they are computed here into the scratch.
 template <class Scalar>
-void resolution_flags(const Scalar* x, std::int64_t rows, std::int64_t N, int n, std::vector<char>& lost,
-                      std::vector<char>& nonfinite) {
-  std::vector<Scalar> hi(static_cast<std::size_t>(rows * n)), lo(hi.size()), mean(hi.size());
-  state_moments(x, rows, N, n, hi.data(), lo.data(), mean.data(), 1);
+void resolution_flags(const SimOutputs<Scalar>& out, bool filled, std::int64_t rows, std::int64_t N, int n,
+                      SummaryScratch<Scalar>& scratch) {
+  const Scalar *hi = out.moments_hi, *lo = out.moments_lo, *mean = out.moments_mean;
+  if (!filled) {
+    const std::size_t cells = static_cast<std::size_t>(rows * n);
+    scratch.hi.resize(cells);
+    scratch.lo.resize(cells);
+    scratch.mean.resize(cells);
+    state_moments(out.x, rows, N, n, scratch.hi.data(), scratch.lo.data(), scratch.mean.data(), 1);
+    hi = scratch.hi.data();
+    lo = scratch.lo.data();
+    mean = scratch.mean.data();
+  }
   const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
-  lost.assign(static_cast<std::size_t>(rows), 0);
-  nonfinite.assign(static_cast<std::size_t>(rows), 0);
+  scratch.lost.assign(static_cast<std::size_t>(rows), 0);
+  scratch.nonfinite.assign(static_cast<std::size_t>(rows), 0);
   for (std::int64_t k = 0; k < rows; ++k) {
     Scalar mag = 0, dev = 0;
     for (int c = 0; c < n; ++c) {
@@ -57,8 +85,8 @@ void resolution_flags(const Scalar* x, std::int64_t rows, std::int64_t N, int n,
       dev = nan_max(dev, nan_max(static_cast<Scalar>(hi[e] - mean[e]), static_cast<Scalar>(mean[e] - lo[e])));
     }
     const bool finite = std::isfinite(mag);
-    nonfinite[k] = !finite;
-    lost[k] = (dev <= scale * mag && mag > 0) || !finite;
+    scratch.nonfinite[k] = !finite;
+    scratch.lost[k] = (dev <= scale * mag && mag > 0) || !finite;
   }
 }
 
@@ -72,8 +100,9 @@ struct Scratch {
   std::vector<std::int64_t> partial, sync, copies;
 
   std::vector<std::int64_t> z_max_abs, overflow_count;
-  SimProblem problem;             ///< run_batch_masks: the run being computed
-  std::vector<double> intervals;  ///< run_batch_masks: its intervals, from its mask row
+  std::vector<Scalar> moments_hi, moments_lo, moments_mean;  ///< full rows: the kernel may fill them
+  std::vector<double> intervals;  ///< run_batch_masks: the run's intervals, from its mask row
+  SummaryScratch<Scalar> summary;
 
   /// Summary recording. When the full x, z and overflow rows of the run fit in
   /// kSummaryTraceBudget they are kept for every instant (x̂, x̃ and u cycle
@@ -115,6 +144,14 @@ struct Scratch {
     o.latest_only = !full;
     if (full) {
       o.keep_xhat = o.keep_xtilde = o.keep_u = false;
+      // The moments of x for the resolution flags: shared mode computes them
+      // during the run, while the rows are in the cache (SimReport::moments_filled).
+      moments_hi.resize(S * p.n);
+      moments_lo.resize(S * p.n);
+      moments_mean.resize(S * p.n);
+      o.moments_hi = moments_hi.data();
+      o.moments_lo = moments_lo.data();
+      o.moments_mean = moments_mean.data();
     } else {
       o.z_max_abs = z_max_abs.data();
       o.overflow_count = overflow_count.data();
@@ -123,12 +160,31 @@ struct Scratch {
   }
 };
 
-/// Runs get(r, scratch) for r in 0..runs-1 on `threads` workers. `get` returns
-/// the run's problem; it may point into the worker's scratch (mask_runs).
-template <class Scalar, class GetProblem>
-void batch_of(std::size_t runs, GetProblem get, const std::vector<SimOutputs<Scalar>>& outputs,
-              std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
-              double threshold) {
+/// Runs worker(t) for t = 0 … threads − 1 (threads ≥ 1), t = 0 on the calling
+/// thread, and returns when all are done.
+template <class Worker>
+void on_threads(unsigned threads, Worker& worker) {
+  if (threads == 1) {
+    worker(0u);
+    return;
+  }
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (unsigned t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  worker(0u);
+  for (auto& t : pool) t.join();
+}
+
+/// Worker threads for `runs` runs: `threads` (0: hardware concurrency), at most one per run.
+unsigned worker_count(unsigned threads, std::size_t runs) {
+  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
+  return static_cast<unsigned>(std::min<std::size_t>(threads, runs));
+}
+
+template <class Scalar>
+void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<Scalar>>& outputs,
+           std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads, double threshold) {
+  const std::size_t runs = problems.size();
   reports.assign(runs, SimReport{});
   summaries.assign(runs, RunSummary{});
   if (runs == 0) return;
@@ -140,15 +196,13 @@ void batch_of(std::size_t runs, GetProblem get, const std::vector<SimOutputs<Sca
     }
     return;
   }
-  if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-  threads = static_cast<unsigned>(std::min<std::size_t>(threads, runs));
   std::atomic<std::size_t> next{0};
-  auto worker = [&]() {
+  auto worker = [&](unsigned) {
     Scratch<Scalar> scratch;
     for (;;) {
       const std::size_t r = next.fetch_add(1, std::memory_order_relaxed);
       if (r >= runs) return;
-      const SimProblem& p = get(r, scratch);
+      const SimProblem& p = problems[r];
       if (own) {
         // bind() sizes the scratch rows from steps and N: check them first.
         SimReport checked = check_problem(p);
@@ -159,53 +213,73 @@ void batch_of(std::size_t runs, GetProblem get, const std::vector<SimOutputs<Sca
       }
       SimOutputs<Scalar> out = own ? scratch.bind(p) : outputs[r];
       reports[r] = run_network(p, out);
-      if (reports[r].status == SimStatus::ok) summaries[r] = summarize(p, out, threshold);
+      if (reports[r].status == SimStatus::ok)
+        summaries[r] = summarize_run(p, out, threshold, reports[r].moments_filled, scratch.summary);
     }
   };
-  if (threads == 1) {
-    worker();
-    return;
-  }
-  std::vector<std::thread> pool;
-  pool.reserve(threads);
-  for (unsigned t = 0; t < threads; ++t) pool.emplace_back(worker);
-  for (auto& t : pool) t.join();
+  on_threads(worker_count(threads, runs), worker);
 }
 
-template <class Scalar>
-void batch(const std::vector<SimProblem>& problems, const std::vector<SimOutputs<Scalar>>& outputs,
-           std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads, double threshold) {
-  batch_of<Scalar>(problems.size(), [&](std::size_t r, Scratch<Scalar>&) -> const SimProblem& { return problems[r]; },
-                   outputs, reports, summaries, threads, threshold);
-}
-
+/// One run per row of `masks` (and/or entry of `seeds`), each worker with its
+/// own NetworkRunner (the setup of `base`, made once per worker) and scratch
+/// buffers (bound once: every run has base's steps and N), so that a run
+/// allocates nothing in shared mode: the mask row is read in place, its
+/// intervals go into the worker's vector, and the report's per-run fields
+/// into report.runs[r].
 template <class Scalar>
 void batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
-                 std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
-                 double threshold) {
-  const std::vector<SimOutputs<Scalar>> none;
+                 BatchReport& report, std::vector<RunSummary>& summaries, unsigned threads, double threshold) {
+  report = BatchReport{};
+  report.runs.assign(runs, RunCounts{});
+  summaries.assign(runs, RunSummary{});
+  if (runs == 0) return;
+  threads = worker_count(threads, runs);
+  struct Failure {
+    std::int64_t run = -1;
+    SimReport report;
+  };
+  std::vector<Failure> failures(threads);  // each worker's first (its runs come in increasing order)
   const std::size_t S = static_cast<std::size_t>(base.steps + 1);
-  batch_of<Scalar>(
-      runs,
-      [&](std::size_t r, Scratch<Scalar>& scratch) -> const SimProblem& {
-        SimProblem& p = scratch.problem;
-        p = base;
-        if (masks != nullptr) {
-          p.jammed = masks + r * S;
-          mask_intervals(p.jammed, base.steps, base.delta_t, scratch.intervals);
-          p.intervals = scratch.intervals.data();
-          p.n_intervals = static_cast<std::int64_t>(scratch.intervals.size() / 2);
-        }
-        if (seeds != nullptr) p.seed = seeds[r];
-        return p;
-      },
-      none, reports, summaries, threads, threshold);
+  std::atomic<std::size_t> next{0};
+  auto worker = [&](unsigned t) {
+    NetworkRunner<Scalar> runner(base);
+    Scratch<Scalar> scratch;
+    SimOutputs<Scalar> out;
+    if (runner.setup().status == SimStatus::ok) out = scratch.bind(base);  // bind() needs checked steps and N
+    SimProblem p = base;
+    for (;;) {
+      const std::size_t r = next.fetch_add(1, std::memory_order_relaxed);
+      if (r >= runs) return;
+      if (masks != nullptr) {
+        p.jammed = masks + r * S;
+        mask_intervals(p.jammed, base.steps, base.delta_t, scratch.intervals);
+        p.intervals = scratch.intervals.data();
+        p.n_intervals = static_cast<std::int64_t>(scratch.intervals.size() / 2);
+      }
+      if (seeds != nullptr) p.seed = seeds[r];
+      const SimReport& rep = runner.run(p, out);
+      if (r == 0) report.first = rep;
+      report.runs[r] = RunCounts{rep.dos_events, rep.zoom_guard_from, rep.rejected_packets, rep.theta_mismatches};
+      if (rep.status != SimStatus::ok) {
+        if (failures[t].run < 0) failures[t] = Failure{static_cast<std::int64_t>(r), rep};
+        continue;
+      }
+      summaries[r] = summarize_run(p, out, threshold, rep.moments_filled, scratch.summary);
+    }
+  };
+  on_threads(threads, worker);
+  for (Failure& f : failures)
+    if (f.run >= 0 && (report.failed_run < 0 || f.run < report.failed_run)) {
+      report.failed_run = f.run;
+      report.failure = std::move(f.report);
+    }
 }
 
 }  // namespace
 
 template <class Scalar>
-RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold) {
+RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold, bool moments_filled,
+                         SummaryScratch<Scalar>& scratch) {
   RunSummary s;
   const std::int64_t S = p.steps + 1, N = p.N, n = p.n;
   s.disagreement0 = disagreement_at(p, out.x, 0);
@@ -250,9 +324,10 @@ RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double 
   }
   // Resolution of δ and finiteness of x: every instant, or k = 0 and k = steps
   // when only those rows were kept.
-  std::vector<char> lost, nonfinite;
   const std::int64_t rows = out.latest_only ? std::min<std::int64_t>(S, 2) : S;
-  resolution_flags(out.x, rows, N, static_cast<int>(n), lost, nonfinite);
+  resolution_flags(out, moments_filled && !out.latest_only, rows, N, static_cast<int>(n), scratch);
+  const std::vector<char>& lost = scratch.lost;
+  const std::vector<char>& nonfinite = scratch.nonfinite;
   s.every_instant = !out.latest_only || S <= 2;
   auto instant = [&](std::int64_t row) { return out.latest_only && row == 1 ? p.steps : row; };
   for (std::int64_t r = 0; r < rows; ++r) {
@@ -267,6 +342,12 @@ RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double 
   else
     s.disagreement_resolved = std::numeric_limits<double>::quiet_NaN();
   return s;
+}
+
+template <class Scalar>
+RunSummary summarize(const SimProblem& p, const SimOutputs<Scalar>& out, double threshold) {
+  SummaryScratch<Scalar> scratch;
+  return summarize_run(p, out, threshold, false, scratch);
 }
 
 template RunSummary summarize<double>(const SimProblem&, const SimOutputs<double>&, double);
@@ -300,10 +381,10 @@ void mask_intervals(const bool* mask, std::int64_t steps, double delta_t, std::v
 }
 
 void run_batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
-                     bool single_precision, std::vector<SimReport>& reports, std::vector<RunSummary>& summaries,
-                     unsigned threads, double threshold) {
-  if (single_precision) batch_masks<float>(base, masks, seeds, runs, reports, summaries, threads, threshold);
-  else batch_masks<double>(base, masks, seeds, runs, reports, summaries, threads, threshold);
+                     bool single_precision, BatchReport& report, std::vector<RunSummary>& summaries, unsigned threads,
+                     double threshold) {
+  if (single_precision) batch_masks<float>(base, masks, seeds, runs, report, summaries, threads, threshold);
+  else batch_masks<double>(base, masks, seeds, runs, report, summaries, threads, threshold);
 }
 
 }  // namespace qcdos::host

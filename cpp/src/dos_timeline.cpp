@@ -36,19 +36,36 @@ bool DosTimeline::build(const double* intervals, std::int64_t count, double delt
   }
   // Time order; at equal instants the order does not matter (a counter of
   // active intervals is kept), but a stable rule keeps the event log readable.
-  std::stable_sort(events_.begin(), events_.end(), [](const DosEvent& a, const DosEvent& b) {
+  const auto earlier = [](const DosEvent& a, const DosEvent& b) {
     if (a.instant != b.instant) return a.instant < b.instant;
     return !a.on && b.on;  // off before on
-  });
+  };
+  // Sorted disjoint intervals (every DosSchedule, every mask's runs) give
+  // events in order already: no sort, and no temporary buffer of stable_sort
+  // (a heap allocation per run of a batch).
+  if (!std::is_sorted(events_.begin(), events_.end(), earlier)) std::stable_sort(events_.begin(), events_.end(), earlier);
   return true;
 }
 
 std::int64_t DosTimeline::first_disagreement(const bool* mask, std::int64_t steps) const {
-  DosTimeline sweep = *this;
-  sweep.rewind();
-  for (std::int64_t k = 0; k <= steps; ++k)
-    if (sweep.advance_to(k) != mask[k]) return k;
+  // advance_to's sweep on local counters: no copy of the events (a batch
+  // checks every run's mask, and a copy would be a heap allocation per run).
+  std::size_t next = 0;
+  std::int64_t active = 0;
+  for (std::int64_t k = 0; k <= steps; ++k) {
+    while (next < events_.size() && events_[next].instant <= k) active += events_[next++].on ? 1 : -1;
+    if ((active > 0 && k > 0) != mask[k]) return k;
+  }
   return -1;
+}
+
+void DosTimeline::mask(std::int64_t steps, bool* out) const {
+  std::size_t next = 0;
+  std::int64_t active = 0;
+  for (std::int64_t k = 0; k <= steps; ++k) {
+    while (next < events_.size() && events_[next].instant <= k) active += events_[next++].on ? 1 : -1;
+    out[k] = active > 0 && k > 0;
+  }
 }
 
 }  // namespace qcdos::host

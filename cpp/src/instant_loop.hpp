@@ -51,12 +51,16 @@ struct InstantFailure {
 template <class Mode>
 InstantFailure run_instants(Mode& mode, std::int64_t steps, int& team) {
   SpinBarrier barrier(team);
-  std::vector<InstantFailure> failures(static_cast<std::size_t>(team));
+  // One thread (every run of a batch worker, every small network): its failure
+  // slot on the stack, so that a run allocates nothing here.
+  InstantFailure single;
+  std::vector<InstantFailure> several(team > 1 ? static_cast<std::size_t>(team) : 0);
+  InstantFailure* const failures = team > 1 ? several.data() : &single;
   auto instants = [&](int t) {
     typename Mode::Worker worker = mode.worker(t, team);
     // All threads stop together, after the phase in which any of them failed.
     auto stop_after_phase = [&](const PhaseError& e, std::int64_t k) {
-      if (e.what != nullptr) failures[static_cast<std::size_t>(t)] = InstantFailure{e, k};
+      if (e.what != nullptr) failures[t] = InstantFailure{e, k};
       return team > 1 ? barrier.arrive_and_wait_any(e.what != nullptr) : e.what != nullptr;
     };
     for (std::int64_t k = 1; k <= steps; ++k) {
@@ -65,7 +69,7 @@ InstantFailure run_instants(Mode& mode, std::int64_t steps, int& team) {
       if constexpr (Mode::kBarrierAfterClose) {
         if (stop_after_phase(closed, k)) return;
       } else if (closed.what != nullptr) {  // a mode without that barrier never fails in close()
-        failures[static_cast<std::size_t>(t)] = InstantFailure{closed, k};
+        failures[t] = InstantFailure{closed, k};
         return;
       }
       worker.end_instant(k);
@@ -74,8 +78,8 @@ InstantFailure run_instants(Mode& mode, std::int64_t steps, int& team) {
   };
   run_on_team(team, instants);
   InstantFailure first;
-  for (const InstantFailure& f : failures)
-    if (f.failed() && f.before(first)) first = f;
+  for (int t = 0; t < team; ++t)
+    if (failures[t].failed() && failures[t].before(first)) first = failures[t];
   return first;
 }
 

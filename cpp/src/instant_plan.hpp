@@ -15,10 +15,15 @@ struct InstantPlan {
   std::vector<char> jammed;    ///< [k], k = 0..steps: nonzero when instant k is jammed
   std::size_t dos_events = 0;  ///< on/off events processed within the horizon (SimReport::dos_events)
 
+  InstantPlan() = default;
   /// Sweeps `timeline` from the start over instants 0..steps and records each
   /// outcome in jammed and in `out_jammed` (the trace's per-instant array).
-  InstantPlan(DosTimeline& timeline, std::int64_t steps, bool* out_jammed)
-      : jammed(static_cast<std::size_t>(steps) + 1, 0) {
+  InstantPlan(DosTimeline& timeline, std::int64_t steps, bool* out_jammed) { sweep(timeline, steps, out_jammed); }
+
+  /// The constructor's sweep into this plan's storage: a plan reused from run
+  /// to run (NetworkRunner) allocates only when a run is longer than all before.
+  void sweep(DosTimeline& timeline, std::int64_t steps, bool* out_jammed) {
+    jammed.resize(static_cast<std::size_t>(steps) + 1);
     timeline.rewind();
     for (std::int64_t k = 0; k <= steps; ++k) {
       jammed[static_cast<std::size_t>(k)] = timeline.advance_to(k);

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 
 #include <Eigen/Core>
 
@@ -21,6 +22,21 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
 /// Shared mode for agents of sizes (N_, W_, V_).
 template <class Scalar, int N_, int W_, int V_>
 SimReport run_shared(const SimProblem& p, const SimOutputs<Scalar>& out, const InstantPlan& plan, SimReport rep);
+
+/// A mode's setup for one problem, kept for many runs of it that differ only
+/// in their DoS (mask, intervals) and seed: what NetworkRunner reuses.
+template <class Scalar>
+class PreparedRun {
+ public:
+  virtual ~PreparedRun() = default;
+  /// One run under `plan` into `out`; fills the run's fields of `rep` (which
+  /// holds the setup's: kernel, status ok).
+  virtual void run(const SimProblem& p, const SimOutputs<Scalar>& out, const InstantPlan& plan, SimReport& rep) = 0;
+};
+
+/// Shared mode's setup (shared_mode.cpp), or nullptr when the model is refused.
+template <class Scalar, int N_, int W_, int V_>
+std::unique_ptr<PreparedRun<Scalar>> prepare_shared(const SimProblem& p);
 
 /// Unquantized mode (unquantized_mode.cpp): exact communication, the same
 /// instantiations as shared mode (QCDOS_HOST_SHARED_KERNELS).

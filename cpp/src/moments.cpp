@@ -62,10 +62,40 @@ void moments_rows(const Scalar* x, std::int64_t begin, std::int64_t end, std::in
   }
 }
 
+/// Rows [begin, end) of state_moments for a few agents: the same operations
+/// as moments_rows, row by row. Below kSmallNetwork agents a block of four
+/// rows costs more to set up and finish than the few additions it overlaps.
+template <class Scalar>
+void moments_rows_small(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi,
+                        Scalar* lo, Scalar* mean) {
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  for (std::int64_t k = begin; k < end; ++k) {
+    const Scalar* row = x + k * N * n;
+    for (int c = 0; c < n; ++c) {
+      Scalar top = row[c], bottom = row[c], sum = row[c];  // from the first element, as np.cumsum
+      bool any_nan = row[c] != row[c];
+      for (std::int64_t i = 1; i < N; ++i) {
+        const Scalar v = row[i * n + c];
+        any_nan |= v != v;
+        top = v > top ? v : top;
+        bottom = v < bottom ? v : bottom;
+        sum += v;
+      }
+      const std::int64_t at = k * n + c;
+      hi[at] = any_nan ? nan : top;
+      lo[at] = any_nan ? nan : bottom;
+      mean[at] = sum / static_cast<Scalar>(N);
+    }
+  }
+}
+
+constexpr std::int64_t kSmallNetwork = 16;
+
 template <class Scalar>
 void moments_rows_any(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi,
                       Scalar* lo, Scalar* mean) {
-  if (n == 2) moments_rows<Scalar, 2>(x, begin, end, N, n, hi, lo, mean);
+  if (N < kSmallNetwork) moments_rows_small<Scalar>(x, begin, end, N, n, hi, lo, mean);
+  else if (n == 2) moments_rows<Scalar, 2>(x, begin, end, N, n, hi, lo, mean);
   else if (n == 1) moments_rows<Scalar, 1>(x, begin, end, N, n, hi, lo, mean);
   else moments_rows<Scalar, 0>(x, begin, end, N, n, hi, lo, mean);
 }

@@ -50,7 +50,7 @@ from .limits import check_memory, trace_bytes
 from .loss import IidLoss, realise
 from .scenario import Scenario
 from ._util import STORAGES, WIRES, check_choice, check_steps, check_threads, dos_mask_and_intervals
-from .simulate import MODES
+from .simulate import MODES, check_precision_once, scenario_arrays
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields, sequential_mean
 
 __all__ = ["simulate_many", "simulate_runs", "summarize", "classify", "SUMMARY_FIELDS", "MEASURED_FIELDS", "VERDICT_FIELDS",
@@ -215,6 +215,25 @@ def summarize(trace: Trace, threshold: float = CONSENSUS_THRESHOLD, divergence: 
     return measured
 
 
+def _check_batch_arguments(steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss):
+    """The argument checks :func:`simulate_runs` and :func:`simulate_many` share,
+    in their order; returns the validated values in the order of the parameters."""
+    steps = check_steps(steps)
+    mode = check_choice("mode", mode, MODES)
+    wire = check_choice("wire", wire, WIRES)
+    storage = check_choice("storage", storage, STORAGES)
+    threads = check_threads(threads)
+    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
+    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
+        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
+    link_loss = float(link_loss)
+    if mode == "shared" and link_loss > 0:
+        raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
+    if mode == "shared" and wire == "bytes":
+        raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+    return steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss
+
+
 def _mask_runs(masks: np.ndarray, steps: int) -> list:
     """For a 2-D boolean array (one mask per row): per row, the first jammed instant
     and the length in instants of every run of jammed instants, computed for all
@@ -291,7 +310,7 @@ def _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage
     whole batch (vectorised), then one C++ call."""
     from . import _core
 
-    scenario.check_precision(dt_)
+    check_precision_once(scenario, dt_)
     masks = None
     if _is_mask_array(dos):
         masks = np.ascontiguousarray(dos)
@@ -323,16 +342,11 @@ def _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage
     runs = masks.shape[0] if masks is not None else seed_arr.size if seed_arr is not None else 1
     if runs == 0:
         raise ConfigError("seeds", "expected at least one run")
-    indptr, indices, weights = scenario.adjacency_lists()
-    base = dict(
-        A=np.ascontiguousarray(scenario.A, dtype=np.float64), B=np.ascontiguousarray(scenario.B, dtype=np.float64),
-        C=np.ascontiguousarray(scenario.C, dtype=np.float64),
-        F=None if scenario.F is None else np.ascontiguousarray(scenario.F, dtype=np.float64),
-        K=np.ascontiguousarray(scenario.K, dtype=np.float64), gamma1=float(scenario.gamma1),
-        gamma2=float(scenario.gamma2), theta0=float(scenario.theta0), sigma=float(scenario.sigma), R=int(scenario.R),
-        indptr=indptr, indices=indices, weights=weights, x0=np.ascontiguousarray(scenario.x0, dtype=np.float64),
-        delta_t=float(scenario.delta_t), steps=steps, jammed=np.ascontiguousarray(jammed, dtype=bool),
-        intervals=np.ascontiguousarray(intervals, dtype=np.float64), seed=0 if seed_arr is not None else int(seeds))
+    # The scenario's arrays as simulate converts them, once per scenario object.
+    base = dict(scenario_arrays(scenario), delta_t=float(scenario.delta_t), steps=steps,
+                jammed=np.ascontiguousarray(jammed, dtype=bool),
+                intervals=np.ascontiguousarray(intervals, dtype=np.float64),
+                seed=0 if seed_arr is not None else int(seeds))
     out = _core.simulate_batch_masks(base, masks, seed_arr, runs, mode=mode, link_loss=link_loss,
                                      wire_bytes=(wire == "bytes"), dtype=dt_.name,
                                      force_dynamic=(storage == "dynamic"), threads=int(threads),
@@ -384,19 +398,8 @@ def simulate_runs(scenario: Scenario, steps: int, dos=None, *, seeds=0, mode: st
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
-    steps = check_steps(steps)
-    mode = check_choice("mode", mode, MODES)
-    wire = check_choice("wire", wire, WIRES)
-    storage = check_choice("storage", storage, STORAGES)
-    threads = check_threads(threads)
-    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
-    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
-        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
-    link_loss = float(link_loss)
-    if mode == "shared" and link_loss > 0:
-        raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
-    if mode == "shared" and wire == "bytes":
-        raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+    steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss = _check_batch_arguments(
+        steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss)
     if not (_is_mask_array(dos) or _is_single_dos(dos)):
         raise ConfigError("dos", "expected a 2-D boolean array (one mask per run), a DosSchedule, a boolean "
                                  f"mask or None, got {type(dos).__name__}")
@@ -502,24 +505,13 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         ``threads``, ``threshold``, ``divergence``, ``allow_overflow``, ``record``; ``steps`` also when
         the runs would exceed the memory limit.
     """
-    steps = check_steps(steps)
-    mode = check_choice("mode", mode, MODES)
-    wire = check_choice("wire", wire, WIRES)
-    storage = check_choice("storage", storage, STORAGES)
     if not isinstance(summary, (bool, np.bool_)):
         raise ConfigError("summary", f"expected True or False, got {summary!r}")
-    threads = check_threads(threads)
     record = record_fields(record)
     if summary and record != OPTIONAL_FIELDS:
         raise ConfigError("record", "summaries keep no per-agent arrays; record applies with summary=False")
-    threshold, divergence, allow_overflow = check_verdict(threshold, divergence, allow_overflow)
-    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
-        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
-    link_loss = float(link_loss)
-    if mode == "shared" and link_loss > 0:
-        raise ConfigError("link_loss", "per-link loss needs mode='faithful'")
-    if mode == "shared" and wire == "bytes":
-        raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+    steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss = _check_batch_arguments(
+        steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss)
     dt_ = float_dtype(dtype)
 
     if summary and isinstance(scenarios, Scenario) and (_is_mask_array(dos) or _is_single_dos(dos)) \

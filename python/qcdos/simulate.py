@@ -189,13 +189,20 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     mode = check_choice("mode", mode, MODES)
     wire = check_choice("wire", wire, WIRES)
     storage = check_choice("storage", storage, STORAGES)
-    if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) or not 0.0 <= float(link_loss) <= 1.0:
-        raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
+    # Each check has a fast path for the plain int/float values most calls
+    # pass (an isinstance test against numbers.Real costs more than the rest
+    # of a short call's checks); anything else takes the full test.
+    if not (type(link_loss) in (float, int) and 0.0 <= link_loss <= 1.0):
+        if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) \
+                or not 0.0 <= float(link_loss) <= 1.0:
+            raise ConfigError("link_loss", f"expected a probability in [0, 1], got {link_loss!r}")
     link_loss = float(link_loss)
-    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
-        raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
+    if not (type(seed) is int and 0 <= seed < 2**64):
+        if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
+            raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
-    _check_precision_once(scenario, dt_)
+    dtype_name = _DTYPE_NAMES[dt_]
+    check_precision_once(scenario, dt_, dtype_name)
     threads = check_threads(threads)
     record = record_fields(record)
     # Before the DoS mask and the trace are allocated: a typo in steps or N must
@@ -203,17 +210,24 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     check_memory(trace_bytes(scenario.N, scenario.n, scenario.w, steps, dt_.itemsize, record), "steps",
                  f"the trace of {scenario.N} agents over {steps} instants", max_memory)
     packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
-    if isinstance(config_id, bool) or not isinstance(config_id, numbers.Integral) \
-            or not 0 <= config_id <= _CONFIG_ID_MAX[packet_profile]:
-        raise ConfigError("config_id", f"expected an integer in 0..{_CONFIG_ID_MAX[packet_profile]} for the "
-                                       f"{packet_profile} profile, got {config_id!r}")
+    config_max = _CONFIG_ID_MAX[packet_profile]
+    if not (type(config_id) is int and 0 <= config_id <= config_max):
+        if isinstance(config_id, bool) or not isinstance(config_id, numbers.Integral) \
+                or not 0 <= config_id <= config_max:
+            raise ConfigError("config_id", f"expected an integer in 0..{config_max} for the "
+                                           f"{packet_profile} profile, got {config_id!r}")
     if loss is not None and link_loss > 0:
         raise ConfigError("loss", "give either link_loss (i.i.d. loss) or a loss model/drops array, not both")
     lossy_arg = "loss" if loss is not None else ("link_loss" if link_loss > 0 else None)
     if lossy_arg is not None and backend == "cpp" and mode == "shared":
         raise ConfigError(lossy_arg, "shared mode keeps one decoder copy per sender, valid only under "
                                      "global DoS; lost packets need mode='faithful' or backend='reference'")
-    mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
+    if backend == "cpp" and (dos is None or _is_schedule(dos)):
+        # The compiled simulator turns a schedule's intervals into the instant
+        # mask itself (DosSchedule.jammed's rule, in C++): no mask in NumPy.
+        mask, intervals = None, (_NO_INTERVALS if dos is None else dos.intervals)
+    else:
+        mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
     # The loss is realised once, here: both backends get the same array.
     model = IidLoss(link_loss) if link_loss > 0 else loss
     drops = realise(model, scenario, steps, int(seed), name=lossy_arg or "loss")
@@ -231,9 +245,25 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
         trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
-                     storage, threads, record, lossy_arg)
+                     storage, threads, record, lossy_arg, dtype_name)
     trace.meta.setdefault("packet_profile", packet_profile)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
+
+
+#: The names the compiled simulator takes for the working types (numpy's
+#: dtype.name is computed in Python on every access).
+_DTYPE_NAMES = {np.dtype(np.float64): "float64", np.dtype(np.float32): "float32"}
+#: No DoS: no intervals (the compiled simulator then builds the all-False mask).
+_NO_INTERVALS = np.zeros((0, 2))
+_NO_INTERVALS.flags.writeable = False
+
+
+def _is_schedule(dos) -> bool:
+    """A :class:`~qcdos.dos.DosSchedule` itself (not a subclass or look-alike,
+    whose ``jammed`` may follow other rules than the one the C++ side mirrors)."""
+    from .dos_schedule import DosSchedule
+
+    return type(dos) is DosSchedule
 
 
 def _reference(scenario, mask, steps, dt_, record, drops, packet_profile) -> Trace:
@@ -263,37 +293,48 @@ def _prepared(scenario: Scenario) -> dict:
     return got
 
 
-def _check_precision_once(scenario: Scenario, dt_: np.dtype) -> None:
+def check_precision_once(scenario: Scenario, dt_: np.dtype, dtype_name: str | None = None) -> None:
+    """``scenario.check_precision(dt_)``, once per scenario object and float type
+    (for :mod:`qcdos.batch` too; not part of the public API)."""
+    dtype_name = dtype_name or _DTYPE_NAMES[dt_]
     ok = _prepared(scenario)["precision_ok"]
-    if dt_.name not in ok:
+    if dtype_name not in ok:
         scenario.check_precision(dt_)
-        ok.add(dt_.name)
+        ok.add(dtype_name)
+
+
+def scenario_arrays(scenario: Scenario) -> dict:
+    """The scenario as the compiled simulator takes it (contiguous float64 arrays,
+    CSR lists, the zoom and quantizer parameters), converted once per scenario
+    object: the keys of ``_core.simulate_network``'s scenario arguments (for
+    :mod:`qcdos.batch` too; not part of the public API). Do not modify."""
+    return _prepared(scenario)["arrays"]
 
 
 def _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, config_id, dt_, wire, storage, threads=1,
-         record=OPTIONAL_FIELDS, lossy_arg=None) -> Trace:
+         record=OPTIONAL_FIELDS, lossy_arg=None, dtype_name=None) -> Trace:
+    """The compiled simulator; ``mask`` or ``intervals`` may be None (the C++
+    side derives the one from the other and checks that they agree)."""
     from . import _core
 
     loss_kwargs = {}
     if core_supports_drops():
-        loss_kwargs = dict(drops=np.ascontiguousarray(drops, dtype=np.int64), packet_profile=packet_profile,
-                           config_id=config_id)
+        loss_kwargs = dict(drops=drops if drops.shape[0] == 0 else np.ascontiguousarray(drops, dtype=np.int64),
+                           packet_profile=packet_profile, config_id=config_id)
     elif drops.shape[0] or packet_profile != "full":
         # An old build: its link_loss has another generator and another protocol.
         raise ConfigError(lossy_arg or "packet_profile",
                           "this build of qcdos._core predates the loss-recovery protocol (no drops= argument); "
                           "use backend='reference' or rebuild")
-    if intervals is None:  # a mask: its runs of jammed instants, in C++
-        intervals = _core.mask_intervals(mask, scenario.delta_t)
+    dtype_name = dtype_name or _DTYPE_NAMES[dt_]
     out = _core.simulate_network(
-        **_prepared(scenario)["arrays"], steps=steps, jammed=np.ascontiguousarray(mask, dtype=bool),
-        intervals=np.ascontiguousarray(intervals, dtype=np.float64), delta_t=scenario.delta_t, mode=mode,
-        wire_bytes=(wire == "bytes"), dtype=dt_.name,
-        force_dynamic=(storage == "dynamic"), threads=threads, record=record, **loss_kwargs)
-    meta = dict(out.pop("meta"))
-    # Trace.resolution_lost from the moments of x the simulator computed, in C++
-    # (qcdos.trace.resolution_lost's formula, the same bits).
-    out["resolution_lost"] = _core.resolution_from_moments(*out.pop("x_moments"))
-    meta["dtype"] = dt_.name
+        **_prepared(scenario)["arrays"], steps=steps, jammed=mask, intervals=intervals, delta_t=scenario.delta_t,
+        mode=mode, wire_bytes=(wire == "bytes"), dtype=dtype_name, force_dynamic=(storage == "dynamic"),
+        threads=threads, record=record, **loss_kwargs)
+    meta = out.pop("meta")  # a fresh dict per call
+    # Trace.resolution_lost came from the moments of x the simulator computed,
+    # in C++ (qcdos.trace.resolution_lost's formula, the same bits).
+    del out["x_moments"]
+    meta["dtype"] = dtype_name
     meta["wire"] = wire
     return Trace(**out, delta_t=scenario.delta_t, backend="cpp", mode=mode, meta=meta)

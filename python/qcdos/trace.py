@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import dataclass, field
 
@@ -32,6 +33,13 @@ def no_link_counts(N: int) -> np.ndarray:
 
     It costs no memory whatever N is; ``np.asarray(...).copy()`` gives a writable array.
     """
+    return _no_link_counts(int(N))
+
+
+@functools.lru_cache(maxsize=64)
+def _no_link_counts(N: int) -> np.ndarray:
+    # Read-only, so one view per N serves every trace (np.broadcast_to costs
+    # about as much as the rest of a short simulate() call's result).
     return np.broadcast_to(np.zeros((), dtype=np.int64), (N, N))
 
 
@@ -53,6 +61,10 @@ def _is_no_link_counts(a) -> bool:
 
 def float_dtype(dtype) -> np.dtype:
     """The working float type of a simulation: float64 or float32, else ConfigError("dtype")."""
+    try:
+        return _FLOAT_DTYPES[dtype]  # the usual spellings: np.float64, "float32", np.dtype(...)
+    except (KeyError, TypeError):  # another spelling, or an unhashable value
+        pass
     from .errors import ConfigError
 
     try:
@@ -62,6 +74,10 @@ def float_dtype(dtype) -> np.dtype:
     if dt not in (np.dtype(np.float64), np.dtype(np.float32)):
         raise ConfigError("dtype", f"expected numpy.float64 or numpy.float32, got {dt}")
     return dt
+
+
+_FLOAT_DTYPES = {spelling: np.dtype(t) for t in (np.float64, np.float32)
+                 for spelling in (t, np.dtype(t), np.dtype(t).name)}
 
 
 def record_fields(record) -> tuple:
@@ -211,6 +227,10 @@ class Trace:
         # from which it stays lost (the flag can flicker while delta crosses the
         # threshold).
         lost = self.resolution_lost
+        if not lost.any():  # the usual case, without the index arrays
+            self.meta.setdefault("resolution_lost_from", None)
+            self.meta.setdefault("resolution_lost_for_good_from", None)
+            return
         first = np.flatnonzero(lost)
         kept = np.flatnonzero(~lost)
         self.meta.setdefault("resolution_lost_from", int(first[0]) if first.size else None)

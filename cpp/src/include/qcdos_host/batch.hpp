@@ -81,14 +81,35 @@ void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOut
                std::vector<SimReport>& reports, std::vector<RunSummary>& summaries, unsigned threads,
                double threshold);
 
+/// What differs from run to run in the reports of run_batch_masks.
+struct RunCounts {
+  std::size_t dos_events = 0;
+  std::int64_t zoom_guard_from = -1;
+  std::int64_t rejected_packets = 0;
+  std::int64_t theta_mismatches = 0;
+};
+
+/// The reports of run_batch_masks: run 0's in full (kernel, simd, threads and
+/// bytes_per_agent are the same for every run), every run's counts, and the
+/// lowest run that failed, if any, with its report.
+struct BatchReport {
+  SimReport first;
+  std::vector<RunCounts> runs;
+  std::int64_t failed_run = -1;
+  SimReport failure;
+};
+
 /// Runs of one problem under many DoS masks and/or seeds: run r is `base` with
 /// jammed = masks + r·(steps+1) and its intervals derived from that row
 /// (mask_intervals), and seed = seeds[r]; either array may be nullptr (then
-/// base's mask / seed for every run). Summaries only (per-worker scratch
-/// buffers, reused from run to run). `single_precision`: float instead of double.
+/// base's mask / seed for every run). Summaries only. Each of the `threads`
+/// workers (0: hardware concurrency, at most `runs`) takes runs from a shared
+/// queue and keeps one NetworkRunner (base's setup, made once) and one set of
+/// scratch buffers for all of them: in shared mode a run allocates nothing.
+/// `single_precision`: float instead of double.
 void run_batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,
-                     bool single_precision, std::vector<SimReport>& reports, std::vector<RunSummary>& summaries,
-                     unsigned threads, double threshold);
+                     bool single_precision, BatchReport& report, std::vector<RunSummary>& summaries, unsigned threads,
+                     double threshold);
 
 /// The (start, length) pairs in seconds of the runs of jammed instants of
 /// mask[0..steps], appended to `intervals` (cleared first): the intervals of

@@ -11,8 +11,11 @@
 // needed because both streams are sorted), so the channel state at instant k is
 // known in O(1) amortised, without allocating inside the instant loop.
 //
-// Python passes both the intervals and the per-instant mask dos.py computed;
-// first_disagreement() checks that the two rules agree instant by instant.
+// Python passes the intervals, the per-instant mask, or both. For a schedule
+// the binding derives the mask from the events (mask(): the rule of
+// DosSchedule.jammed); for a mask, the intervals come from the mask
+// (mask_intervals, those of DosSchedule.from_steps); first_disagreement()
+// checks that the two agree instant by instant either way.
 #pragma once
 
 #include <cstddef>
@@ -41,6 +44,10 @@ class DosTimeline {
   /// First instant k in 0..steps where the events disagree with mask[k]
   /// (dos.py's DosSchedule.jammed), or -1 when they agree everywhere.
   std::int64_t first_disagreement(const bool* mask, std::int64_t steps) const;
+
+  /// The per-instant mask out[0..steps] of the events: DosSchedule.jammed's
+  /// mask (the same rule, operation for operation), without NumPy.
+  void mask(std::int64_t steps, bool* out) const;
 
   /// Restarts the sweep before instant 0.
   void rewind() noexcept {

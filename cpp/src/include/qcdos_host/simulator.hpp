@@ -32,6 +32,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "qcdos/packet.hpp"  // PacketProfile
@@ -204,6 +205,35 @@ struct SimReport {
 
 SimReport run_network(const SimProblem& problem, const SimOutputs<double>& out);
 SimReport run_network(const SimProblem& problem, const SimOutputs<float>& out);
+
+/// run_network for many runs of one problem that differ only in their DoS
+/// (jammed, intervals, n_intervals) and seed: a batch worker's runs. The
+/// constructor makes the checks of the problem and, in shared mode, the setup
+/// that does not depend on the DoS (the model, the link tables, the agents'
+/// storage); each run() then checks its DoS, resets the agents and runs the
+/// instants. A shared-mode run with the fixed-size kernels allocates nothing
+/// once the buffers have grown to the longest run. Other modes call
+/// run_network per run. Every trace and report is what run_network gives for
+/// the same problem. One runner per thread (it owns the run's scratch).
+template <class Scalar>
+class NetworkRunner {
+ public:
+  explicit NetworkRunner(const SimProblem& base);
+  ~NetworkRunner();
+  NetworkRunner(const NetworkRunner&) = delete;
+  NetworkRunner& operator=(const NetworkRunner&) = delete;
+
+  /// The checks of the base problem: status ok, or the failure every run reports.
+  const SimReport& setup() const noexcept;
+  /// One run: `p` is the base problem with its own jammed, intervals,
+  /// n_intervals and seed (every other field as in the base problem). The
+  /// report is valid until the next call.
+  const SimReport& run(const SimProblem& p, const SimOutputs<Scalar>& out);
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
 
 /// The argument checks run_network makes before it touches `out` (sizes, CSR
 /// lists, steps, drops, packet format, mode): status ok, or invalid_argument /
