@@ -55,13 +55,88 @@ from numba import get_num_threads, njit, prange
 PARALLEL_MIN_AGENTS = 2048
 
 
+@njit(inline="always")
+def _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q, i, no_u, jam_k, th, step,
+                   x_src, src, x_dst, dst, xh):
+    """Agent i's instant: its input u_i(k-1) from the decoded states x~(k-1) (row
+    ``p`` of ``xt``), then plant (``x_src[src]`` -> ``x_dst[dst]``), observer
+    (``xh`` rows p -> q), encoder and decoder (``xt`` row q). Returns the
+    overflow flag and the two indices z. The serial, prange and batch kernels
+    all run this body, so they compute the same bits."""
+    (A00, A01, A10, A11, B00, B01, B10, B11, C0, C1, F0, F1, K00, K01, K10, K11) = P
+    xt0 = xt[p, i, 0]
+    xt1 = xt[p, i, 1]
+    u0 = 0.0
+    u1 = 0.0
+    if not no_u:  # u_i(k-1) = K sum_j a_ij (x~_j(k-1) - x~_i(k-1)), sum from 0, j ascending
+        c0 = 0.0
+        c1 = 0.0
+        for e in range(indptr[i], indptr[i + 1]):
+            j = indices[e]
+            a = weights[e]
+            c0 += a * (xt[p, j, 0] - xt0)
+            c1 += a * (xt[p, j, 1] - xt1)
+        u0 = K00 * c0 + K01 * c1
+        u1 = K10 * c0 + K11 * c1
+    bu0 = B00 * u0 + B01 * u1
+    bu1 = B10 * u0 + B11 * u1
+    xa = x_src[src, i, 0]
+    xb = x_src[src, i, 1]
+    xn0 = (A00 * xa + A01 * xb) + bu0  # plant
+    xn1 = (A10 * xa + A11 * xb) + bu1
+    x_dst[dst, i, 0] = xn0
+    x_dst[dst, i, 1] = xn1
+    if has_F:  # observer with y(k-1) = C x(k-1)
+        h0 = xh[p, i, 0]
+        h1 = xh[p, i, 1]
+        innov = (C0 * xa + C1 * xb) - (C0 * h0 + C1 * h1)
+        hn0 = ((A00 * h0 + A01 * h1) + bu0) + F0 * innov
+        hn1 = ((A10 * h0 + A11 * h1) + bu1) + F1 * innov
+    else:
+        hn0 = xn0
+        hn1 = xn1
+    xh[q, i, 0] = hn0
+    xh[q, i, 1] = hn1
+    ax0 = A00 * xt0 + A01 * xt1  # the decoders' prediction A x~_i(k-1)
+    ax1 = A10 * xt0 + A11 * xt1
+    ovf = False
+    z0 = 0
+    z1 = 0
+    for r in range(2):  # encoder: z = q_R((x^ - A x~) / theta) / (2 sigma), then the decoder
+        chi = ((hn0 - ax0) if r == 0 else (hn1 - ax1)) / th
+        mag = abs(chi)
+        negative = math.copysign(1.0, chi) < 0.0  # the sign bit, also of -0.0 and -NaN
+        ovf = ovf or not (mag <= range_)  # NaN is an overflow
+        t = math.floor((mag / sigma + 1.0) / 2.0)
+        if not (t <= R):  # also NaN
+            t = float(R)
+        if t < 1.0:
+            t = 1.0
+        m = int(t)
+        # The candidate can be one off (|chi|/sigma is rounded): move it to the
+        # half-open interval [(2m-1) sigma, (2m+1) sigma) the definition gives.
+        while m > 1 and mag < float(2 * m - 1) * sigma:
+            m -= 1
+        while m < R and mag >= float(2 * m + 1) * sigma:
+            m += 1
+        if mag < sigma:
+            m = 0
+        zr = -m if negative else m
+        axr = ax0 if r == 0 else ax1
+        xt[q, i, r] = axr if jam_k else axr + step * float(zr)
+        if r == 0:
+            z0 = zr
+        else:
+            z1 = zr
+    return ovf, z0, z1
+
+
 def _make_kernel(parallel):
     loop = prange if parallel else range
 
     @njit(parallel=parallel)
     def kernel(P, has_F, indptr, indices, weights, x0, theta0, g1, g2, sigma, R, tiny, huge, jam,
                x_out, z_out, theta_out, overflow_out, record_all):
-        (A00, A01, A10, A11, B00, B01, B10, B11, C0, C1, F0, F1, K00, K01, K10, K11) = P
         N = x0.shape[0]
         S = jam.size
         range_ = float(2 * R + 1) * sigma
@@ -88,67 +163,11 @@ def _make_kernel(parallel):
             step = th * (2.0 * sigma)
             for ch in loop(chunks):
                 for i in range(ch * size, min(N, (ch + 1) * size)):
-                    xt0 = xt[p, i, 0]
-                    xt1 = xt[p, i, 1]
-                    u0 = 0.0
-                    u1 = 0.0
-                    if not no_u:  # u_i(k-1) = K sum_j a_ij (x~_j(k-1) - x~_i(k-1)), sum from 0, j ascending
-                        c0 = 0.0
-                        c1 = 0.0
-                        for e in range(indptr[i], indptr[i + 1]):
-                            j = indices[e]
-                            a = weights[e]
-                            c0 += a * (xt[p, j, 0] - xt0)
-                            c1 += a * (xt[p, j, 1] - xt1)
-                        u0 = K00 * c0 + K01 * c1
-                        u1 = K10 * c0 + K11 * c1
-                    bu0 = B00 * u0 + B01 * u1
-                    bu1 = B10 * u0 + B11 * u1
-                    xa = x_out[k - 1, i, 0]
-                    xb = x_out[k - 1, i, 1]
-                    xn0 = (A00 * xa + A01 * xb) + bu0  # plant
-                    xn1 = (A10 * xa + A11 * xb) + bu1
-                    x_out[k, i, 0] = xn0
-                    x_out[k, i, 1] = xn1
-                    if has_F:  # observer with y(k-1) = C x(k-1)
-                        h0 = xh[p, i, 0]
-                        h1 = xh[p, i, 1]
-                        innov = (C0 * xa + C1 * xb) - (C0 * h0 + C1 * h1)
-                        hn0 = ((A00 * h0 + A01 * h1) + bu0) + F0 * innov
-                        hn1 = ((A10 * h0 + A11 * h1) + bu1) + F1 * innov
-                    else:
-                        hn0 = xn0
-                        hn1 = xn1
-                    xh[q, i, 0] = hn0
-                    xh[q, i, 1] = hn1
-                    ax0 = A00 * xt0 + A01 * xt1  # the decoders' prediction A x~_i(k-1)
-                    ax1 = A10 * xt0 + A11 * xt1
-                    ovf = False
-                    for r in range(2):  # encoder: z = q_R((x^ - A x~) / theta) / (2 sigma), then the decoder
-                        chi = ((hn0 - ax0) if r == 0 else (hn1 - ax1)) / th
-                        mag = abs(chi)
-                        negative = math.copysign(1.0, chi) < 0.0  # the sign bit, also of -0.0 and -NaN
-                        ovf = ovf or not (mag <= range_)  # NaN is an overflow
-                        t = math.floor((mag / sigma + 1.0) / 2.0)
-                        if not (t <= R):  # also NaN
-                            t = float(R)
-                        if t < 1.0:
-                            t = 1.0
-                        m = int(t)
-                        # The candidate can be one off (|chi|/sigma is rounded): move it to the
-                        # half-open interval [(2m-1) sigma, (2m+1) sigma) the definition gives.
-                        while m > 1 and mag < float(2 * m - 1) * sigma:
-                            m -= 1
-                        while m < R and mag >= float(2 * m + 1) * sigma:
-                            m += 1
-                        if mag < sigma:
-                            m = 0
-                        zr = -m if negative else m
-                        axr = ax0 if r == 0 else ax1
-                        xt[q, i, r] = axr if jam_k else axr + step * float(zr)
-                        if record_all:
-                            z_out[k, i, r] = zr
+                    ovf, z0, z1 = _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q, i,
+                                                 no_u, jam_k, th, step, x_out, k - 1, x_out, k, xh)
                     if record_all:
+                        z_out[k, i, 0] = z0
+                        z_out[k, i, 1] = z1
                         overflow_out[k, i] = ovf
             th = (g2 if jam_k else g1) * th  # the zoom, clamped to [tiny, huge]
             if not (tiny <= th <= huge):
@@ -244,7 +263,6 @@ def _make_batch(parallel):
 
     @njit(parallel=parallel)
     def batch(P, has_F, indptr, indices, weights, x0, theta0, g1, g2, sigma, R, tiny, huge, masks, out):
-        (A00, A01, A10, A11, B00, B01, B10, B11, C0, C1, F0, F1, K00, K01, K10, K11) = P
         runs, S = masks.shape
         N = x0.shape[0]
         range_ = float(2 * R + 1) * sigma
@@ -274,65 +292,9 @@ def _make_batch(parallel):
                     no_u = k == 1 or jam[k - 1]
                     step = th * (2.0 * sigma)
                     for i in range(N):
-                        xt0 = xt[p, i, 0]
-                        xt1 = xt[p, i, 1]
-                        u0 = 0.0
-                        u1 = 0.0
-                        if not no_u:  # u_i(k-1) = K sum_j a_ij (x~_j(k-1) - x~_i(k-1)), sum from 0, j ascending
-                            c0 = 0.0
-                            c1 = 0.0
-                            for e in range(indptr[i], indptr[i + 1]):
-                                j = indices[e]
-                                a = weights[e]
-                                c0 += a * (xt[p, j, 0] - xt0)
-                                c1 += a * (xt[p, j, 1] - xt1)
-                            u0 = K00 * c0 + K01 * c1
-                            u1 = K10 * c0 + K11 * c1
-                        bu0 = B00 * u0 + B01 * u1
-                        bu1 = B10 * u0 + B11 * u1
-                        xa = x[p, i, 0]
-                        xb = x[p, i, 1]
-                        xn0 = (A00 * xa + A01 * xb) + bu0  # plant
-                        xn1 = (A10 * xa + A11 * xb) + bu1
-                        x[q, i, 0] = xn0
-                        x[q, i, 1] = xn1
-                        if has_F:  # observer with y(k-1) = C x(k-1)
-                            h0 = xh[p, i, 0]
-                            h1 = xh[p, i, 1]
-                            innov = (C0 * xa + C1 * xb) - (C0 * h0 + C1 * h1)
-                            hn0 = ((A00 * h0 + A01 * h1) + bu0) + F0 * innov
-                            hn1 = ((A10 * h0 + A11 * h1) + bu1) + F1 * innov
-                        else:
-                            hn0 = xn0
-                            hn1 = xn1
-                        xh[q, i, 0] = hn0
-                        xh[q, i, 1] = hn1
-                        ax0 = A00 * xt0 + A01 * xt1  # the decoders' prediction A x~_i(k-1)
-                        ax1 = A10 * xt0 + A11 * xt1
-                        ovf = False
-                        for r in range(2):  # encoder: z = q_R((x^ - A x~) / theta) / (2 sigma), then the decoder
-                            chi = ((hn0 - ax0) if r == 0 else (hn1 - ax1)) / th
-                            mag = abs(chi)
-                            negative = math.copysign(1.0, chi) < 0.0  # the sign bit, also of -0.0 and -NaN
-                            ovf = ovf or not (mag <= range_)  # NaN is an overflow
-                            t = math.floor((mag / sigma + 1.0) / 2.0)
-                            if not (t <= R):  # also NaN
-                                t = float(R)
-                            if t < 1.0:
-                                t = 1.0
-                            m = int(t)
-                            # The candidate can be one off (|chi|/sigma is rounded): move it to the
-                            # half-open interval [(2m-1) sigma, (2m+1) sigma) the definition gives.
-                            while m > 1 and mag < float(2 * m - 1) * sigma:
-                                m -= 1
-                            while m < R and mag >= float(2 * m + 1) * sigma:
-                                m += 1
-                            if mag < sigma:
-                                m = 0
-                            zr = -m if negative else m
-                            axr = ax0 if r == 0 else ax1
-                            xt[q, i, r] = axr if jam_k else axr + step * float(zr)
-                            max_index = max(max_index, m)
+                        ovf, z0, z1 = _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q,
+                                                     i, no_u, jam_k, th, step, x, p, x, q, xh)
+                        max_index = max(max_index, abs(z0), abs(z1))
                         overflow_count += ovf
                     th = (g2 if jam_k else g1) * th
                     if not (tiny <= th <= huge):

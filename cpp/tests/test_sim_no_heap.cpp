@@ -6,9 +6,11 @@
 // it checked.)
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <vector>
 
 #include "check.hpp"
+#include "qcdos_host/batch.hpp"
 #include "counting_new.hpp"
 #include "ring_problem.hpp"
 
@@ -41,6 +43,38 @@ long allocations(const Variant& v, long N, long steps, std::string& kernel) {
   return made;
 }
 
+// Allocations made by one run_batch_masks call of `runs` runs (one worker, shared
+// mode, N = 5 on a ring, 40 instants, masks with a jammed instant at k = 3 + r % 7);
+// `summaries` receives the runs' summaries.
+long batch_allocations(long runs, std::vector<qcdos::host::RunSummary>& summaries,
+                       std::vector<qcdos::host::RunSummary>& reference) {
+  const long steps = 40, N = 5;
+  RingProblem ring(N, steps, true, false);
+  std::vector<char> masks(static_cast<std::size_t>(runs * (steps + 1)), 0);
+  for (long r = 0; r < runs; ++r) masks[r * (steps + 1) + 3 + r % 7] = 1;
+  const bool* rows = reinterpret_cast<const bool*>(masks.data());
+  qcdos::host::BatchReport report;
+  const long before = qcdos_test::allocations.load();
+  qcdos::host::run_batch_masks(ring.p, rows, nullptr, static_cast<std::size_t>(runs), false, report, summaries, 1,
+                               1e-2);
+  const long made = qcdos_test::allocations.load() - before;
+  QCDOS_CHECK_EQ(report.failed_run, -1);
+  QCDOS_CHECK(report.first.kernel == "shared<double,2,2,1>");
+  // The same runs one by one through run_batch (run_network per run, scratch
+  // outputs): every summary the same bits.
+  std::vector<std::vector<double>> intervals(static_cast<std::size_t>(runs));
+  std::vector<qcdos::host::SimProblem> problems(static_cast<std::size_t>(runs), ring.p);
+  for (long r = 0; r < runs; ++r) {
+    problems[r].jammed = rows + r * (steps + 1);
+    qcdos::host::mask_intervals(problems[r].jammed, steps, ring.p.delta_t, intervals[r]);
+    problems[r].intervals = intervals[r].data();
+    problems[r].n_intervals = static_cast<std::int64_t>(intervals[r].size() / 2);
+  }
+  std::vector<qcdos::host::SimReport> reports;
+  qcdos::host::run_batch(problems, std::vector<qcdos::host::SimOutputs<double>>{}, reports, reference, 1, 1e-2);
+  return made;
+}
+
 int main() {
   const long probe = qcdos_test::allocations.load();
   // Through a volatile pointer: at -O2 GCC may elide a `delete new int` pair
@@ -63,6 +97,21 @@ int main() {
     QCDOS_CHECK_EQ(a10, a30);
     QCDOS_CHECK(a10 > 0);  // setup does allocate: the count covers the call
     QCDOS_CHECK(kernel10.find("X") == std::string::npos);  // a fixed-size kernel ran (Dynamic would be "X")
+  }
+  // A batch worker keeps its setup (NetworkRunner) and scratch from run to run:
+  // 10 and 30 runs make the same number of allocations (the setup's), and
+  // every run's summary equals the one run_network's trace gives.
+  std::vector<qcdos::host::RunSummary> s10, s30, r10, r30;
+  const long b10 = batch_allocations(10, s10, r10), b30 = batch_allocations(30, s30, r30);
+  if (b10 != b30) std::printf("run_batch_masks: %ld allocations for 10 runs, %ld for 30\n", b10, b30);
+  QCDOS_CHECK_EQ(b10, b30);
+  for (std::size_t r = 0; r < s30.size(); ++r) {
+    QCDOS_CHECK(std::memcmp(&s30[r].disagreement_final, &r30[r].disagreement_final, sizeof(double)) == 0);
+    QCDOS_CHECK(std::memcmp(&s30[r].theta_min, &r30[r].theta_min, sizeof(double)) == 0);
+    QCDOS_CHECK_EQ(s30[r].max_index, r30[r].max_index);
+    QCDOS_CHECK_EQ(s30[r].overflow_count, r30[r].overflow_count);
+    QCDOS_CHECK_EQ(s30[r].last_resolved, r30[r].last_resolved);
+    QCDOS_CHECK_EQ(s30[r].resolution_lost_from, r30[r].resolution_lost_from);
   }
   QCDOS_TEST_MAIN_END();
 }
