@@ -12,10 +12,12 @@ simulator turns every interval into an "on" and an "off" event at the first
 instant they affect, using the same rule as
 :meth:`qcdos.dos.DosSchedule.jammed` (comparison in units of Delta with a
 ``1e-9`` tolerance), and sweeps events and instants in time order. Python
-passes both the intervals and the mask ``DosSchedule.jammed(steps, delta_t)``;
-the C++ side checks that its events reproduce the mask at every instant and
-refuses to run otherwise (``ConfigError("dos", ...)``), so ``trace.jammed`` is
-always exactly the schedule's mask.
+passes a schedule's intervals (the binding derives the mask with the rule of
+``DosSchedule.jammed``, in C++) or a mask (the binding derives its intervals,
+those of ``DosSchedule.from_steps``); the C++ side checks that its events
+reproduce the mask at every instant and refuses to run otherwise
+(``ConfigError("dos", ...)``), so ``trace.jammed`` is always exactly the
+schedule's mask.
 """
 
 from __future__ import annotations
