@@ -298,11 +298,66 @@ void global_dos_is_the_paper_scheme() {
   QCDOS_CHECK_EQ(net.copy_mismatches, 0);
 }
 
+// A slot that cannot verify (here doubtful: its packet was lost while another
+// neighbour's arrived) must send every packet through the full checks: a
+// packet whose instant field is not the current one is refused as stale even
+// when its epoch and age are what the slot expects (admission's fast path
+// compares a whole header word; its "cannot verify" mark must not be a value
+// a header can carry). Both profiles: the compact one compares k mod 256.
+void doubtful_slot_refuses_another_instant() {
+  using Net = qcdos_test::PaperNetwork<double>;
+  using AgentT = Net::AgentT;
+  for (const qcdos::PacketProfile profile : {qcdos::PacketProfile::full, qcdos::PacketProfile::compact}) {
+    Net net;
+    QCDOS_CHECK(net.setup() == Status::ok);
+    const qcdos::PacketFormat format{profile, 0};
+    AgentT a, b, c;
+    const std::uint16_t to_bc[2] = {1, 2}, to_a[1] = {0};
+    const double ones[2] = {1.0, 1.0};
+    QCDOS_CHECK(a.configure(&net.model, 0, to_bc, ones, 2, format) == Status::ok);
+    QCDOS_CHECK(b.configure(&net.model, 1, to_a, ones, 1, format) == Status::ok);
+    QCDOS_CHECK(c.configure(&net.model, 2, to_a, ones, 1, format) == Status::ok);
+    AgentT* all[3] = {&a, &b, &c};
+    for (int i = 0; i < 3; ++i) QCDOS_CHECK(all[i]->start(net.plants[i].output()) == Status::ok);
+    AgentT::Input u;
+    const std::int32_t z[2] = {0, 0};
+    for (std::uint32_t k = 1; k <= 2; ++k) {
+      for (int i = 0; i < 3; ++i) {
+        QCDOS_CHECK(all[i]->measure(net.plants[i].output()) == Status::ok);
+        QCDOS_CHECK(!qcdos::is_error(all[i]->prepare()));
+      }
+      if (k == 1) {  // b -> a lost: a succeeds through c, so its copy of b becomes doubtful
+        QCDOS_CHECK(a.receive(c.outgoing_header(), c.outgoing_indices().data()) == Status::ok);
+        for (int i = 0; i < 3; ++i) (void)all[i]->finish(u);
+        QCDOS_CHECK(a.neighbour(0)->state == qcdos::SlotState::doubtful);
+        continue;
+      }
+      // Instant 2: a header from b with the epoch and age a's doubtful copy expects
+      // (no success known: age 0), but an instant field other than 2.
+      qcdos::PacketHeader forged = b.outgoing_header();
+      forged.epoch = 0;
+      forged.age = 0;
+      forged.request = false;
+      forged.refresh = false;
+      forged.step = profile == qcdos::PacketProfile::full ? ~2u : (2u ^ 0xFFu);
+      const std::uint32_t rejected = a.rejected_count();
+      QCDOS_CHECK(a.receive(forged, z) == Status::packet_stale_step);
+      QCDOS_CHECK_EQ(a.rejected_count(), rejected + 1);
+      QCDOS_CHECK_EQ(a.heard_count(), 0u);
+      QCDOS_CHECK_EQ(a.stored_count(), 0u);
+      // b's real packet of instant 2 is still heard (not refused as a repeat).
+      QCDOS_CHECK(a.receive(b.outgoing_header(), b.outgoing_indices().data()) != Status::packet_repeated);
+      QCDOS_CHECK_EQ(a.heard_count(), 1u);
+    }
+  }
+}
+
 int main() {
   network_run<double>(120, 1e-3);
   network_run<float>(70, 1e-2f);
   rejections();
   recovery_after_one_lost_packet();
   global_dos_is_the_paper_scheme();
+  doubtful_slot_refuses_another_instant();
   QCDOS_TEST_MAIN_END();
 }

@@ -81,9 +81,9 @@ class Agent {
     /// one, between finish and prepare) must carry to take admit's fast path:
     /// this slot's instant, epoch field and expected age, no refresh. A slot
     /// that cannot verify (not live, or outside the window) holds a word whose
-    /// step bits are complemented, which no packet of the instant matches, so
-    /// that its packets take the full checks. Derived state: recomputed
-    /// whenever last_success, epoch or state may have changed.
+    /// refresh byte is 0xFF, which no header carries, so that its packets take
+    /// the full checks. Derived state: recomputed whenever last_success, epoch
+    /// or state may have changed.
     /// Kept as bytes (read and written through expected_word_of / set_expected)
     /// so that it does not raise the slot's alignment to 8 for float agents.
     unsigned char expected[8] = {};
@@ -135,12 +135,15 @@ class Agent {
       // The bits of the verification word that admit's fast path compares:
       // the step bits the profile carries, epoch, age and the refresh flag
       // (a bool's byte is 0 or 1); not the request flag, which any packet may carry.
+      // All eight bits of the refresh byte: a slot that cannot verify
+      // expects 0xFF there, which no header carries (a bool's byte is 0 or 1).
       PacketHeader compared;
       compared.step = step_mask_;
       compared.epoch = compared.age = 0xFF;
       compared.request = false;
-      compared.refresh = true;
-      compared_bits_ = verification_word(compared);
+      const std::uint64_t bits = verification_word(compared);
+      std::memcpy(compared_bits_, &bits, sizeof bits);
+      compared_bits_[kRefreshByte] = 0xFF;
     }
     const Eigen::Index n = model->state_size();
     neighbours_.clear();
@@ -437,7 +440,9 @@ class Agent {
     const std::uint32_t step = step_;
     // One comparison for instant, epoch, age, no refresh, slot live and in
     // the window (slot.expected), then the repeat check.
-    if (((verification_word(header) ^ expected_word_of(slot)) & compared_bits_) == 0 && slot.last_step != step) {
+    std::uint64_t compared;
+    std::memcpy(&compared, compared_bits_, sizeof compared);
+    if (((verification_word(header) ^ expected_word_of(slot)) & compared) == 0 && slot.last_step != step) {
       if constexpr (StateSize != Eigen::Dynamic) {
         // Read the indices once into registers: the stores below (int32 and
         // uint32) could alias them and the header, and would force reloads.
@@ -549,20 +554,29 @@ class Agent {
     std::memcpy(slot.expected, &word, sizeof word);
   }
 
+  // Offset of the refresh flag in the verification word.
+  static constexpr std::size_t kRefreshByte = offsetof(PacketHeader, refresh) - offsetof(PacketHeader, step);
+
   // The word a packet of instant k passes verifies() with for this slot (and
   // the fast path's other conditions: slot live, no refresh): k's step bits,
-  // the epoch field, the expected age; for a slot that cannot pass at k, the
-  // complement of k's step bits (no packet of instant k carries them).
+  // the epoch field, the expected age and a zero refresh byte. For a slot that
+  // cannot pass at k (not live, or outside the window) the refresh byte is
+  // 0xFF, which no header carries, so that every packet takes the full checks.
   std::uint64_t expected_word(const Neighbour& slot, std::uint32_t k) const noexcept {
     const std::uint32_t ls = slot.last_success;
     const std::uint32_t age = k - ls;
     const bool in_window = ls != 0 ? age < window_ : k < window_;
     PacketHeader h;
-    h.step = in_window && slot.state == SlotState::live ? k : k ^ step_mask_;
+    h.step = k;
     h.epoch = static_cast<std::uint8_t>(slot.epoch & (window_ - 1));
     h.age = static_cast<std::uint8_t>(ls != 0 ? age : 0u);
     h.request = h.refresh = false;
-    return verification_word(h);
+    unsigned char bytes[8];
+    std::memcpy(bytes, reinterpret_cast<const unsigned char*>(&h) + offsetof(PacketHeader, step), sizeof bytes);
+    if (!(in_window && slot.state == SlotState::live)) bytes[kRefreshByte] = 0xFF;
+    std::uint64_t word;
+    std::memcpy(&word, bytes, sizeof word);
+    return word;
   }
   // expected_word(slot, step + 1) for a live slot whose packet of `step` took
   // the fast path (its word `accepted`: the same epoch field) and stored a z,
@@ -707,7 +721,9 @@ class Agent {
   PacketFormat format_;
   std::uint32_t window_ = 256;
   std::uint32_t step_mask_ = 0xFFFFFFFFu;  ///< bits of k the packets carry (compact: k mod 256)
-  std::uint64_t compared_bits_ = 0;        ///< the verification-word bits admit's fast path compares
+  /// The verification-word bits admit's fast path compares (bytes, like
+  /// Neighbour::expected: a uint64_t member would make the agent 8-aligned).
+  unsigned char compared_bits_[8] = {};
   Slots neighbours_;
   StateEncoder<Scalar, StateSize> encoder_;
   Observer<Scalar, StateSize, InputSize, OutputSize> observer_;
