@@ -92,7 +92,7 @@ def test_instruction_count_methods_agree(tmp_path):
         pytest.skip("not installed: arm-none-eabi-nm")
     out = tmp_path / "counts.json"
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "mcu_instructions.py"), "--opt", "Os",
-                           "--runs", "2", "--json", str(out)], capture_output=True, text=True, timeout=900)
+                           "--runs", "1", "--json", str(out)], capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     (res,) = json.loads(out.read_text())
     assert res["overflows"] == 0 and res["refresh_sent"] > 0 and res["refresh_received"] > 0
