@@ -20,6 +20,8 @@
 #include "qcdos/agent.hpp"
 #include "qcdos/linear_plant.hpp"
 #include "qcdos/packet.hpp"
+#include "faithful_copy_check.hpp"
+#include "faithful_counts.hpp"
 #include "recorder.hpp"
 #include "simd_dispatch.hpp"
 #include "thread_team.hpp"
@@ -37,19 +39,6 @@ std::int64_t test_fail_instant = -1;
 namespace detail {
 namespace {
 
-template <class Scalar>
-bool same_bits(Scalar a, Scalar b) noexcept {
-  return std::memcmp(&a, &b, sizeof(Scalar)) == 0;
-}
-
-/// One thread's counts of one instant's close (merged per instant after the loop).
-template <class Scalar>
-struct CloseCounts {
-  std::int64_t sync = 0, partial = 0, stale = 0, recoveries = 0, adoptions = 0;
-  Scalar theta_max = Scalar(0), theta_min = Scalar(0);
-  bool any = false;  ///< theta_max/min hold a value
-};
-
 /// The per-instant phases of faithful mode, one loop over all agents each.
 /// They are kept out of line on purpose: inlined into the (large) run_faithful,
 /// GCC's function-growth limits stopped it from inlining the firmware calls
@@ -57,6 +46,8 @@ struct CloseCounts {
 /// functions they are small enough for that. One call per phase and instant.
 template <class Scalar, class AgentT, class Plant>
 struct FaithfulLoop {
+  using ScalarType = Scalar;
+  using AgentType = AgentT;
   AgentT* agents;
   Plant* plants;
   std::int64_t N;
@@ -149,7 +140,7 @@ struct FaithfulLoop {
     PacketHeader* const outbox = this->outbox;
     const Eigen::Index n = this->n;
     const bool wire_bytes = this->wire_bytes;
-    CopyCheck check(*this, xtilde_previous);
+    CopyCheck<FaithfulLoop> check(*this, xtilde_previous);
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) {
       failed_at = i;
@@ -274,92 +265,10 @@ struct FaithfulLoop {
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) mismatched_theta += agents[i].theta() != theta0 ? 1 : 0;
     theta_mismatches += mismatched_theta;
-    CopyCheck check(*this, xtilde_row);
+    CopyCheck<FaithfulLoop> check(*this, xtilde_row);
     for (std::int64_t i = first; i < last; ++i) check.links(i);
     copies += check.mismatches(first, last);
   }
-
-  /// Every LIVE decoder copy a receiver holds (x̃_j and θ_j) against the
-  /// sender's own (the recorded x̃ row of the same instant and theta_row), bit
-  /// for bit, after all agents closed the instant (open() and check() compare
-  /// θ with agent 0's beside it). Doubtful and stale copies are not compared:
-  /// they are out of the control law until verified or refreshed.
-  class CopyCheck {
-   public:
-    CopyCheck(const FaithfulLoop& loop, const Scalar* xtilde_row) noexcept : loop_(loop), row_(xtilde_row) {}
-    /// Looks at receiver i's copies.
-    QCDOS_ALWAYS_INLINE void links(std::int64_t i) noexcept {
-#if QCDOS_QUANTIZER_SSE2
-      if constexpr (kOneRegister) {
-        // AND the byte-equality masks of all links; mismatches() counts per
-        // link only if some copy differs or some slot is not live (which the
-        // paper's global DoS never causes: only lost packets do).
-        const AgentT& a = loop_.agents[i];
-        if (a.not_live_count() != 0) {
-          exact_ = false;
-          return;
-        }
-        const std::int64_t* const end = loop_.indices + loop_.indptr[i + 1];
-        std::size_t slot = 0;
-        for (const std::int64_t* j = loop_.indices + loop_.indptr[i]; j != end; ++j, ++slot) {
-          const auto& nb = a.neighbours_begin()[slot];
-          const __m128i held = _mm_loadu_si128(reinterpret_cast<const __m128i*>(nb.decoder.value().data()));
-          const __m128i own = _mm_loadu_si128(reinterpret_cast<const __m128i*>(row_ + *j * kStateSize));
-          equal_ = _mm_and_si128(equal_, _mm_cmpeq_epi8(held, own));
-          theta_differ_ |= bits(nb.theta) ^ bits(loop_.theta_row[*j]);
-        }
-        return;
-      }
-#endif
-      (void)i;
-    }
-    /// The number of live links into [first, last) whose copies differ (links() saw them all).
-    std::int64_t mismatches(std::int64_t first, std::int64_t last) const noexcept {
-#if QCDOS_QUANTIZER_SSE2
-      if constexpr (kOneRegister)
-        if (exact_ && theta_differ_ == 0 && _mm_movemask_epi8(equal_) == 0xFFFF) return 0;
-#endif
-      const Eigen::Index sn = loop_.state_size();
-      std::int64_t differ = 0;
-      for (std::int64_t i = first; i < last; ++i) {
-        const AgentT& a = loop_.agents[i];
-        for (std::int64_t e = loop_.indptr[i]; e < loop_.indptr[i + 1]; ++e) {
-          const auto& nb = a.neighbours_begin()[e - loop_.indptr[i]];
-          if (nb.state != SlotState::live) continue;
-          const std::int64_t j = loop_.indices[e];
-          differ += bitwise_differ(nb.decoder.value(), row_ + j * sn) || !same_bits(nb.theta, loop_.theta_row[j]) ? 1 : 0;
-        }
-      }
-      return differ;
-    }
-
-   private:
-    using State = typename AgentT::State;
-    // One 16-byte register per copy (two doubles, or four floats): compared bytewise.
-    static constexpr bool kOneRegister = State::SizeAtCompileTime != Eigen::Dynamic && sizeof(State) == 16;
-    const FaithfulLoop& loop_;
-    const Scalar* row_;
-    bool exact_ = true;
-    /// OR of the XORs of the θ copies' bits with the senders': 0 iff all equal.
-    std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t> theta_differ_ = 0;
-    static auto bits(Scalar v) noexcept {
-      std::conditional_t<sizeof(Scalar) == 8, std::uint64_t, std::uint32_t> b;
-      static_assert(sizeof b == sizeof v, "theta's bits in one integer");
-      std::memcpy(&b, &v, sizeof b);
-      return b;
-    }
-#if QCDOS_QUANTIZER_SSE2
-    __m128i equal_ = _mm_set1_epi8(-1);
-#endif
-  };
-};
-
-/// Per-thread counts, merged after the loop.
-template <class Scalar>
-struct Tally {
-  std::vector<std::int64_t> copies, refreshes;  // per instant
-  std::vector<CloseCounts<Scalar>> closes;      // per instant
-  std::int64_t rejected = 0, theta_mismatches = 0;
 };
 
 /// Faithful mode for run_instants (instant_loop.hpp).
@@ -559,40 +468,7 @@ SimReport run_faithful(const SimProblem& p, const SimOutputs<Scalar>& out, const
   if (failed.failed())
     return failure(rep, SimStatus::firmware_error,
                    std::string(failed.error.what) + ": " + qcdos::to_string(failed.error.status), failed.instant);
-  for (std::int64_t k = 1; k <= steps; ++k) {
-    std::int64_t copies = 0, refreshes = 0;
-    CloseCounts<Scalar> c;
-    for (const Tally<Scalar>& t : mode.tallies) {
-      copies += t.copies[k];
-      refreshes += t.refreshes[k];
-      const CloseCounts<Scalar>& tc = t.closes[k];
-      c.sync += tc.sync;
-      c.partial += tc.partial;
-      c.stale += tc.stale;
-      c.recoveries += tc.recoveries;
-      c.adoptions += tc.adoptions;
-      if (tc.any) {
-        c.theta_max = !c.any || tc.theta_max > c.theta_max ? tc.theta_max : c.theta_max;
-        c.theta_min = !c.any || tc.theta_min < c.theta_min ? tc.theta_min : c.theta_min;
-        c.any = true;
-      }
-    }
-    out.partial_deliveries[k] = c.partial;
-    out.sync_mismatches[k] = c.sync;
-    out.copy_mismatches[k] = copies;
-    if (out.stale_links != nullptr) out.stale_links[k] = c.stale;
-    if (out.recoveries != nullptr) out.recoveries[k] = c.recoveries;
-    if (out.refreshes != nullptr) out.refreshes[k] = refreshes;
-    if (out.adoptions != nullptr) out.adoptions[k] = c.adoptions;
-    if (out.theta_max != nullptr) {
-      out.theta_max[k] = c.theta_max;
-      out.theta_min[k] = c.theta_min;
-    }
-  }
-  for (const Tally<Scalar>& t : mode.tallies) {
-    rep.rejected_packets += t.rejected;
-    rep.theta_mismatches += t.theta_mismatches;
-  }
+  merge_tallies(mode.tallies, steps, out, rep);
   return rep;
 }
 
