@@ -23,19 +23,11 @@ import numbers
 import numpy as np
 
 from .errors import ConfigError
+from .reference_common import matvec
 from .scenario import Scenario
 from .trace import Trace, float_dtype, record_fields
 
 __all__ = ["simulate_unquantized_reference"]
-
-
-def _matvec(M: np.ndarray, X: np.ndarray) -> np.ndarray:
-    """``M @ x_i`` for every agent (X component-major, shape (cols, N)), summed
-    over the columns of M in ascending order, each product rounded first."""
-    out = M[:, 0:1] * X[0]
-    for c in range(1, M.shape[1]):
-        out += M[:, c:c + 1] * X[c]
-    return out
 
 
 def _coupling_slots(scenario: Scenario, dtype) -> list:
@@ -135,21 +127,21 @@ def simulate_unquantized_reference(scenario: Scenario, jammed, steps: int | None
         xhat[0] = xhk.T
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         for k in range(1, steps + 1):
-            Bu = _matvec(B, uk)
-            x_new = _matvec(A, xk) + Bu
+            Bu = matvec(B, uk)
+            x_new = matvec(A, xk) + Bu
             if F is None:
                 xh_new = x_new
             else:
-                xh_new = (_matvec(A, xhk) + Bu) + _matvec(F, _matvec(C, xk) - _matvec(C, xhk))
+                xh_new = (matvec(A, xhk) + Bu) + matvec(F, matvec(C, xk) - matvec(C, xhk))
             if jam[k]:
-                xt_new = _matvec(A, xtk)
+                xt_new = matvec(A, xtk)
                 u_new = np.zeros_like(uk)
             else:
                 xt_new = xh_new.copy()
                 acc = np.zeros_like(xt_new)
                 for rows, cols, wt in slots:
                     acc[:, rows] += wt * (xt_new[:, cols] - xt_new[:, rows])
-                u_new = _matvec(K, acc)
+                u_new = matvec(K, acc)
             xk, xhk, xtk, uk = x_new, xh_new, xt_new, u_new
             x[k] = xk.T
             if xhat is not None:

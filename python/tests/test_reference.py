@@ -598,7 +598,9 @@ def test_caller_array_is_not_aliased():
 
 
 @pytest.mark.parametrize("module, allowed", [
-    ("reference.py", {"__future__", "numbers", "numpy", ".errors", ".loss", ".scenario", ".trace"}),
+    ("reference.py", {"__future__", "numbers", "numpy", ".errors", ".loss", ".reference_common", ".scenario",
+                      ".trace"}),
+    ("reference_common.py", {"__future__", "numbers", "numpy", ".errors"}),  # the quantizer, products
     ("loss.py", {"__future__", "numbers", "numpy", ".errors", ".scenario"}),  # the reference's loss models
 ])
 def test_reference_never_imports_the_compiled_core(module, allowed):
