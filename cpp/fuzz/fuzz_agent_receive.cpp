@@ -4,7 +4,9 @@
 //
 // Input: byte 0: bits 0-1 pick the receiving agent of agent_fixture.hpp (0 is
 // the centre with three neighbours, 1-3 are leaves with one), bit 2 seals the
-// CRC of every record, bit 3 closes the instant (finish) after the records.
+// CRC of every record, bit 3 closes the instant (finish) after the records,
+// bits 4-5 pick the fixture's history (its slots live, doubtful or stale at
+// instant 7, see agent_fixture.hpp).
 // Then records, each a length byte L and data:
 //   L < 0x80: L & 0x3F raw bytes;  (at most 8 records are read)
 //   L ≥ 0x80: the genuine packet of agent (L >> 4) & 3 with the next L & 0x0F
@@ -168,8 +170,9 @@ void snapshot(const AgentT& a, Snapshot& s) {
   s.refresh_due = a.refresh_due();
 }
 
-const Fixture& fixture() {
-  static const Fixture f;
+const Fixture& fixture(int history) {
+  static const Fixture histories[Fixture::kHistories] = {Fixture(0), Fixture(1), Fixture(2), Fixture(3)};
+  const Fixture& f = histories[history];
   QCDOS_FUZZ_CHECK(f.ok);
   return f;
 }
@@ -177,9 +180,9 @@ const Fixture& fixture() {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const Fixture& f = fixture();
   qcdos_fuzz::Input in(data, size);
   const unsigned flags = in.byte();
+  const Fixture& f = fixture(static_cast<int>((flags >> 4) & 3u));
   const int receiver = static_cast<int>(flags & 3u);
   AgentT agent = f.agents[receiver];
   const std::uint32_t step = agent.step();

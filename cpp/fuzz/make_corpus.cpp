@@ -69,27 +69,27 @@ void decode_packet_seeds(const fs::path& dir) {
       }
 }
 
+// The seeds of one fixture history (bits 4-5 of every seed's flags byte).
 template <class S, bool RunTime>
-void agent_seeds(const fs::path& dir) {
-  const qcdos_fuzz::AgentFixture<S, RunTime> f;
+void agent_seeds_of(const fs::path& dir, const qcdos_fuzz::AgentFixture<S, RunTime>& f, int& index) {
   if (!f.ok) std::abort();
-  int index = 0;
+  const unsigned h = static_cast<unsigned>(f.history) << 4;
   for (int receiver = 0; receiver < 4; ++receiver) {
     const auto& a = f.agents[static_cast<std::size_t>(receiver)];
     auto genuine = [&](std::size_t slot) { return static_cast<std::uint8_t>(0x80u | (a.neighbour(slot)->id << 4)); };
-    Bytes all{static_cast<std::uint8_t>(receiver | 8)};  // every neighbour's packet, then finish
+    Bytes all{static_cast<std::uint8_t>(receiver | 8 | h)};  // every neighbour's packet, then finish
     for (std::size_t slot = 0; slot < a.neighbour_count(); ++slot) all.push_back(genuine(slot));
     write(dir, index++, all);
     Bytes repeated = all;  // the first one twice
     repeated.push_back(genuine(0));
     write(dir, index++, repeated);
-    Bytes own{static_cast<std::uint8_t>(receiver | 8), static_cast<std::uint8_t>(0x80u | (receiver << 4))};
+    Bytes own{static_cast<std::uint8_t>(receiver | 8 | h), static_cast<std::uint8_t>(0x80u | (receiver << 4))};
     write(dir, index++, own);  // its own packet: unknown sender, then a jammed close
-    Bytes corrupted{static_cast<std::uint8_t>(receiver | 4 | 8), static_cast<std::uint8_t>(genuine(0) | 9)};
+    Bytes corrupted{static_cast<std::uint8_t>(receiver | 4 | 8 | h), static_cast<std::uint8_t>(genuine(0) | 9)};
     for (int i = 0; i < 15; ++i) corrupted.push_back(i == 9 ? 1 : (i == 14 ? 3 : 0));  // instant 7 → 6, another age
     write(dir, index++, corrupted);
     const auto& p = f.packets[a.neighbour(0)->id];
-    Bytes raw{static_cast<std::uint8_t>(receiver), static_cast<std::uint8_t>(p.size())};
+    Bytes raw{static_cast<std::uint8_t>(receiver | h), static_cast<std::uint8_t>(p.size())};
     raw.insert(raw.end(), p.begin(), p.end());  // the same bytes as a raw record
     write(dir, index++, raw);
     // A refresh from the first neighbour for this instant (its own x~, theta and
@@ -104,12 +104,19 @@ void agent_seeds(const fs::path& dir) {
     if (qcdos::encode_packet<S>(qcdos::PacketFormat{}, sender.outgoing_header(), sender.outgoing_indices().data(), 2, 5,
                                 &body, refresh.data(), refresh.size(), written) != qcdos::Status::ok)
       std::abort();
-    Bytes with_refresh{static_cast<std::uint8_t>(receiver | 8), static_cast<std::uint8_t>(refresh.size())};
+    Bytes with_refresh{static_cast<std::uint8_t>(receiver | 8 | h), static_cast<std::uint8_t>(refresh.size())};
     with_refresh.insert(with_refresh.end(), refresh.begin(), refresh.end());
     write(dir, index++, with_refresh);
   }
 }
 
+template <class S, bool RunTime>
+void agent_seeds(const fs::path& dir) {
+  int index = 0;
+  using Fixture = qcdos_fuzz::AgentFixture<S, RunTime>;
+  for (int history = 0; history < Fixture::kHistories; ++history)
+    agent_seeds_of<S, RunTime>(dir, Fixture(history), index);
+}
 // The C API session: fuzz_capi.cpp's opcodes, one byte each, then arguments.
 void capi_seeds(const fs::path& dir) {
   Bytes s(8, 0x5A);                // garbage seed
