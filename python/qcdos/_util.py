@@ -1,8 +1,9 @@
 """Helpers shared by several modules of the package (private: not part of the API).
 
 Every helper that more than one module needs lives here, so that no module
-imports another module's ``_private`` names. This module depends on NumPy and
-:mod:`qcdos.errors` only, so any module may import it cheaply.
+imports another module's ``_private`` names. At module level this module
+depends on NumPy and :mod:`qcdos.errors` only, so any module may import it
+cheaply (``check_scenario`` imports :mod:`qcdos.scenario` when called).
 
 Contents
 --------
@@ -16,6 +17,8 @@ Contents
     argument checks shared by :func:`qcdos.simulate` and :func:`qcdos.simulate_many`
 ``dos_real``, ``dos_int``, ``dos_delta_t``, ``dos_window``, ``dos_rng``, ``dos_steps_for``, ``GRID_TOL``
     argument checks of the DoS modules (:mod:`qcdos.dos_schedule`, :mod:`qcdos.dos_generators`)
+``check_integer``, ``check_scenario``
+    argument checks of the loss modules (:mod:`qcdos.loss`, :mod:`qcdos.loss_models`)
 """
 
 from __future__ import annotations
@@ -259,3 +262,25 @@ def dos_steps_for(horizon: float, delta_t: float) -> int:
     if not math.isfinite(ratio):  # horizon = 1e300, delta_t = 1e-300: not an OverflowError
         raise ConfigError("horizon", f"{horizon!r} s holds more instants of {delta_t!r} s than can be counted")
     return int(math.floor(ratio + GRID_TOL))
+
+
+# --------------------------------------------------------------------------- loss arguments (qcdos.loss*)
+
+
+def check_integer(name: str, value, low: int | None = None) -> int:
+    """``value`` as an int (no bool), at least ``low`` if given, else ``ConfigError(name, ...)``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise ConfigError(name, f"expected an integer, got {value!r}")
+    value = int(value)
+    if low is not None and value < low:
+        raise ConfigError(name, f"expected an integer >= {low}, got {value}")
+    return value
+
+
+def check_scenario(scenario):
+    """``scenario`` if it is a :class:`~qcdos.scenario.Scenario`, else ``ConfigError("scenario", ...)``."""
+    from .scenario import Scenario  # lazily: scenario.py imports this module
+
+    if not isinstance(scenario, Scenario):
+        raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
+    return scenario

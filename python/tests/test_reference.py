@@ -599,7 +599,8 @@ def test_caller_array_is_not_aliased():
 
 @pytest.mark.parametrize("module, allowed", [
     ("reference.py", {"__future__", "numbers", "numpy", ".errors", ".loss", ".scenario", ".trace"}),
-    ("loss.py", {"__future__", "numbers", "numpy", ".errors", ".scenario"}),  # the reference's loss models
+    ("loss.py", {"__future__", "numbers", "numpy", "._util", ".errors", ".loss_models", ".scenario"}),  # its drops
+    ("loss_models.py", {"__future__", "numbers", "numpy", "._util", ".errors", ".scenario"}),  # the loss models
 ])
 def test_reference_never_imports_the_compiled_core(module, allowed):
     src = pathlib.Path(__file__).parents[1] / "qcdos" / module
