@@ -37,13 +37,17 @@ also replayed on the scenario's x0.
 
 This is a search, not a proof: the worst schedule it returns is a lower
 bound on what an attacker can do within the budget, never the maximum.
+
+:class:`Effort` and :class:`AttackResult` live in
+:mod:`qcdos.adversary.result` and are re-exported here; the pool of scored
+masks and the mutation, repair and neighbourhood moves are in the private
+``qcdos.adversary._evolution``.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -51,150 +55,14 @@ from ..batch import simulate_many
 from ..errors import ConfigError
 from ..scenario import Scenario
 from ..simulate import MODES, simulate
+from ._evolution import ScoredPool, mutate, neighbourhood, repair
 from .budget import Budget
 from .objectives import check_objective, scores, summary_scores
+from .result import AttackResult, Effort
 
 __all__ = ["Effort", "AttackResult", "attack", "periodic_candidates", "evaluate_masks", "compare_random"]
 
 _RECORD = ("xhat", "xtilde")
-
-
-@dataclass(frozen=True)
-class Effort:
-    """How hard the search tries (the defaults: a few seconds for the paper's example).
-
-    Attributes
-    ----------
-    max_period : int
-        Periods 2..max_period of stage 1 (single bursts are always included).
-    population, generations : int
-        Stage 2: masks per generation and generations (0: periodic stage only).
-    elite : int
-        Masks carried unchanged into the next generation.
-    x0_samples : int
-        Open loop: initial states per candidate.
-    seed : int
-        Seed of the search's random choices (and of the open-loop initial states).
-    threads : int or None
-        Worker threads of the batch runs (None: every CPU).
-    periodic : bool
-        Run stage 1 (False: the evolutionary stage alone, from random masks).
-    burst_stride : int
-        Stage 1's single bursts start at every ``burst_stride``-th instant
-        (1: every instant; the periodic family is always complete).
-    local_steps : int
-        Stage 3: steepest-ascent steps from the best schedule, each scoring its
-        whole neighbourhood (every move of one jammed instant to a free one,
-        and every added instant the budget allows); stops early at a local optimum.
-    """
-
-    max_period: int = 20
-    population: int = 512
-    generations: int = 6
-    elite: int = 16
-    x0_samples: int = 8
-    seed: int = 0
-    threads: int | None = None
-    periodic: bool = True
-    burst_stride: int = 1
-    local_steps: int = 2
-
-    def __post_init__(self):
-        for name, lo in (("local_steps", 0), ("burst_stride", 1), ("max_period", 2), ("population", 2), ("generations", 0), ("elite", 1),
-                         ("x0_samples", 1), ("seed", 0)):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
-                raise ConfigError(f"attack.{name}", f"expected an integer >= {lo}, got {v!r}")
-        if self.elite >= self.population:
-            raise ConfigError("attack.elite", f"must be smaller than population = {self.population}")
-
-
-@dataclass
-class AttackResult:
-    """The worst schedule found, how it scores, and what the search cost.
-
-    Attributes
-    ----------
-    mask : ndarray of bool, shape (steps + 1,)
-        The schedule (``mask[k]``: instant k jammed); admissible (``verification``).
-    objective, mode : str
-    closed_loop : bool
-    budget : Budget
-    score, secondary : float
-        The search's scores of ``mask`` (open loop: means over the initial states).
-    details : dict
-        On the scenario's own x0 (replay): ``ratio``, ``peak``, ``overflows``, ``time``.
-    verification : dict
-        :meth:`Budget.verify` of ``mask`` (``admissible`` is True).
-    periodic : dict
-        Stage 1: candidates scored and the best (``period``, ``burst``, ``phase``
-        or ``start``, ``length``) with its score.
-    history : list of float
-        Best score after stage 1 and after every generation.
-    simulations : int
-        C++ runs made (candidates x initial states).
-    candidates : int
-        Distinct masks scored.
-    seconds : float
-        Wall time of the search.
-    no_dos_score : float
-        The objective without any DoS, on the same initial states (what the
-        attack adds is ``score - no_dos_score``).
-    """
-
-    mask: np.ndarray
-    objective: str
-    mode: str
-    closed_loop: bool
-    budget: Budget
-    score: float
-    secondary: float
-    details: dict
-    verification: dict
-    periodic: dict
-    history: list
-    simulations: int
-    candidates: int
-    seconds: float
-    effort: Effort
-    steps: int
-    no_dos_score: float = float("nan")
-    random: dict = field(default_factory=dict)
-
-    @property
-    def jammed_instants(self) -> list:
-        return [int(k) for k in np.flatnonzero(self.mask)]
-
-    def to_dict(self) -> dict:
-        """JSON-ready summary (the mask as its jammed instants)."""
-        from dataclasses import asdict
-
-        return {"objective": self.objective, "mode": self.mode, "closed_loop": self.closed_loop,
-                "budget": self.budget.to_dict(), "steps": self.steps, "score": float(self.score),
-                "secondary": float(self.secondary), "no_dos_score": float(self.no_dos_score),
-                "jammed": self.jammed_instants,
-                "details": {k: _plain(v) for k, v in self.details.items()},
-                "verification": {k: _plain(v) for k, v in self.verification.items()},
-                "periodic": {k: _plain(v) for k, v in self.periodic.items()},
-                "history": [float(h) for h in self.history], "simulations": int(self.simulations),
-                "candidates": int(self.candidates), "seconds": float(self.seconds), "effort": asdict(self.effort),
-                "random": {k: _plain(v) for k, v in self.random.items()}}
-
-
-def _plain(v):
-    if isinstance(v, np.ndarray):
-        return [_plain(a) for a in v.tolist()] if v.ndim else _plain(v.item())
-    if isinstance(v, (np.floating, float)):
-        return float(v)
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (np.bool_,)):
-        return bool(v)
-    if isinstance(v, dict):
-        return {k: _plain(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_plain(x) for x in v]
-    return v
 
 
 # ------------------------------------------------------------------ candidates
@@ -277,109 +145,6 @@ def evaluate_masks(scenarios: list, masks: np.ndarray, steps: int, objective: st
     return np.concatenate(prim), np.concatenate(sec), details
 
 
-class _Scored:
-    """Every mask scored so far (by its bytes): a mask is simulated once."""
-
-    def __init__(self):
-        self.index: dict[bytes, int] = {}
-        self.masks: list = []
-        self.primary: list = []
-        self.secondary: list = []
-        self.simulations = 0
-
-    def score(self, masks, evaluate, E) -> np.ndarray:
-        keys = [m.tobytes() for m in masks]
-        new, seen = [], {}
-        for i, key in enumerate(keys):
-            if key not in self.index and key not in seen:
-                seen[key] = len(new)
-                new.append(i)
-        if new:
-            p, s, _ = evaluate(masks[new])
-            self.simulations += len(new) * E
-            for j, i in enumerate(new):
-                self.index[keys[i]] = len(self.masks)
-                self.masks.append(masks[i].copy())
-                self.primary.append(float(p[j]))
-                self.secondary.append(float(s[j]))
-        return np.array([self.index[key] for key in keys], dtype=np.int64)
-
-    def rank(self, ids) -> np.ndarray:
-        """ids sorted worst-for-the-defender first (primary, secondary, then first scored)."""
-        ids = np.unique(np.asarray(ids, dtype=np.int64))
-        p = np.nan_to_num(np.array(self.primary)[ids], nan=-np.inf)
-        s = np.nan_to_num(np.array(self.secondary)[ids], nan=-np.inf)
-        return ids[np.lexsort((ids, -s, -p))]
-
-
-# ------------------------------------------------------------------ mutation
-
-
-def _runs(m: np.ndarray) -> list:
-    padded = np.concatenate(([False], m, [False])).astype(np.int8)
-    e = np.diff(padded)
-    return list(zip(np.flatnonzero(e == 1), np.flatnonzero(e == -1)))
-
-
-def _mutate(m: np.ndarray, rng: np.random.Generator, budget: Budget) -> np.ndarray:
-    c = m.copy()
-    steps = budget.steps
-    for _ in range(int(rng.integers(1, 4))):
-        jam = np.flatnonzero(c[1:]) + 1
-        free = np.flatnonzero(~c[1:]) + 1
-        op = int(rng.integers(0, 4))
-        if op == 0 and jam.size and free.size:  # move one jammed instant
-            c[rng.choice(jam)] = False
-            c[rng.choice(free)] = True
-        elif op == 1 and jam.size:  # shift one burst
-            runs = _runs(c)
-            a, b = runs[int(rng.integers(len(runs)))]
-            d = int(rng.choice([-3, -2, -1, 1, 2, 3]))
-            c[a:b] = False
-            lo, hi = max(1, a + d), min(steps + 1, b + d)
-            c[lo:hi] = True
-        elif op == 2 and jam.size and free.size:  # extend a burst, paid with an instant elsewhere
-            runs = _runs(c)
-            a, b = runs[int(rng.integers(len(runs)))]
-            ends = [k for k in (a - 1, b) if 1 <= k <= steps and not c[k]]
-            if ends:
-                c[rng.choice(jam)] = False
-                c[int(rng.choice(ends))] = True
-        elif op == 3 and free.size:  # jam one more instant (repaired if over budget)
-            c[rng.choice(free)] = True
-    c[0] = False
-    return c
-
-
-def _neighbourhood(m: np.ndarray, budget: Budget) -> np.ndarray:
-    """Every mask one move away from m: one jammed instant moved to a free one, or one instant added;
-    only those within the budget."""
-    jam = np.flatnonzero(m[1:]) + 1
-    free = np.flatnonzero(~m[1:]) + 1
-    moves = np.repeat(m[None, :], jam.size * free.size + free.size, axis=0)
-    r = np.arange(jam.size * free.size)
-    moves[r, np.repeat(jam, free.size)] = False
-    moves[r, np.tile(free, jam.size)] = True
-    moves[jam.size * free.size + np.arange(free.size), free] = True
-    return moves[budget.admissible(moves)] if len(moves) else moves
-
-
-def _repair(children: np.ndarray, parents: np.ndarray, budget: Budget, rng: np.random.Generator) -> np.ndarray:
-    ok = budget.admissible(children)
-    for _ in range(12):
-        bad = np.flatnonzero(~ok)
-        if not bad.size:
-            break
-        for r in bad:
-            jam = np.flatnonzero(children[r, 1:]) + 1
-            if jam.size:
-                children[r, rng.choice(jam)] = False
-        ok[bad] = budget.admissible(children[bad])
-    bad = ~ok
-    children[bad] = parents[bad]
-    return children
-
-
 # ------------------------------------------------------------------ the attack
 
 
@@ -436,7 +201,7 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
     def evaluate(masks):
         return evaluate_masks(ens, masks, steps, objective, mode, threads=effort.threads, threshold=threshold)
 
-    pool = _Scored()
+    pool = ScoredPool()
     # The score without any DoS, on the same initial states: what the attack adds is the difference.
     no_dos = pool.score(np.zeros((1, steps + 1), bool), evaluate, len(ens))[0]
     pmasks, plabels = periodic_candidates(budget, effort.max_period, effort.burst_stride) if effort.periodic else (
@@ -481,8 +246,8 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
                     other = pool.masks[int(rng.choice(parents))]
                     cut = int(rng.integers(1, steps + 1))
                     c = np.concatenate((c[:cut], other[cut:]))
-                children[r] = _mutate(c, rng, budget)
-            children = _repair(children, par, budget, rng)
+                children[r] = mutate(c, rng, budget)
+            children = repair(children, par, budget, rng)
             child_ids = pool.score(children, evaluate, len(ens))
             pop_ids = np.concatenate((elite, child_ids))
             history.append(pool.primary[pool.rank(pop_ids)[0]])
@@ -491,7 +256,7 @@ def attack(scenario: Scenario, budget: Budget, objective: str = "disagreement", 
         raise ConfigError("budget", "the budget admits no schedule to search over")
     best = ranked[0]
     for _ in range(effort.local_steps):
-        hood = _neighbourhood(pool.masks[best], budget)
+        hood = neighbourhood(pool.masks[best], budget)
         if not len(hood):
             break
         ids = pool.score(hood, evaluate, len(ens))
