@@ -210,11 +210,8 @@ struct SharedLoop {
     const PairModel<N_, W_, V_, Kind> m(model);
     const UniformQuantizer<double> quantizer = model.quantizer();
     const Lane2 theta{_mm_set1_pd(theta_prev)}, step{_mm_set1_pd(theta_prev * model.two_sigma())};
-    constexpr Eigen::Index n = N_, w = W_;
+    constexpr Eigen::Index n = N_;
     Pair* const pairs = this->pairs;
-    // The N + 1 inputs of w doubles each as one array: Input is a plain fixed-size vector.
-    static_assert(sizeof(Input) == W_ * sizeof(double), "the inputs must be contiguous rows of w doubles");
-    const double* const u = this->u[0].data();
     double* const out_x = out.x;
     double* const out_xhat = out.xhat;
     double* const out_xtilde = out.xtilde;
@@ -222,26 +219,23 @@ struct SharedLoop {
     bool* const out_overflow = out.overflow;
     const std::int64_t full = last / 2;  // pairs [first / 2, full) are whole
     for (std::int64_t p = first / 2; p < full; ++p)
-      pair_instant<Success, true>(m, quantizer, theta, step, pairs[p], u + 2 * p * w, u + (2 * p + 1) * w,
-                                  out_x + 2 * p * n, out_xhat + 2 * p * n, out_xtilde + 2 * p * n, out_z + 2 * p * n,
-                                  out_overflow + 2 * p);
+      pair_instant<Success, true>(m, quantizer, theta, step, pairs[p], out_x + 2 * p * n, out_xhat + 2 * p * n,
+                                  out_xtilde + 2 * p * n, out_z + 2 * p * n, out_overflow + 2 * p);
     if (last % 2 != 0) {
       const std::int64_t i = last - 1;
-      pair_instant<Success, false>(m, quantizer, theta, step, pairs[full], u + i * w, u + N * w, out_x + i * n,
-                                   out_xhat + i * n, out_xtilde + i * n, out_z + i * n, out_overflow + i);
+      pair_instant<Success, false>(m, quantizer, theta, step, pairs[full], out_x + i * n, out_xhat + i * n,
+                                   out_xtilde + i * n, out_z + i * n, out_overflow + i);
     }
   }
-  /// Agents i = 2p (lane 0, input u0) and i + 1 (lane 1, input u1), and their
-  /// trace rows (only agent i's when !Both).
+  /// Agents i = 2p (lane 0) and i + 1 (lane 1), with their inputs u(k−1) from
+  /// the Pair (control wrote them in lanes), and their trace rows (only agent
+  /// i's when !Both).
   template <bool Success, bool Both, class Model>
   static QCDOS_ALWAYS_INLINE void pair_instant(const Model& m, const UniformQuantizer<double>& quantizer, Lane2 theta,
-                                               Lane2 step, Pair& s, const double* u0, const double* u1, double* x_row,
-                                               double* xhat_row, double* xtilde_row, std::int32_t* z_row,
-                                               bool* overflow_row) noexcept {
-    Lanes<W_> u;
-    gather<W_>(u0, u1, u);
+                                               Lane2 step, Pair& s, double* x_row, double* xhat_row,
+                                               double* xtilde_row, std::int32_t* z_row, bool* overflow_row) noexcept {
     Lanes<N_> bu;
-    PairArithmetic::product(bu, m.B(), u);
+    PairArithmetic::product(bu, m.B(), s.u);
     LaneIndices<N_> z;
     const __m128d overflow =
         advance_agent<PairArithmetic, Success>(m, quantizer, bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
@@ -319,6 +313,10 @@ struct SharedLoop {
   QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t first,
                                               std::int64_t last) const {
 #if QCDOS_QUANTIZER_SSE2
+    if constexpr (kPairs) {
+      control_pairs_loop<UnitWeights, Degree>(out, first, last);
+      return;
+    }
     if constexpr (N_ == 2 && W_ == 2 && std::is_same<Scalar, double>::value) {
       const typename T::FeedbackGain& K = model.K();
       control_fixed_loop<UnitWeights, Degree>(
@@ -329,39 +327,48 @@ struct SharedLoop {
     const typename T::FeedbackGain K = model.K();
     control_fixed_loop<UnitWeights, Degree>(out, first, last, K);
   }
+
+  /// The coupling Σ_j a_ij (x̃_j − x̃_i) of agent i, its links read from `o`
+  /// and `wt` (advanced past them): from zero, in slot order.
+  template <bool UnitWeights, int Degree>
+  QCDOS_ALWAYS_INLINE State coupling_of(const Scalar* xt, std::int64_t i, const std::int64_t*& o,
+                                        const Scalar*& wt) const {
+    constexpr Eigen::Index n = N_;
+    const State xi = Eigen::Map<const State>(xt + i * n);
+    State coupling = State::Zero();
+    if constexpr (Degree > 0) {
+      // Every agent has Degree links: unrolled at compile time (a fold over
+      // the slots: GCC -O2 keeps a 4-trip loop), the same additions in slot
+      // order as the general loop below.
+      add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, Degree>{});
+      o += Degree;
+      wt += Degree;
+    } else {
+      // Two links per iteration (fewer loop tests), still added one by one in slot order.
+      const std::int64_t* const end = offsets + indptr[i + 1];
+      const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
+      for (; o != pairs_end; o += 2, wt += 2)
+        add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, 2>{});
+      if (o != end) {
+        add_link<UnitWeights>(coupling, xt, o, wt, xi);
+        ++o;
+        ++wt;
+      }
+    }
+    return coupling;
+  }
+
   template <bool UnitWeights, int Degree, class Gain>
   QCDOS_ALWAYS_INLINE void control_fixed_loop(const SimOutputs<Scalar>& out, std::int64_t first, std::int64_t last,
                                               const Gain K) const {
     Input* const u = this->u;
-    const std::int64_t* const indptr = this->indptr;
-    const std::int64_t* const offsets = this->offsets;
-    const Scalar* const weights = this->weights;
-    constexpr Eigen::Index n = N_, w = W_;
+    constexpr Eigen::Index w = W_;
     const Scalar* const xt = out.xtilde;
     Scalar* const out_u = out.u;
     const std::int64_t* o = offsets + indptr[first];  // walks all links of the range, receiver by receiver
     const Scalar* wt = weights + indptr[first];
     for (std::int64_t i = first; i < last; ++i) {
-      const State xi = Eigen::Map<const State>(xt + i * n);
-      State coupling = State::Zero();
-      if constexpr (Degree > 0) {
-        // Every agent has Degree links: unrolled at compile time (a fold over
-        // the slots: GCC -O2 keeps a 4-trip loop), the same additions in slot
-        // order as the general loop below.
-        add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, Degree>{});
-        o += Degree;
-        wt += Degree;
-      } else {
-        // Two links per iteration (fewer loop tests), still added one by one in slot order.
-        const std::int64_t* const end = offsets + indptr[i + 1];
-        const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
-        for (; o != pairs_end; o += 2, wt += 2) add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, 2>{});
-        if (o != end) {
-          add_link<UnitWeights>(coupling, xt, o, wt, xi);
-          ++o;
-          ++wt;
-        }
-      }
+      const State coupling = coupling_of<UnitWeights, Degree>(xt, i, o, wt);
       Input ui;
       equations::control<ControlArithmetic>(K, coupling, ui);
       u[i] = ui;
@@ -369,10 +376,55 @@ struct SharedLoop {
     }
   }
 
+#if QCDOS_QUANTIZER_SSE2
+  /// The pair kernel: the couplings of agents 2p and 2p + 1 (each as above),
+  /// then u = K·coupling for both in lanes, kept in the Pair for the next
+  /// advance (no gather there) and recorded. Odd N: the last pair's padding
+  /// lane gets K·0.
+  template <bool UnitWeights, int Degree>
+  QCDOS_ALWAYS_INLINE void control_pairs_loop(const SimOutputs<Scalar>& out, std::int64_t first,
+                                              std::int64_t last) const {
+    const LaneMatrix<W_, N_> K = LaneMatrix<W_, N_>::broadcast(model.K());
+    constexpr Eigen::Index w = W_;
+    Pair* const pairs = this->pairs;
+    const Scalar* const xt = out.xtilde;
+    Scalar* const out_u = out.u;
+    const std::int64_t* o = offsets + indptr[first];
+    const Scalar* wt = weights + indptr[first];
+    const std::int64_t full = last / 2;
+    for (std::int64_t p = first / 2; p < full; ++p) {
+      const State c0 = coupling_of<UnitWeights, Degree>(xt, 2 * p, o, wt);
+      const State c1 = coupling_of<UnitWeights, Degree>(xt, 2 * p + 1, o, wt);
+      Lanes<N_> c;
+      gather<N_>(c0.data(), c1.data(), c);
+      Lanes<W_> ui;
+      equations::control<PairArithmetic>(K, c, ui);
+      pairs[p].u = ui;
+      scatter<true>(out_u + 2 * p * w, ui);
+    }
+    if (last % 2 != 0) {
+      const State c0 = coupling_of<UnitWeights, Degree>(xt, last - 1, o, wt);
+      const State c1 = State::Zero();
+      Lanes<N_> c;
+      gather<N_>(c0.data(), c1.data(), c);
+      Lanes<W_> ui;
+      equations::control<PairArithmetic>(K, c, ui);
+      pairs[full].u = ui;
+      scatter<false>(out_u + (last - 1) * w, ui);
+    }
+  }
+#endif
+
   QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t first, std::int64_t last) const {
+    Input zero;
+    zero.setZero(w);
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (kPairs)  // the pair kernel's inputs are in its lanes
+      for (std::int64_t p = first / 2; p < (last + 1) / 2; ++p) pairs[p].u = Lanes<W_>{};
+#endif
     for (std::int64_t i = first; i < last; ++i) {
-      u[i].setZero();
-      put(out.u + i * w, u[i]);
+      if constexpr (!kPairs) u[i] = zero;
+      put(out.u + i * w, zero);
     }
   }
 
