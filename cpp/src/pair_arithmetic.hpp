@@ -171,14 +171,14 @@ struct PairModel {
 };
 
 /// Agents 2p and 2p+1 between instants: plant, observer, own decoder, and
-/// the input u(k−1) that control wrote for the next advance.
+/// the input term B u(k−1) that control formed for the next advance.
 template <int N_, int W_, int V_>
 struct alignas(16) Pair {
   Lanes<N_> x;
   Lanes<N_> xhat;
   Lanes<V_> y_prev;
   Lanes<N_> xtilde;
-  Lanes<W_> u;
+  Lanes<N_> bu;
 };
 
 /// Component c of agents i (lane 0) and i+1 (lane 1) from AoS rows of `Size` doubles.

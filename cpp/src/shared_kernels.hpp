@@ -193,18 +193,18 @@ struct SharedLoop {
   template <ObserverKind Kind, bool Success>
   QCDOS_HOST_NOINLINE void advance_pairs_baseline(const SimOutputs<Scalar>& out, Scalar theta_prev, std::int64_t first,
                                                   std::int64_t last) const {
-    advance_pairs_body<Kind, Success>(out, theta_prev, first, last);
+    advance_pairs_body<Kind, Success, false>(out, theta_prev, first, last);
   }
 #if QCDOS_HOST_AVX2_CLONES
   template <ObserverKind Kind, bool Success>
   QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void advance_pairs_avx2(const SimOutputs<Scalar>& out, Scalar theta_prev,
                                                                 std::int64_t first, std::int64_t last) const {
-    advance_pairs_body<Kind, Success>(out, theta_prev, first, last);
+    advance_pairs_body<Kind, Success, true>(out, theta_prev, first, last);
   }
 #endif
   /// Whole pairs, then the last agent alone (odd N): in lane 0, lane 1 being
   /// padding (zero input, never recorded).
-  template <ObserverKind Kind, bool Success>
+  template <ObserverKind Kind, bool Success, bool Vex>
   QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, Scalar theta_prev, std::int64_t first,
                                               std::int64_t last) const {
     const PairModel<N_, W_, V_, Kind> m(model);
@@ -219,33 +219,38 @@ struct SharedLoop {
     bool* const out_overflow = out.overflow;
     const std::int64_t full = last / 2;  // pairs [first / 2, full) are whole
     for (std::int64_t p = first / 2; p < full; ++p)
-      pair_instant<Success, true>(m, quantizer, theta, step, pairs[p], out_x + 2 * p * n, out_xhat + 2 * p * n,
+      pair_instant<Success, true, Vex>(m, quantizer, theta, step, pairs[p], out_x + 2 * p * n, out_xhat + 2 * p * n,
                                   out_xtilde + 2 * p * n, out_z + 2 * p * n, out_overflow + 2 * p);
     if (last % 2 != 0) {
       const std::int64_t i = last - 1;
-      pair_instant<Success, false>(m, quantizer, theta, step, pairs[full], out_x + i * n, out_xhat + i * n,
+      pair_instant<Success, false, Vex>(m, quantizer, theta, step, pairs[full], out_x + i * n, out_xhat + i * n,
                                    out_xtilde + i * n, out_z + i * n, out_overflow + i);
     }
   }
-  /// Agents i = 2p (lane 0) and i + 1 (lane 1), with their inputs u(k−1) from
-  /// the Pair (control wrote them in lanes), and their trace rows (only agent
-  /// i's when !Both).
-  template <bool Success, bool Both, class Model>
+  /// Agents i = 2p (lane 0) and i + 1 (lane 1), with their input terms
+  /// B u(k−1) from the Pair (control formed them in lanes), and their trace
+  /// rows (only agent i's when !Both). Vex: the AVX2 copy.
+  template <bool Success, bool Both, bool Vex, class Model>
   static QCDOS_ALWAYS_INLINE void pair_instant(const Model& m, const UniformQuantizer<double>& quantizer, Lane2 theta,
                                                Lane2 step, Pair& s, double* x_row, double* xhat_row,
                                                double* xtilde_row, std::int32_t* z_row, bool* overflow_row) noexcept {
-    Lanes<N_> bu;
-    PairArithmetic::product(bu, m.B(), s.u);
     LaneIndices<N_> z;
     const __m128d overflow =
-        advance_agent<PairArithmetic, Success>(m, quantizer, bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
+        advance_agent<PairArithmetic, Success>(m, quantizer, s.bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
     // x and x̃ from registers (a store through a double* may alias the Pair,
     // so the compiler would reload them after the first row is written); x̂
-    // from the Pair: with it in registers too, the SSE2 copy needs more
-    // register copies than the reloads cost (measured with benchmarks/run.py).
+    // too in the AVX2 copy, from the Pair in the SSE2 copy: there, with x̂ in
+    // registers too, its two-operand forms need more register copies than the
+    // reloads cost (measured with benchmarks/run.py).
     const Lanes<N_> x = s.x, xtilde = s.xtilde;
-    scatter<Both>(x_row, x);
-    scatter<Both>(xhat_row, s.xhat);
+    if constexpr (Vex) {
+      const Lanes<N_> xhat = s.xhat;
+      scatter<Both>(x_row, x);
+      scatter<Both>(xhat_row, xhat);
+    } else {
+      scatter<Both>(x_row, x);
+      scatter<Both>(xhat_row, s.xhat);
+    }
     scatter<Both>(xtilde_row, xtilde);
     scatter<Both>(z_row, z);
     scatter_overflow<Both>(overflow_row, overflow);
@@ -378,13 +383,16 @@ struct SharedLoop {
 
 #if QCDOS_QUANTIZER_SSE2
   /// The pair kernel: the couplings of agents 2p and 2p + 1 (each as above),
-  /// then u = K·coupling for both in lanes, kept in the Pair for the next
-  /// advance (no gather there) and recorded. Odd N: the last pair's padding
-  /// lane gets K·0.
+  /// then u = K·coupling for both in lanes, recorded, and the input term
+  /// B u(k) of the next advance, kept in the Pair: formed here, where the
+  /// registers are free, instead of in advance, which needs every register it
+  /// has for the model and the quantizer. Odd N: the last pair's padding lane
+  /// gets K·0.
   template <bool UnitWeights, int Degree>
   QCDOS_ALWAYS_INLINE void control_pairs_loop(const SimOutputs<Scalar>& out, std::int64_t first,
                                               std::int64_t last) const {
     const LaneMatrix<W_, N_> K = LaneMatrix<W_, N_>::broadcast(model.K());
+    const LaneMatrix<N_, W_> B = LaneMatrix<N_, W_>::broadcast(model.B());
     constexpr Eigen::Index w = W_;
     Pair* const pairs = this->pairs;
     const Scalar* const xt = out.xtilde;
@@ -399,7 +407,7 @@ struct SharedLoop {
       gather<N_>(c0.data(), c1.data(), c);
       Lanes<W_> ui;
       equations::control<PairArithmetic>(K, c, ui);
-      pairs[p].u = ui;
+      PairArithmetic::product(pairs[p].bu, B, ui);
       scatter<true>(out_u + 2 * p * w, ui);
     }
     if (last % 2 != 0) {
@@ -409,19 +417,30 @@ struct SharedLoop {
       gather<N_>(c0.data(), c1.data(), c);
       Lanes<W_> ui;
       equations::control<PairArithmetic>(K, c, ui);
-      pairs[full].u = ui;
+      PairArithmetic::product(pairs[full].bu, B, ui);
       scatter<false>(out_u + (last - 1) * w, ui);
     }
   }
 #endif
 
+  /// u = 0 for agents [first, last): the pair kernel's input terms become B·0
+  /// (signed zeros, as the product with a zero input gives them).
+  void zero_inputs(std::int64_t first, std::int64_t last) const {
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (kPairs) {
+      Lanes<N_> bu;
+      PairArithmetic::product(bu, LaneMatrix<N_, W_>::broadcast(model.B()), Lanes<W_>{});
+      for (std::int64_t p = first / 2; p < (last + 1) / 2; ++p) pairs[p].bu = bu;
+    }
+#endif
+    (void)first;
+    (void)last;
+  }
+
   QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t first, std::int64_t last) const {
     Input zero;
     zero.setZero(w);
-#if QCDOS_QUANTIZER_SSE2
-    if constexpr (kPairs)  // the pair kernel's inputs are in its lanes
-      for (std::int64_t p = first / 2; p < (last + 1) / 2; ++p) pairs[p].u = Lanes<W_>{};
-#endif
+    zero_inputs(first, last);
     for (std::int64_t i = first; i < last; ++i) {
       if constexpr (!kPairs) u[i] = zero;
       put(out.u + i * w, zero);

@@ -180,6 +180,7 @@ class SharedSetup final : public PreparedRun<Scalar> {
 #endif
     }
     u_[N].setZero(w);
+    loop.zero_inputs(0, N);  // u(0) = 0
     rep.bytes_per_agent = Loop::kPairs ? sizeof(typename Loop::Pair) / 2 + sizeof(typename T::Input)
                                        : sizeof(AgentState<T>) + sizeof(typename T::Input);
     rep.simd = Loop::kFixed ? shared_simd_level(p.simd_baseline) : "scalar";
