@@ -193,28 +193,25 @@ struct SharedLoop {
   template <ObserverKind Kind, bool Success>
   QCDOS_HOST_NOINLINE void advance_pairs_baseline(const SimOutputs<Scalar>& out, Scalar theta_prev, std::int64_t first,
                                                   std::int64_t last) const {
-    advance_pairs_body<Kind, Success>(out, theta_prev, first, last);
+    advance_pairs_body<Kind, Success, false>(out, theta_prev, first, last);
   }
 #if QCDOS_HOST_AVX2_CLONES
   template <ObserverKind Kind, bool Success>
   QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void advance_pairs_avx2(const SimOutputs<Scalar>& out, Scalar theta_prev,
                                                                 std::int64_t first, std::int64_t last) const {
-    advance_pairs_body<Kind, Success>(out, theta_prev, first, last);
+    advance_pairs_body<Kind, Success, true>(out, theta_prev, first, last);
   }
 #endif
   /// Whole pairs, then the last agent alone (odd N): in lane 0, lane 1 being
   /// padding (zero input, never recorded).
-  template <ObserverKind Kind, bool Success>
+  template <ObserverKind Kind, bool Success, bool Vex>
   QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, Scalar theta_prev, std::int64_t first,
                                               std::int64_t last) const {
     const PairModel<N_, W_, V_, Kind> m(model);
     const UniformQuantizer<double> quantizer = model.quantizer();
     const Lane2 theta{_mm_set1_pd(theta_prev)}, step{_mm_set1_pd(theta_prev * model.two_sigma())};
-    constexpr Eigen::Index n = N_, w = W_;
+    constexpr Eigen::Index n = N_;
     Pair* const pairs = this->pairs;
-    // The N + 1 inputs of w doubles each as one array: Input is a plain fixed-size vector.
-    static_assert(sizeof(Input) == W_ * sizeof(double), "the inputs must be contiguous rows of w doubles");
-    const double* const u = this->u[0].data();
     double* const out_x = out.x;
     double* const out_xhat = out.xhat;
     double* const out_xtilde = out.xtilde;
@@ -222,36 +219,38 @@ struct SharedLoop {
     bool* const out_overflow = out.overflow;
     const std::int64_t full = last / 2;  // pairs [first / 2, full) are whole
     for (std::int64_t p = first / 2; p < full; ++p)
-      pair_instant<Success, true>(m, quantizer, theta, step, pairs[p], u + 2 * p * w, u + (2 * p + 1) * w,
-                                  out_x + 2 * p * n, out_xhat + 2 * p * n, out_xtilde + 2 * p * n, out_z + 2 * p * n,
-                                  out_overflow + 2 * p);
+      pair_instant<Success, true, Vex>(m, quantizer, theta, step, pairs[p], out_x + 2 * p * n, out_xhat + 2 * p * n,
+                                  out_xtilde + 2 * p * n, out_z + 2 * p * n, out_overflow + 2 * p);
     if (last % 2 != 0) {
       const std::int64_t i = last - 1;
-      pair_instant<Success, false>(m, quantizer, theta, step, pairs[full], u + i * w, u + N * w, out_x + i * n,
-                                   out_xhat + i * n, out_xtilde + i * n, out_z + i * n, out_overflow + i);
+      pair_instant<Success, false, Vex>(m, quantizer, theta, step, pairs[full], out_x + i * n, out_xhat + i * n,
+                                   out_xtilde + i * n, out_z + i * n, out_overflow + i);
     }
   }
-  /// Agents i = 2p (lane 0, input u0) and i + 1 (lane 1, input u1), and their
-  /// trace rows (only agent i's when !Both).
-  template <bool Success, bool Both, class Model>
+  /// Agents i = 2p (lane 0) and i + 1 (lane 1), with their input terms
+  /// B u(k−1) from the Pair (control formed them in lanes), and their trace
+  /// rows (only agent i's when !Both). Vex: the AVX2 copy.
+  template <bool Success, bool Both, bool Vex, class Model>
   static QCDOS_ALWAYS_INLINE void pair_instant(const Model& m, const UniformQuantizer<double>& quantizer, Lane2 theta,
-                                               Lane2 step, Pair& s, const double* u0, const double* u1, double* x_row,
-                                               double* xhat_row, double* xtilde_row, std::int32_t* z_row,
-                                               bool* overflow_row) noexcept {
-    Lanes<W_> u;
-    gather<W_>(u0, u1, u);
-    Lanes<N_> bu;
-    PairArithmetic::product(bu, m.B(), u);
+                                               Lane2 step, Pair& s, double* x_row, double* xhat_row,
+                                               double* xtilde_row, std::int32_t* z_row, bool* overflow_row) noexcept {
     LaneIndices<N_> z;
     const __m128d overflow =
-        advance_agent<PairArithmetic, Success>(m, quantizer, bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
+        advance_agent<PairArithmetic, Success>(m, quantizer, s.bu, theta, step, s.x, s.xhat, s.y_prev, s.xtilde, z);
     // x and x̃ from registers (a store through a double* may alias the Pair,
     // so the compiler would reload them after the first row is written); x̂
-    // from the Pair: with it in registers too, the SSE2 copy needs more
-    // register copies than the reloads cost (measured with benchmarks/run.py).
+    // too in the AVX2 copy, from the Pair in the SSE2 copy: there, with x̂ in
+    // registers too, its two-operand forms need more register copies than the
+    // reloads cost (measured with benchmarks/run.py).
     const Lanes<N_> x = s.x, xtilde = s.xtilde;
-    scatter<Both>(x_row, x);
-    scatter<Both>(xhat_row, s.xhat);
+    if constexpr (Vex) {
+      const Lanes<N_> xhat = s.xhat;
+      scatter<Both>(x_row, x);
+      scatter<Both>(xhat_row, xhat);
+    } else {
+      scatter<Both>(x_row, x);
+      scatter<Both>(xhat_row, s.xhat);
+    }
     scatter<Both>(xtilde_row, xtilde);
     scatter<Both>(z_row, z);
     scatter_overflow<Both>(overflow_row, overflow);
@@ -319,6 +318,10 @@ struct SharedLoop {
   QCDOS_ALWAYS_INLINE void control_fixed_body(const SimOutputs<Scalar>& out, std::int64_t first,
                                               std::int64_t last) const {
 #if QCDOS_QUANTIZER_SSE2
+    if constexpr (kPairs) {
+      control_pairs_loop<UnitWeights, Degree>(out, first, last);
+      return;
+    }
     if constexpr (N_ == 2 && W_ == 2 && std::is_same<Scalar, double>::value) {
       const typename T::FeedbackGain& K = model.K();
       control_fixed_loop<UnitWeights, Degree>(
@@ -329,39 +332,48 @@ struct SharedLoop {
     const typename T::FeedbackGain K = model.K();
     control_fixed_loop<UnitWeights, Degree>(out, first, last, K);
   }
+
+  /// The coupling Σ_j a_ij (x̃_j − x̃_i) of agent i, its links read from `o`
+  /// and `wt` (advanced past them): from zero, in slot order.
+  template <bool UnitWeights, int Degree>
+  QCDOS_ALWAYS_INLINE State coupling_of(const Scalar* xt, std::int64_t i, const std::int64_t*& o,
+                                        const Scalar*& wt) const {
+    constexpr Eigen::Index n = N_;
+    const State xi = Eigen::Map<const State>(xt + i * n);
+    State coupling = State::Zero();
+    if constexpr (Degree > 0) {
+      // Every agent has Degree links: unrolled at compile time (a fold over
+      // the slots: GCC -O2 keeps a 4-trip loop), the same additions in slot
+      // order as the general loop below.
+      add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, Degree>{});
+      o += Degree;
+      wt += Degree;
+    } else {
+      // Two links per iteration (fewer loop tests), still added one by one in slot order.
+      const std::int64_t* const end = offsets + indptr[i + 1];
+      const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
+      for (; o != pairs_end; o += 2, wt += 2)
+        add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, 2>{});
+      if (o != end) {
+        add_link<UnitWeights>(coupling, xt, o, wt, xi);
+        ++o;
+        ++wt;
+      }
+    }
+    return coupling;
+  }
+
   template <bool UnitWeights, int Degree, class Gain>
   QCDOS_ALWAYS_INLINE void control_fixed_loop(const SimOutputs<Scalar>& out, std::int64_t first, std::int64_t last,
                                               const Gain K) const {
     Input* const u = this->u;
-    const std::int64_t* const indptr = this->indptr;
-    const std::int64_t* const offsets = this->offsets;
-    const Scalar* const weights = this->weights;
-    constexpr Eigen::Index n = N_, w = W_;
+    constexpr Eigen::Index w = W_;
     const Scalar* const xt = out.xtilde;
     Scalar* const out_u = out.u;
     const std::int64_t* o = offsets + indptr[first];  // walks all links of the range, receiver by receiver
     const Scalar* wt = weights + indptr[first];
     for (std::int64_t i = first; i < last; ++i) {
-      const State xi = Eigen::Map<const State>(xt + i * n);
-      State coupling = State::Zero();
-      if constexpr (Degree > 0) {
-        // Every agent has Degree links: unrolled at compile time (a fold over
-        // the slots: GCC -O2 keeps a 4-trip loop), the same additions in slot
-        // order as the general loop below.
-        add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, Degree>{});
-        o += Degree;
-        wt += Degree;
-      } else {
-        // Two links per iteration (fewer loop tests), still added one by one in slot order.
-        const std::int64_t* const end = offsets + indptr[i + 1];
-        const std::int64_t* const pairs_end = o + ((end - o) & ~std::int64_t{1});
-        for (; o != pairs_end; o += 2, wt += 2) add_links<UnitWeights>(coupling, xt, o, wt, xi, std::make_integer_sequence<int, 2>{});
-        if (o != end) {
-          add_link<UnitWeights>(coupling, xt, o, wt, xi);
-          ++o;
-          ++wt;
-        }
-      }
+      const State coupling = coupling_of<UnitWeights, Degree>(xt, i, o, wt);
       Input ui;
       equations::control<ControlArithmetic>(K, coupling, ui);
       u[i] = ui;
@@ -369,10 +381,69 @@ struct SharedLoop {
     }
   }
 
+#if QCDOS_QUANTIZER_SSE2
+  /// The pair kernel: the couplings of agents 2p and 2p + 1 (each as above),
+  /// then u = K·coupling for both in lanes, recorded, and the input term
+  /// B u(k) of the next advance, kept in the Pair: formed here, where the
+  /// registers are free, instead of in advance, which needs every register it
+  /// has for the model and the quantizer. Odd N: the last pair's padding lane
+  /// gets K·0.
+  template <bool UnitWeights, int Degree>
+  QCDOS_ALWAYS_INLINE void control_pairs_loop(const SimOutputs<Scalar>& out, std::int64_t first,
+                                              std::int64_t last) const {
+    const LaneMatrix<W_, N_> K = LaneMatrix<W_, N_>::broadcast(model.K());
+    const LaneMatrix<N_, W_> B = LaneMatrix<N_, W_>::broadcast(model.B());
+    constexpr Eigen::Index w = W_;
+    Pair* const pairs = this->pairs;
+    const Scalar* const xt = out.xtilde;
+    Scalar* const out_u = out.u;
+    const std::int64_t* o = offsets + indptr[first];
+    const Scalar* wt = weights + indptr[first];
+    const std::int64_t full = last / 2;
+    for (std::int64_t p = first / 2; p < full; ++p) {
+      const State c0 = coupling_of<UnitWeights, Degree>(xt, 2 * p, o, wt);
+      const State c1 = coupling_of<UnitWeights, Degree>(xt, 2 * p + 1, o, wt);
+      Lanes<N_> c;
+      gather<N_>(c0.data(), c1.data(), c);
+      Lanes<W_> ui;
+      equations::control<PairArithmetic>(K, c, ui);
+      PairArithmetic::product(pairs[p].bu, B, ui);
+      scatter<true>(out_u + 2 * p * w, ui);
+    }
+    if (last % 2 != 0) {
+      const State c0 = coupling_of<UnitWeights, Degree>(xt, last - 1, o, wt);
+      const State c1 = State::Zero();
+      Lanes<N_> c;
+      gather<N_>(c0.data(), c1.data(), c);
+      Lanes<W_> ui;
+      equations::control<PairArithmetic>(K, c, ui);
+      PairArithmetic::product(pairs[full].bu, B, ui);
+      scatter<false>(out_u + (last - 1) * w, ui);
+    }
+  }
+#endif
+
+  /// u = 0 for agents [first, last): the pair kernel's input terms become B·0
+  /// (signed zeros, as the product with a zero input gives them).
+  void zero_inputs(std::int64_t first, std::int64_t last) const {
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (kPairs) {
+      Lanes<N_> bu;
+      PairArithmetic::product(bu, LaneMatrix<N_, W_>::broadcast(model.B()), Lanes<W_>{});
+      for (std::int64_t p = first / 2; p < (last + 1) / 2; ++p) pairs[p].bu = bu;
+    }
+#endif
+    (void)first;
+    (void)last;
+  }
+
   QCDOS_HOST_NOINLINE void control_jammed(const SimOutputs<Scalar>& out, std::int64_t first, std::int64_t last) const {
+    Input zero;
+    zero.setZero(w);
+    zero_inputs(first, last);
     for (std::int64_t i = first; i < last; ++i) {
-      u[i].setZero();
-      put(out.u + i * w, u[i]);
+      if constexpr (!kPairs) u[i] = zero;
+      put(out.u + i * w, zero);
     }
   }
 
