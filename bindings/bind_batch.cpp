@@ -253,6 +253,32 @@ py::dict simulate_batch_masks(py::dict base, py::object masks_o, py::object seed
   return result;
 }
 
+/// simulate_many's per-run meta list from simulate_batch_masks' arrays: run r's
+/// dict is a copy of `common` followed by its dos_events, zoom_guard (None if
+/// negative), rejected_packets and theta_mismatches (one dict per run, built
+/// here rather than by a Python loop over the runs).
+py::list per_run_meta(py::dict common, py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> events,
+                      py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> guard,
+                      py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> rejected,
+                      py::array_t<std::int64_t, py::array::c_style | py::array::forcecast> theta_mm) {
+  const py::ssize_t R = events.size();
+  if (events.ndim() != 1 || guard.ndim() != 1 || rejected.ndim() != 1 || theta_mm.ndim() != 1 || guard.size() != R ||
+      rejected.size() != R || theta_mm.size() != R)
+    raise_config("meta", "expected four 1-D arrays of one entry per run");
+  py::list out(R);
+  const std::int64_t *e = events.data(), *g = guard.data(), *rp = rejected.data(), *tm = theta_mm.data();
+  for (py::ssize_t r = 0; r < R; ++r) {
+    py::dict m = py::reinterpret_steal<py::dict>(PyDict_Copy(common.ptr()));
+    if (!m) throw py::error_already_set();
+    m[QCDOS_KEY("dos_events")] = py::int_(e[r]);
+    m[QCDOS_KEY("zoom_guard")] = g[r] < 0 ? py::object(py::none()) : py::object(py::int_(g[r]));
+    m[QCDOS_KEY("rejected_packets")] = py::int_(rp[r]);
+    m[QCDOS_KEY("theta_mismatches")] = py::int_(tm[r]);
+    PyList_SET_ITEM(out.ptr(), r, m.release().ptr());
+  }
+  return out;
+}
+
 /// mask_intervals as a NumPy (Q, 2) array: the intervals of DosSchedule.from_steps(mask, delta_t).
 py::array_t<double> mask_intervals(py::object mask_o, double delta_t) {
   auto mask = as_array<bool>(mask_o, "dos", 1);
@@ -305,6 +331,10 @@ void bind_batch(py::module_& m) {
       },
       py::arg("hi"), py::arg("lo"), py::arg("mean"),
       "Trace.resolution_lost from the per-instant max, min and mean of x (qcdos.trace.resolution_lost).");
+  m.def("per_run_meta", &per_run_meta, py::arg("common"), py::arg("dos_events"), py::arg("zoom_guard"),
+        py::arg("rejected_packets"), py::arg("theta_mismatches"),
+        "simulate_many's list of per-run meta dicts from simulate_batch_masks' per-run arrays. Use "
+        "qcdos.batch.simulate_many().");
   m.def("mask_intervals", &mask_intervals, py::arg("mask"), py::arg("delta_t"),
         "The (start, length) intervals of the runs of jammed instants of a mask (DosSchedule.from_steps).");
 }

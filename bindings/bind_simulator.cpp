@@ -6,6 +6,8 @@
 #include <pybind11/pybind11.h>
 
 #include <algorithm>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -36,11 +38,21 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
   }
 }
 
+/// What one run hands back: the trace arrays (as allocate_trace names them),
+/// the resolution flags, the moments of x and the report's meta.
+struct RunResult {
+  qcdos::bindings::TraceArrays arrays;
+  py::array_t<bool> lost;
+  py::object moments;
+  py::dict meta;
+};
+
 template <class Scalar>
-py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record) {
+RunResult run_trace(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record,
+                    qcdos::host::NetworkRunner<Scalar>* runner) {
   qcdos::host::SimOutputs<Scalar> out;
   py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
-  py::dict d = qcdos::bindings::allocate_trace(p, out, record, scratch, /*recovery=*/true);
+  qcdos::bindings::TraceArrays d = qcdos::bindings::allocate_trace_arrays(p, out, record, scratch, /*recovery=*/true);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
   // The moments of x for Trace.resolution_lost (see state_moments): shared
   // mode fills them during the run. One array for the three (hi, lo, mean =
@@ -54,7 +66,14 @@ py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& re
   {
     py::gil_scoped_release release;
     qcdos::host::prefault(out, p.steps + 1, p.N, p.n, p.w, p.threads);  // fresh NumPy memory, mapped in parallel
-    rep = qcdos::host::run_network(p, out);
+    if (runner != nullptr) {
+      // run_network's order: every check of the problem first, then the
+      // runner (the setup of this scenario, kept from an earlier call).
+      rep = qcdos::host::check_problem(p);
+      if (rep.status == qcdos::host::SimStatus::ok) rep = runner->run(p, out);
+    } else {
+      rep = qcdos::host::run_network(p, out);
+    }
     if (rep.status == qcdos::host::SimStatus::ok && !rep.moments_filled)
       qcdos::host::state_moments(out.x, p.steps + 1, p.N, p.n, out.moments_hi, out.moments_lo, out.moments_mean,
                                  p.threads);
@@ -63,11 +82,214 @@ py::dict run(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& re
                                                py::ssize_t(p.n), lost.mutable_data());
   }
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
-  d["resolution_lost"] = lost;
-  d["x_moments"] = moments;
-  d["meta"] = qcdos::bindings::meta_of(rep);
-  return d;
+  return RunResult{d, lost, moments, qcdos::bindings::meta_of(rep)};
 }
+
+/// The scenario's part of a SimProblem (matrices, zoom and quantizer, graph,
+/// x0), converted and shape-checked once. qcdos.simulate keeps one per
+/// Scenario object (PreparedNetwork), so that a loop of short runs of one
+/// scenario converts nothing again; simulate_network makes one per call.
+class PreparedNetwork {
+ public:
+  PreparedNetwork(py::object A_o, py::object B_o, py::object C_o, py::object F_o, py::object K_o, double gamma1,
+                  double gamma2, double theta0, double sigma, long long R, py::object indptr_o, py::object indices_o,
+                  py::object weights_o, py::object x0_o) {
+    A_ = as_array<double>(A_o, "A", 2);
+    const py::ssize_t n = A_.shape(0);
+    check_shape(A_, "A", {n, n});
+    B_ = as_array<double>(B_o, "B", 2);
+    const py::ssize_t w = B_.shape(1);
+    check_shape(B_, "B", {n, w});
+    C_ = as_array<double>(C_o, "C", 2);
+    const py::ssize_t v = C_.shape(0);
+    check_shape(C_, "C", {v, n});
+    K_ = as_array<double>(K_o, "K", 2);
+    check_shape(K_, "K", {w, n});
+    if (!F_o.is_none()) {
+      F_ = as_array<double>(F_o, "F", 2);
+      check_shape(F_, "F", {n, v});
+    }
+    indptr_ = as_array<std::int64_t>(indptr_o, "indptr", 1);
+    const py::ssize_t N = indptr_.shape(0) - 1;
+    if (N < 1) raise_config("indptr", "expected N + 1 >= 2 entries");
+    indices_ = as_array<std::int64_t>(indices_o, "indices", 1);
+    weights_ = as_array<double>(weights_o, "weights", 1);
+    const std::int64_t nnz = indptr_.data()[N];
+    if (indices_.shape(0) != nnz || weights_.shape(0) != nnz)
+      raise_config("indices", "indices/weights must have indptr[-1] entries");
+    x0_ = as_array<double>(x0_o, "x0", 2);
+    check_shape(x0_, "x0", {N, n});
+    if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("R", "out of range");
+    base_.n = static_cast<int>(n);
+    base_.w = static_cast<int>(w);
+    base_.v = static_cast<int>(v);
+    base_.N = N;
+    base_.A = A_.data();
+    base_.B = B_.data();
+    base_.C = C_.data();
+    base_.F = F_o.is_none() ? nullptr : F_.data();
+    base_.K = K_.data();
+    base_.gamma1 = gamma1;
+    base_.gamma2 = gamma2;
+    base_.theta0 = theta0;
+    base_.sigma = sigma;
+    base_.R = static_cast<std::int32_t>(R);
+    base_.indptr = indptr_.data();
+    base_.indices = indices_.data();
+    base_.weights = weights_.data();
+    base_.x0 = x0_.data();
+  }
+
+  /// One run (the arguments after the scenario's of simulate_network).
+  RunResult run(long long steps, py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
+                py::object drops_o, const std::string& packet_profile, py::object config_id_o, bool wire_bytes,
+                const std::string& dtype, bool force_dynamic, int threads,
+                const qcdos::bindings::RecordFields& record) {
+    if (steps < 0) raise_config("steps", "expected an integer >= 0");
+    if (jammed_o.is_none() && intervals_o.is_none()) raise_config("jammed", "expected a mask, intervals or both");
+    // A schedule's mask (jammed None): the events of its intervals at the
+    // instants, DosSchedule.jammed's rule (DosTimeline::mask). A mask's intervals
+    // (intervals None): its runs of jammed instants, those of
+    // DosSchedule.from_steps (mask_intervals). run_network checks that the two agree.
+    CArray<double> intervals;
+    if (!intervals_o.is_none()) {
+      intervals = as_array<double>(intervals_o, "intervals", 2);
+      if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
+    }
+    CArray<bool> jammed;
+    if (!jammed_o.is_none()) {
+      jammed = as_array<bool>(jammed_o, "jammed", 1);
+      check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
+    } else {
+      jammed = CArray<bool>(py::ssize_t(steps + 1));
+      bool* mask = jammed.mutable_data();
+      std::fill_n(mask, steps + 1, false);
+      if (intervals.shape(0) > 0) {  // no intervals: no DoS, the mask stays all False
+        qcdos::host::DosTimeline timeline;
+        // Intervals the timeline refuses leave the mask empty; run_network then reports them.
+        if (timeline.build(intervals.data(), intervals.shape(0), delta_t, steps)) timeline.mask(steps, mask);
+      }
+    }
+    if (intervals_o.is_none()) {
+      std::vector<double> iv;
+      qcdos::host::mask_intervals(jammed.data(), steps, delta_t, iv);
+      intervals = CArray<double>({static_cast<py::ssize_t>(iv.size() / 2), py::ssize_t{2}});
+      std::copy(iv.begin(), iv.end(), intervals.mutable_data());
+    }
+
+    qcdos::host::SimProblem p = base_;
+    p.steps = steps;
+    p.delta_t = delta_t;
+    p.jammed = jammed.data();
+    p.intervals = intervals.data();
+    p.n_intervals = intervals.shape(0);
+    if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
+    else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
+    else if (mode == "unquantized") p.mode = qcdos::host::SimMode::unquantized;
+    else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
+    const CArray<std::int64_t> drops = qcdos::bindings::drops_array(drops_o);
+    p.drops = drops.data();
+    p.n_drops = drops.shape(0);
+    if (packet_profile == "full") p.packet_profile = qcdos::PacketProfile::full;
+    else if (packet_profile == "compact") p.packet_profile = qcdos::PacketProfile::compact;
+    else raise_config("packet_profile", "expected 'full' or 'compact', got '" + packet_profile + "'");
+    const long long config_limit = p.packet_profile == qcdos::PacketProfile::full ? 65535 : qcdos::kCompactMaxConfigId;
+    p.config_id = static_cast<std::uint16_t>(qcdos::bindings::strict_integer(
+        config_id_o, "config_id", 0, config_limit,
+        "expected an integer in [0, " + std::to_string(config_limit) + "] for packet_profile='" + packet_profile + "'"));
+    p.wire_bytes = wire_bytes;
+    p.force_dynamic = force_dynamic;
+    if (threads < 1) raise_config("threads", "expected an integer >= 1");
+    p.threads = threads;
+    p.simd_baseline = qcdos::bindings::simd_baseline_requested();
+    if (dtype == "float32") return run_trace<float>(p, record, nullptr);
+    if (dtype != "float64") raise_config("dtype", "expected 'float64' or 'float32'");
+    // Shared mode, double, small networks: the setup (model, links, storage)
+    // is kept for the next run of this scenario (NetworkRunner: the same
+    // trace and report as run_network). One run at a time uses it; a
+    // concurrent call (another Python thread, GIL released) runs without.
+    // Large networks set up anew each time: their setup is small beside the
+    // run and would otherwise stay allocated as long as the scenario.
+    if (p.mode != qcdos::host::SimMode::shared || p.N > kRunnerMaxAgents || p.n_drops > 0 || !keep_runner_)
+      return run_trace<double>(p, record, nullptr);
+    std::unique_lock<std::mutex> lock(runner_mutex_, std::try_to_lock);
+    if (!lock.owns_lock()) return run_trace<double>(p, record, nullptr);
+    const RunnerKey key{p.force_dynamic, p.simd_baseline};
+    if (runner_ == nullptr || !(runner_key_ == key)) {
+      if (qcdos::host::check_problem(p).status != qcdos::host::SimStatus::ok) return run_trace<double>(p, record, nullptr);
+      runner_ = std::make_unique<qcdos::host::NetworkRunner<double>>(p);
+      runner_key_ = key;
+    }
+    return run_trace<double>(p, record, runner_.get());
+  }
+
+  /// simulate_network's result: the trace arrays, resolution_lost, x_moments and meta in one dict.
+  py::dict run_dict(long long steps, py::object jammed_o, py::object intervals_o, double delta_t,
+                    const std::string& mode, py::object drops_o, const std::string& packet_profile,
+                    py::object config_id_o, bool wire_bytes, const std::string& dtype, bool force_dynamic, int threads,
+                    const qcdos::bindings::RecordFields& record) {
+    keep_runner_ = false;  // made for this one call
+    RunResult r = run(steps, jammed_o, intervals_o, delta_t, mode, drops_o, packet_profile, config_id_o, wire_bytes,
+                      dtype, force_dynamic, threads, record);
+    py::dict d = qcdos::bindings::trace_dict(r.arrays, /*recovery=*/true);
+    d["resolution_lost"] = r.lost;
+    d["x_moments"] = r.moments;
+    d["meta"] = r.meta;
+    return d;
+  }
+
+  /// qcdos.simulate's call: the positional arguments of qcdos.trace.Trace, in
+  /// the order of its fields (x, xhat, xtilde, u, theta, z, jammed, overflow,
+  /// partial_deliveries, sync_mismatches, resolution_lost, delta_t, backend,
+  /// mode, meta, copy_mismatches, then the recovery counters, theta_max,
+  /// theta_min, link_losses, link_recoveries), so that the Trace is built
+  /// without matching two dozen keywords. meta gets the keys simulate adds,
+  /// in the order it adds them (dtype, wire, the first instants of lost
+  /// resolution, packet_profile).
+  py::tuple trace_fields(long long steps, py::object jammed_o, py::object intervals_o, double delta_t,
+                         py::object mode_o, py::object drops_o, py::object packet_profile_o, py::object config_id_o,
+                         py::object wire_o, py::object dtype_o, bool force_dynamic, int threads, py::object record_o) {
+    const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
+    const std::string mode = py::cast<std::string>(mode_o), wire = py::cast<std::string>(wire_o);
+    if (wire != "indices" && wire != "bytes") raise_config("wire", "expected 'indices' or 'bytes'");
+    RunResult r = run(steps, jammed_o, intervals_o, delta_t, mode, drops_o, py::cast<std::string>(packet_profile_o),
+                      config_id_o, wire == "bytes", py::cast<std::string>(dtype_o), force_dynamic, threads, record);
+    r.meta[QCDOS_KEY("dtype")] = dtype_o;
+    r.meta[QCDOS_KEY("wire")] = wire_o;
+    // Trace.__post_init__'s two keys, from the flags (it keeps keys that are there).
+    const bool* lost = r.lost.data();
+    const std::int64_t S = steps + 1;
+    std::int64_t first = -1, last_kept = -1;
+    for (std::int64_t k = 0; k < S; ++k) {
+      if (lost[k] && first < 0) first = k;
+      if (!lost[k]) last_kept = k;
+    }
+    r.meta[QCDOS_KEY("resolution_lost_from")] = first < 0 ? py::object(py::none()) : py::object(py::int_(first));
+    r.meta[QCDOS_KEY("resolution_lost_for_good_from")] =
+        !lost[S - 1] ? py::object(py::none()) : py::object(py::int_(last_kept >= 0 ? last_kept + 1 : 0));
+    r.meta[QCDOS_KEY("packet_profile")] = packet_profile_o;
+    const qcdos::bindings::TraceArrays& a = r.arrays;
+    return py::make_tuple(a.x, a.xhat, a.xtilde, a.u, a.theta, a.z, a.jammed, a.overflow, a.partial_deliveries,
+                          a.sync_mismatches, r.lost, delta_t, QCDOS_KEY("cpp"), mode_o, r.meta, a.copy_mismatches,
+                          a.losses, a.stale_links, a.recoveries, a.refreshes, a.adoptions, a.theta_max, a.theta_min,
+                          a.link_losses, a.link_recoveries);
+  }
+
+ private:
+  /// Largest network whose shared-mode setup is kept between runs.
+  static constexpr std::int64_t kRunnerMaxAgents = 4096;
+  struct RunnerKey {
+    bool force_dynamic = false, simd_baseline = false;
+    bool operator==(const RunnerKey& o) const { return force_dynamic == o.force_dynamic && simd_baseline == o.simd_baseline; }
+  };
+  CArray<double> A_, B_, C_, F_, K_, weights_, x0_;
+  CArray<std::int64_t> indptr_, indices_;
+  qcdos::host::SimProblem base_;
+  bool keep_runner_ = true;
+  std::mutex runner_mutex_;
+  std::unique_ptr<qcdos::host::NetworkRunner<double>> runner_;
+  RunnerKey runner_key_;
+};
 
 py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::object F_o, py::object K_o, double gamma1,
                           double gamma2, double theta0, double sigma, long long R, py::object indptr_o,
@@ -77,108 +299,9 @@ py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::ob
                           bool wire_bytes, const std::string& dtype, bool force_dynamic, int threads,
                           py::object record_o) {
   const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
-  auto A = as_array<double>(A_o, "A", 2);
-  const py::ssize_t n = A.shape(0);
-  check_shape(A, "A", {n, n});
-  auto B = as_array<double>(B_o, "B", 2);
-  const py::ssize_t w = B.shape(1);
-  check_shape(B, "B", {n, w});
-  auto C = as_array<double>(C_o, "C", 2);
-  const py::ssize_t v = C.shape(0);
-  check_shape(C, "C", {v, n});
-  auto K = as_array<double>(K_o, "K", 2);
-  check_shape(K, "K", {w, n});
-  CArray<double> F;
-  if (!F_o.is_none()) {
-    F = as_array<double>(F_o, "F", 2);
-    check_shape(F, "F", {n, v});
-  }
-  auto indptr = as_array<std::int64_t>(indptr_o, "indptr", 1);
-  const py::ssize_t N = indptr.shape(0) - 1;
-  if (N < 1) raise_config("indptr", "expected N + 1 >= 2 entries");
-  auto indices = as_array<std::int64_t>(indices_o, "indices", 1);
-  auto weights = as_array<double>(weights_o, "weights", 1);
-  const std::int64_t nnz = indptr.data()[N];
-  if (indices.shape(0) != nnz || weights.shape(0) != nnz) raise_config("indices", "indices/weights must have indptr[-1] entries");
-  auto x0 = as_array<double>(x0_o, "x0", 2);
-  check_shape(x0, "x0", {N, n});
-  if (steps < 0) raise_config("steps", "expected an integer >= 0");
-  if (jammed_o.is_none() && intervals_o.is_none()) raise_config("jammed", "expected a mask, intervals or both");
-  // A schedule's mask (jammed None): the events of its intervals at the
-  // instants, DosSchedule.jammed's rule (DosTimeline::mask). A mask's intervals
-  // (intervals None): its runs of jammed instants, those of
-  // DosSchedule.from_steps (mask_intervals). run_network checks that the two agree.
-  CArray<double> intervals;
-  if (!intervals_o.is_none()) {
-    intervals = as_array<double>(intervals_o, "intervals", 2);
-    if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
-  }
-  CArray<bool> jammed;
-  if (!jammed_o.is_none()) {
-    jammed = as_array<bool>(jammed_o, "jammed", 1);
-    check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
-  } else {
-    jammed = CArray<bool>(py::ssize_t(steps + 1));
-    bool* mask = jammed.mutable_data();
-    std::fill_n(mask, steps + 1, false);
-    qcdos::host::DosTimeline timeline;
-    // Intervals the timeline refuses leave the mask empty; run_network then reports them.
-    if (timeline.build(intervals.data(), intervals.shape(0), delta_t, steps)) timeline.mask(steps, mask);
-  }
-  if (intervals_o.is_none()) {
-    std::vector<double> iv;
-    qcdos::host::mask_intervals(jammed.data(), steps, delta_t, iv);
-    intervals = CArray<double>({static_cast<py::ssize_t>(iv.size() / 2), py::ssize_t{2}});
-    std::copy(iv.begin(), iv.end(), intervals.mutable_data());
-  }
-
-  qcdos::host::SimProblem p;
-  p.n = static_cast<int>(n);
-  p.w = static_cast<int>(w);
-  p.v = static_cast<int>(v);
-  p.N = N;
-  p.A = A.data();
-  p.B = B.data();
-  p.C = C.data();
-  p.F = F_o.is_none() ? nullptr : F.data();
-  p.K = K.data();
-  p.gamma1 = gamma1;
-  p.gamma2 = gamma2;
-  p.theta0 = theta0;
-  p.sigma = sigma;
-  if (R < 1 || R > qcdos::kMaxQuantizerR) raise_config("R", "out of range");
-  p.R = static_cast<std::int32_t>(R);
-  p.indptr = indptr.data();
-  p.indices = indices.data();
-  p.weights = weights.data();
-  p.x0 = x0.data();
-  p.steps = steps;
-  p.delta_t = delta_t;
-  p.jammed = jammed.data();
-  p.intervals = intervals.data();
-  p.n_intervals = intervals.shape(0);
-  if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
-  else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
-  else if (mode == "unquantized") p.mode = qcdos::host::SimMode::unquantized;
-  else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
-  const CArray<std::int64_t> drops = drops_array(drops_o);
-  p.drops = drops.data();
-  p.n_drops = drops.shape(0);
-  if (packet_profile == "full") p.packet_profile = qcdos::PacketProfile::full;
-  else if (packet_profile == "compact") p.packet_profile = qcdos::PacketProfile::compact;
-  else raise_config("packet_profile", "expected 'full' or 'compact', got '" + packet_profile + "'");
-  const long long config_limit = p.packet_profile == qcdos::PacketProfile::full ? 65535 : qcdos::kCompactMaxConfigId;
-  p.config_id = static_cast<std::uint16_t>(qcdos::bindings::strict_integer(
-      config_id_o, "config_id", 0, config_limit,
-      "expected an integer in [0, " + std::to_string(config_limit) + "] for packet_profile='" + packet_profile + "'"));
-  p.wire_bytes = wire_bytes;
-  p.force_dynamic = force_dynamic;
-  if (threads < 1) raise_config("threads", "expected an integer >= 1");
-  p.threads = threads;
-  p.simd_baseline = qcdos::bindings::simd_baseline_requested();
-  if (dtype == "float64") return run<double>(p, record);
-  if (dtype == "float32") return run<float>(p, record);
-  raise_config("dtype", "expected 'float64' or 'float32'");
+  PreparedNetwork net(A_o, B_o, C_o, F_o, K_o, gamma1, gamma2, theta0, sigma, R, indptr_o, indices_o, weights_o, x0_o);
+  return net.run_dict(steps, jammed_o, intervals_o, delta_t, mode, drops_o, packet_profile, config_id_o, wire_bytes,
+                      dtype, force_dynamic, threads, record);
 }
 
 }  // namespace
@@ -194,4 +317,17 @@ void bind_simulator(py::module_& m) {
         py::arg("record") = py::make_tuple("xhat", "xtilde", "u", "z"),
         "Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. "
         "Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.");
+  py::class_<PreparedNetwork>(m, "PreparedNetwork",
+                              "A scenario's arrays converted for the simulator once (qcdos.simulate keeps one per "
+                              "Scenario); trace_fields runs it.")
+      .def(py::init<py::object, py::object, py::object, py::object, py::object, double, double, double, double,
+                    long long, py::object, py::object, py::object, py::object>(),
+           py::arg("A"), py::arg("B"), py::arg("C"), py::arg("F"), py::arg("K"), py::arg("gamma1"), py::arg("gamma2"),
+           py::arg("theta0"), py::arg("sigma"), py::arg("R"), py::arg("indptr"), py::arg("indices"),
+           py::arg("weights"), py::arg("x0"))
+      .def("trace_fields", &PreparedNetwork::trace_fields, py::arg("steps"), py::arg("jammed"), py::arg("intervals"),
+           py::arg("delta_t"), py::arg("mode"), py::arg("drops"), py::arg("packet_profile"), py::arg("config_id"),
+           py::arg("wire"), py::arg("dtype"), py::arg("force_dynamic"), py::arg("threads"), py::arg("record"),
+           "One run as the positional arguments of qcdos.trace.Trace (meta with dtype, wire, the resolution "
+           "keys and packet_profile). Use qcdos.simulate.simulate().");
 }

@@ -61,16 +61,28 @@ inline RecordFields record_fields(py::handle record) {
   return r;
 }
 
+/// An interned Python string for a dict key, made once per call site: a key
+/// made from a C string each time (pybind11's d["x"]) costs a UTF-8 decode and
+/// a hash, a few dozen times per run of a short simulation.
+#define QCDOS_KEY(text) ([]() -> py::handle { static const py::handle key = py::str(text).release(); return key; }())
+
+/// The arrays of one run's trace (None where not recorded), as allocate_trace_arrays makes them.
+struct TraceArrays {
+  py::object x, xhat, xtilde, u, theta, z, jammed, overflow, partial_deliveries, sync_mismatches, copy_mismatches;
+  /// With `recovery` only (else None): the loss-recovery protocol's counts.
+  py::object losses, stale_links, recoveries, refreshes, adoptions, theta_max, theta_min, link_losses,
+      link_recoveries;
+};
+
 /// Allocates the trace arrays of one run (instants 0..steps) and points `out`
-/// at their buffers; returns them as the dict that becomes a qcdos.Trace. An
-/// array not in `record` is None in the dict and `out` points at a two-row
-/// scratch array (SimOutputs::keep_*), appended to `scratch`, which the
+/// at their buffers. An array not in `record` is None and `out` points at a
+/// two-row scratch array (SimOutputs::keep_*), appended to `scratch`, which the
 /// caller keeps alive for the run. With `recovery`, also the recovery
 /// protocol's counts (losses, stale_links, recoveries, refreshes, adoptions,
 /// theta_max, theta_min, link_losses, link_recoveries; see SimOutputs).
 template <class Scalar>
-py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out, const RecordFields& record,
-                        py::list& scratch, bool recovery = false) {
+TraceArrays allocate_trace_arrays(const host::SimProblem& p, host::SimOutputs<Scalar>& out, const RecordFields& record,
+                                  py::list& scratch, bool recovery = false) {
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
   const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
@@ -141,30 +153,65 @@ py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out
     scratch.append(a);
     return py::object(py::none());
   };
-  py::dict d;
-  d["x"] = x;
-  d["xhat"] = field(record.xhat, xhat);
-  d["xtilde"] = field(record.xtilde, xtilde);
-  d["u"] = field(record.u, u);
-  d["theta"] = theta;
-  d["z"] = field(record.z, z);
-  d["jammed"] = jammed;
-  d["overflow"] = overflow;
-  d["partial_deliveries"] = partial;
-  d["sync_mismatches"] = sync;
-  d["copy_mismatches"] = copies;
+  TraceArrays t;
+  t.x = x;
+  t.xhat = field(record.xhat, xhat);
+  t.xtilde = field(record.xtilde, xtilde);
+  t.u = field(record.u, u);
+  t.theta = theta;
+  t.z = field(record.z, z);
+  t.jammed = jammed;
+  t.overflow = overflow;
+  t.partial_deliveries = partial;
+  t.sync_mismatches = sync;
+  t.copy_mismatches = copies;
   if (recovery) {
-    d["losses"] = losses;
-    d["stale_links"] = stale;
-    d["recoveries"] = recoveries;
-    d["refreshes"] = refreshes;
-    d["adoptions"] = adoptions;
-    d["theta_max"] = theta_max;
-    d["theta_min"] = theta_min;
-    d["link_losses"] = link_losses;
-    d["link_recoveries"] = link_recoveries;
+    t.losses = losses;
+    t.stale_links = stale;
+    t.recoveries = recoveries;
+    t.refreshes = refreshes;
+    t.adoptions = adoptions;
+    t.theta_max = theta_max;
+    t.theta_min = theta_min;
+    t.link_losses = link_losses;
+    t.link_recoveries = link_recoveries;
+  }
+  return t;
+}
+
+/// The arrays as the dict that becomes a qcdos.Trace (keyword arguments).
+inline py::dict trace_dict(const TraceArrays& t, bool recovery) {
+  py::dict d;
+  d[QCDOS_KEY("x")] = t.x;
+  d[QCDOS_KEY("xhat")] = t.xhat;
+  d[QCDOS_KEY("xtilde")] = t.xtilde;
+  d[QCDOS_KEY("u")] = t.u;
+  d[QCDOS_KEY("theta")] = t.theta;
+  d[QCDOS_KEY("z")] = t.z;
+  d[QCDOS_KEY("jammed")] = t.jammed;
+  d[QCDOS_KEY("overflow")] = t.overflow;
+  d[QCDOS_KEY("partial_deliveries")] = t.partial_deliveries;
+  d[QCDOS_KEY("sync_mismatches")] = t.sync_mismatches;
+  d[QCDOS_KEY("copy_mismatches")] = t.copy_mismatches;
+  if (recovery) {
+    d[QCDOS_KEY("losses")] = t.losses;
+    d[QCDOS_KEY("stale_links")] = t.stale_links;
+    d[QCDOS_KEY("recoveries")] = t.recoveries;
+    d[QCDOS_KEY("refreshes")] = t.refreshes;
+    d[QCDOS_KEY("adoptions")] = t.adoptions;
+    d[QCDOS_KEY("theta_max")] = t.theta_max;
+    d[QCDOS_KEY("theta_min")] = t.theta_min;
+    d[QCDOS_KEY("link_losses")] = t.link_losses;
+    d[QCDOS_KEY("link_recoveries")] = t.link_recoveries;
   }
   return d;
+}
+
+/// allocate_trace_arrays as the dict that becomes a qcdos.Trace.
+template <class Scalar>
+py::dict allocate_trace(const host::SimProblem& p, host::SimOutputs<Scalar>& out, const RecordFields& record,
+                        py::list& scratch, bool recovery = false) {
+  return trace_dict(allocate_trace_arrays(p, out, record, scratch, recovery), recovery);
 }
 
 /// Trace.resolution_lost from the per-instant moments of x (hi, lo, mean: S × n
@@ -200,16 +247,17 @@ inline bool simd_baseline_requested() {
 /// The run report as the Trace's meta dict.
 inline py::dict meta_of(const host::SimReport& rep) {
   py::dict meta;
-  meta["kernel"] = rep.kernel;
-  meta["simd"] = rep.simd;
-  meta["threads"] = rep.threads;
-  meta["dos_events"] = rep.dos_events;
-  meta["zoom_guard"] = rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
-  meta["rejected_packets"] = rep.rejected_packets;
-  meta["theta_mismatches"] = rep.theta_mismatches;
-  meta["wire_id_colours"] = rep.wire_id_colours;
-  meta["short_addresses"] = rep.short_addresses;
-  meta["bytes_per_agent"] = rep.bytes_per_agent;
+  meta[QCDOS_KEY("kernel")] = py::str(rep.kernel);
+  meta[QCDOS_KEY("simd")] = py::str(rep.simd);
+  meta[QCDOS_KEY("threads")] = py::int_(rep.threads);
+  meta[QCDOS_KEY("dos_events")] = py::int_(rep.dos_events);
+  meta[QCDOS_KEY("zoom_guard")] =
+      rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
+  meta[QCDOS_KEY("rejected_packets")] = py::int_(rep.rejected_packets);
+  meta[QCDOS_KEY("theta_mismatches")] = py::int_(rep.theta_mismatches);
+  meta[QCDOS_KEY("wire_id_colours")] = py::int_(rep.wire_id_colours);
+  meta[QCDOS_KEY("short_addresses")] = py::bool_(rep.short_addresses);
+  meta[QCDOS_KEY("bytes_per_agent")] = py::int_(rep.bytes_per_agent);
   return meta;
 }
 

@@ -8,7 +8,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'budget_masks', 'composition_masks', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'mask_intervals', 'packet_size', 'periodic_masks', 'resolution_from_moments', 'simulate_batch', 'simulate_batch_masks', 'simulate_network']
+__all__: list[str] = ['AgentDynamic', 'AgentModelDynamic', 'AgentModel_1_1_1', 'AgentModel_2_2_1', 'Agent_1_1_1', 'Agent_2_2_1', 'FIXED_MAX_NEIGHBOURS', 'LinearPlantDynamic', 'LinearPlant_1_1_1', 'LinearPlant_2_2_1', 'MAX_R', 'Observer', 'PACKET_VERSION', 'Packet', 'PreparedNetwork', 'Quantizer', 'QuantizerF32', 'StateDecoder', 'StateEncoder', 'ZoomParameter', 'ZoomParameterF32', 'budget_masks', 'composition_masks', 'crc16', 'decode_packet', 'encode_packet', 'index_bits', 'mask_intervals', 'packet_size', 'per_run_meta', 'periodic_masks', 'resolution_from_moments', 'simulate_batch', 'simulate_batch_masks', 'simulate_network']
 class Quantizer:
     """
     The paper's uniform quantizer q_R with integer indices in [-R, R].
@@ -519,6 +519,16 @@ class LinearPlant_2_2_1:
     @property
     def state(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
+class PreparedNetwork:
+    """
+    A scenario's arrays converted for the simulator once (qcdos.simulate keeps one per Scenario); trace_fields runs it.
+    """
+    def __init__(self, A: typing.Any, B: typing.Any, C: typing.Any, F: typing.Any, K: typing.Any, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, theta0: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex, indptr: typing.Any, indices: typing.Any, weights: typing.Any, x0: typing.Any) -> None:
+        ...
+    def trace_fields(self, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: typing.Any, drops: typing.Any, packet_profile: typing.Any, config_id: typing.Any, wire: typing.Any, dtype: typing.Any, force_dynamic: bool, threads: typing.SupportsInt | typing.SupportsIndex, record: typing.Any) -> tuple:
+        """
+        One run as the positional arguments of qcdos.trace.Trace (meta with dtype, wire, the resolution keys and packet_profile). Use qcdos.simulate.simulate().
+        """
 class StateDecoder:
     """
     Decoder of one state stream: x~(k) = A x~(k-1) [+ theta(k-1) 2 sigma z(k)].
@@ -609,6 +619,10 @@ def mask_intervals(mask: typing.Any, delta_t: typing.SupportsFloat | typing.Supp
     """
     The (start, length) intervals of the runs of jammed instants of a mask (DosSchedule.from_steps).
     """
+def per_run_meta(common: dict, dos_events: typing.Any, zoom_guard: typing.Any, rejected_packets: typing.Any, theta_mismatches: typing.Any) -> list:
+    """
+    simulate_many's list of per-run meta dicts from simulate_batch_masks' per-run arrays. Use qcdos.batch.simulate_many().
+    """
 def periodic_masks(steps: typing.SupportsInt | typing.SupportsIndex, period: typing.SupportsInt | typing.SupportsIndex, on: typing.SupportsInt | typing.SupportsIndex, phase: typing.SupportsInt | typing.SupportsIndex, seeds: typing.Annotated[numpy.typing.ArrayLike, numpy.uint64]) -> numpy.typing.NDArray[numpy.bool]:
     """
     Periodic masks in instants (phase < 0: a random phase per seed). Use qcdos.dos_families.
@@ -625,7 +639,7 @@ def simulate_batch_masks(base: dict, masks: typing.Any, seeds: typing.Any, runs:
     """
     Summaries of one problem under many DoS masks and/or seeds (arrays in, arrays out). Use qcdos.batch.simulate_runs().
     """
-def simulate_network(A: typing.Any, B: typing.Any, C: typing.Any, F: typing.Any, K: typing.Any, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, theta0: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex, indptr: typing.Any, indices: typing.Any, weights: typing.Any, x0: typing.Any, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: str = 'faithful', link_loss: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 1, record: typing.Any = ('xhat', 'xtilde', 'u', 'z')) -> dict:
+def simulate_network(A: typing.Any, B: typing.Any, C: typing.Any, F: typing.Any, K: typing.Any, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, theta0: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex, indptr: typing.Any, indices: typing.Any, weights: typing.Any, x0: typing.Any, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: str = 'faithful', drops: typing.Any = None, packet_profile: str = 'full', config_id: typing.Any = 0, wire_bytes: bool = False, dtype: str = 'float64', force_dynamic: bool = False, threads: typing.SupportsInt | typing.SupportsIndex = 1, record: typing.Any = ('xhat', 'xtilde', 'u', 'z')) -> dict:
     """
     Run the discrete-event network simulator; returns a dict of NumPy arrays and 'meta'. Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.
     """

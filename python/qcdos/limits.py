@@ -142,7 +142,7 @@ def trace_bytes(agents: int, n: int, w: int, steps: int, itemsize: int, recorded
         The optional fields kept (``"xhat", "xtilde", "u", "z"``).
     """
     per_agent = 2 * n * itemsize + 1  # x and its scratch copy, overflow
-    per_agent += n * itemsize * sum(f in recorded for f in ("xhat", "xtilde"))
+    per_agent += n * itemsize * (("xhat" in recorded) + ("xtilde" in recorded))
     per_agent += w * itemsize * ("u" in recorded) + 4 * n * ("z" in recorded)
     per_instant = 8 + 2 + 24 + 1  # theta, jammed/resolution flags, counters, the input mask
     return (int(steps) + 1) * (int(agents) * per_agent + per_instant)

@@ -33,7 +33,8 @@ from ._util import STORAGES, WIRES, available_cpus, check_choice, check_steps, c
 from ._util import dos_mask_and_intervals
 from .errors import ConfigError
 from .limits import check_memory, trace_bytes
-from .loss import IidLoss, realise
+from .limits import max_memory as memory_limit
+from .loss import EMPTY_DROPS, IidLoss, realise
 from .scenario import Scenario
 from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
 
@@ -186,14 +187,20 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     """
     if not isinstance(scenario, Scenario):
         raise ConfigError("scenario", f"expected a Scenario, got {type(scenario).__name__}")
-    steps = check_steps(steps)
-    backend = check_choice("backend", backend, BACKENDS)
-    mode = check_choice("mode", mode, MODES)
-    wire = check_choice("wire", wire, WIRES)
-    storage = check_choice("storage", storage, STORAGES)
-    # Each check has a fast path for the plain int/float values most calls
-    # pass (an isinstance test against numbers.Real costs more than the rest
-    # of a short call's checks); anything else takes the full test.
+    # Every check has a fast path for the values most calls pass (a plain int,
+    # one of the allowed strings); anything else takes the full check, which
+    # raises. A short run of a small network costs about as much as these
+    # checks, see docs/performance.md.
+    if not (type(steps) is int and 0 <= steps < _STEPS_LIMIT):
+        steps = check_steps(steps)
+    if not (type(backend) is str and backend in BACKENDS):
+        backend = check_choice("backend", backend, BACKENDS)
+    if not (type(mode) is str and mode in MODES):
+        mode = check_choice("mode", mode, MODES)
+    if not (type(wire) is str and wire in WIRES):
+        wire = check_choice("wire", wire, WIRES)
+    if not (type(storage) is str and storage in STORAGES):
+        storage = check_choice("storage", storage, STORAGES)
     if not (type(link_loss) in (float, int) and 0.0 <= link_loss <= 1.0):
         if isinstance(link_loss, bool) or not isinstance(link_loss, numbers.Real) \
                 or not 0.0 <= float(link_loss) <= 1.0:
@@ -204,14 +211,19 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
             raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
     dt_ = float_dtype(dtype)
     dtype_name = _DTYPE_NAMES[dt_]
-    check_precision_once(scenario, dt_, dtype_name)
+    prepared = _prepared(scenario)
+    if dtype_name not in prepared["precision_ok"]:
+        check_precision_once(scenario, dt_, dtype_name)
     threads = check_threads(threads)
     record = record_fields(record)
     # Before the DoS mask and the trace are allocated: a typo in steps or N must
     # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
-    check_memory(trace_bytes(scenario.N, scenario.n, scenario.w, steps, dt_.itemsize, record), "steps",
-                 f"the trace of {scenario.N} agents over {steps} instants", max_memory)
-    packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
+    N, n, w = prepared["sizes"]
+    nbytes = trace_bytes(N, n, w, steps, dt_.itemsize, record)
+    if nbytes > memory_limit(max_memory):  # the message only when it is needed
+        check_memory(nbytes, "steps", f"the trace of {N} agents over {steps} instants", max_memory)
+    if not (type(packet_profile) is str and packet_profile in PACKET_PROFILES):
+        packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
     config_max = _CONFIG_ID_MAX[packet_profile]
     if not (type(config_id) is int and 0 <= config_id <= config_max):
         if isinstance(config_id, bool) or not isinstance(config_id, numbers.Integral) \
@@ -231,8 +243,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     else:
         mask, intervals = dos_mask_and_intervals(dos, steps, scenario.delta_t)
     # The loss is realised once, here: both backends get the same array.
-    model = IidLoss(link_loss) if link_loss > 0 else loss
-    drops = realise(model, scenario, steps, int(seed), name=lossy_arg or "loss")
+    if lossy_arg is None:
+        drops = EMPTY_DROPS  # realise(None, ...)
+    else:
+        model = IidLoss(link_loss) if link_loss > 0 else loss
+        drops = realise(model, scenario, steps, int(seed), name=lossy_arg)
 
     if mode == "unquantized" and (lossy_arg is not None or wire == "bytes"):
         raise ConfigError(lossy_arg or "wire",
@@ -246,12 +261,22 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     else:
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
+        if _network(prepared) is not None and drops.shape[0] == 0:
+            # The common call: the scenario's arrays converted once (its
+            # PreparedNetwork), positional arguments, and the Trace's fields
+            # and meta (with dtype, wire, the resolution keys Trace would add
+            # and packet_profile, in the order they are added below) built in C++.
+            return Trace(*prepared["network"].trace_fields(
+                steps, mask, intervals, scenario.delta_t, mode, drops, packet_profile, config_id, wire, dtype_name,
+                storage == "dynamic", threads, record))
         trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
                      storage, threads, record, lossy_arg, dtype_name)
     trace.meta.setdefault("packet_profile", packet_profile)
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
+#: steps must be below this (check_steps: the packet's 32-bit instant counter).
+_STEPS_LIMIT = 2**32 - 1
 #: The names the compiled simulator takes for the working types (numpy's
 #: dtype.name is computed in Python on every access).
 _DTYPE_NAMES = {np.dtype(np.float64): "float64", np.dtype(np.float32): "float32"}
@@ -276,23 +301,49 @@ def _reference(scenario, mask, steps, dt_, record, drops, packet_profile) -> Tra
 
 
 # Per scenario (immutable, compared by identity): the precision checks already
-# passed and the contiguous float64 arrays the compiled simulator takes, so that
-# a loop of short runs of one scenario pays for neither again (simulate's fixed
-# cost at N = 4 and one instant, see docs/performance.md).
+# passed, the contiguous float64 arrays the compiled simulator takes and their
+# _core.PreparedNetwork, so that a loop of short runs of one scenario pays for
+# none of them again (simulate's fixed cost at N = 4 and one instant, see
+# docs/performance.md). The last scenario is looked up first: a weak reference
+# compared by identity, cheaper than a WeakKeyDictionary lookup.
 _PREPARED: "weakref.WeakKeyDictionary[Scenario, dict]" = weakref.WeakKeyDictionary()
+_LAST_PREPARED: tuple = (lambda: None, None)
 
 
 def _prepared(scenario: Scenario) -> dict:
+    ref, got = _LAST_PREPARED
+    if ref() is scenario:
+        return got
     got = _PREPARED.get(scenario)
     if got is None:
         indptr, indices, weights = scenario.adjacency_lists()
         as64 = lambda m: None if m is None else np.ascontiguousarray(m, dtype=np.float64)  # noqa: E731
-        got = {"precision_ok": set(), "arrays": dict(
+        got = {"precision_ok": set(), "network": None, "sizes": (scenario.N, scenario.n, scenario.w)}
+        got["arrays"] = dict(
             A=as64(scenario.A), B=as64(scenario.B), C=as64(scenario.C), F=as64(scenario.F), K=as64(scenario.K),
             gamma1=scenario.gamma1, gamma2=scenario.gamma2, theta0=scenario.theta0, sigma=scenario.sigma,
-            R=scenario.R, indptr=indptr, indices=indices, weights=weights, x0=as64(scenario.x0))}
+            R=scenario.R, indptr=indptr, indices=indices, weights=weights, x0=as64(scenario.x0))
         _PREPARED[scenario] = got
+    _set_last(scenario, got)
     return got
+
+
+def _set_last(scenario: Scenario, got: dict) -> None:
+    global _LAST_PREPARED
+    _LAST_PREPARED = (weakref.ref(scenario), got)
+
+
+def _network(prepared: dict):
+    """The scenario's ``_core.PreparedNetwork`` (made on first use), or None
+    for a build of ``_core`` without it."""
+    network = prepared["network"]
+    if network is None:
+        from . import _core
+
+        if not hasattr(_core, "PreparedNetwork"):
+            return None
+        network = prepared["network"] = _core.PreparedNetwork(**prepared["arrays"])
+    return network
 
 
 def check_precision_once(scenario: Scenario, dt_: np.dtype, dtype_name: str | None = None) -> None:

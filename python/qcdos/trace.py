@@ -88,9 +88,11 @@ def record_fields(record) -> tuple:
     they are always recorded); e.g. ``record=("x",)`` records only the plant
     states. Anything else raises ``ConfigError("record")``.
     """
+    if record is None or (type(record) is str and record == "all"):  # the default, before any import
+        return OPTIONAL_FIELDS
     from .errors import ConfigError
 
-    if record is None or (isinstance(record, str) and record == "all"):
+    if isinstance(record, str) and record == "all":
         return OPTIONAL_FIELDS
     if isinstance(record, str):
         record = (record,)
@@ -206,15 +208,22 @@ class Trace:
 
     def __post_init__(self):
         steps1 = self.x.shape[0]
-        for name in RECOVERY_COUNTERS:
-            if getattr(self, name) is None:
-                setattr(self, name, np.zeros(steps1, dtype=np.int64))
-        for name in ("theta_max", "theta_min"):
-            if getattr(self, name) is None:
-                setattr(self, name, np.array(self.theta, copy=True))
-        for name in LINK_COUNTERS:
-            if getattr(self, name) is None:
-                setattr(self, name, no_link_counts(self.x.shape[1]))
+        # Plain attribute tests first: a trace of the compiled simulator has
+        # every field but the per-link counts, and a short simulate() call
+        # costs about as much as this method.
+        if self.losses is None or self.stale_links is None or self.recoveries is None or self.refreshes is None \
+                or self.adoptions is None:
+            for name in RECOVERY_COUNTERS:
+                if getattr(self, name) is None:
+                    setattr(self, name, np.zeros(steps1, dtype=np.int64))
+        if self.theta_max is None:
+            self.theta_max = np.array(self.theta, copy=True)
+        if self.theta_min is None:
+            self.theta_min = np.array(self.theta, copy=True)
+        if self.link_losses is None:
+            self.link_losses = no_link_counts(self.x.shape[1])
+        if self.link_recoveries is None:
+            self.link_recoveries = no_link_counts(self.x.shape[1])
         if self.partial_deliveries is None:
             self.partial_deliveries = np.zeros(steps1, dtype=np.int64)
         if self.sync_mismatches is None:
@@ -225,7 +234,11 @@ class Trace:
             self.resolution_lost = resolution_lost(self.x)
         # Where resolution was lost, for reports: the first instant, and the instant
         # from which it stays lost (the flag can flicker while delta crosses the
-        # threshold).
+        # threshold). A producer may have set both already (the compiled
+        # simulator does, from the same flags): setdefault would keep them.
+        meta = self.meta
+        if "resolution_lost_from" in meta and "resolution_lost_for_good_from" in meta:
+            return
         lost = self.resolution_lost
         if not lost.any():  # the usual case, without the index arrays
             self.meta.setdefault("resolution_lost_from", None)

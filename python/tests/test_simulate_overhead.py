@@ -1,0 +1,136 @@
+"""The per-call fast paths of simulate() and simulate_many() give what the general paths give.
+
+simulate() keeps a scenario's converted arrays (a ``_core.PreparedNetwork``)
+and, in shared mode, its network's setup between calls, and builds the Trace
+from positional fields made in C++; simulate_many's array path builds the
+per-run meta dicts in C++. These tests compare each against the path without
+the shortcut (``_core.simulate_network``, a fresh run each time; the per-run
+path of simulate_many) on the same inputs.
+"""
+
+import threading
+
+import numpy as np
+import pytest
+
+import qcdos
+from qcdos import _core, examples
+from qcdos.simulate import simulate
+from qcdos.trace import Trace
+
+#: The order of Trace.meta's keys after a C++ run (as before the fast path).
+META_ORDER = ["kernel", "simd", "threads", "dos_events", "zoom_guard", "rejected_packets", "theta_mismatches",
+              "wire_id_colours", "short_addresses", "bytes_per_agent", "dtype", "wire", "resolution_lost_from",
+              "resolution_lost_for_good_from", "packet_profile"]
+
+
+def _reference_trace(sc, mask, steps, mode, **kw):
+    """The same run through _core.simulate_network (no kept setup), as a Trace built from keywords."""
+    ip, ix, wt = sc.adjacency_lists()
+    out = _core.simulate_network(sc.A, sc.B, sc.C, sc.F, sc.K, sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R,
+                                 ip, ix, wt, sc.x0, steps, mask, None, sc.delta_t, mode=mode, **kw)
+    meta = out.pop("meta")
+    del out["x_moments"]
+    return Trace(**out, delta_t=sc.delta_t, backend="cpp", mode=mode, meta=meta)
+
+
+def _masks(steps, count, seed):
+    rng = np.random.default_rng(seed)
+    masks = rng.random((count, steps + 1)) < 0.3
+    masks[:, 0] = False
+    return masks
+
+
+@pytest.mark.parametrize("mode", ["shared", "faithful", "unquantized"])
+def test_repeated_calls_equal_fresh_runs(mode):
+    sc = examples.paper_general().scenario
+    # Different lengths and masks in turn: the kept setup must not carry anything from one run to the next.
+    for steps, mask in [(40, m) for m in _masks(40, 3, 1)] + [(7, _masks(7, 1, 2)[0]), (60, _masks(60, 1, 3)[0])]:
+        tr = simulate(sc, mask, steps, mode=mode)
+        ref = _reference_trace(sc, mask, steps, mode)
+        assert tr.equals(ref)
+        assert np.array_equal(tr.jammed, mask)
+        for key in META_ORDER[:10]:
+            assert tr.meta[key] == ref.meta[key], key
+        assert list(tr.meta) == META_ORDER
+
+
+def test_resolution_keys_made_in_cpp_equal_the_traces_own():
+    # rho(A) > 1: the common mode outgrows the disagreement, float32 loses resolution within the run.
+    sc = examples.paper_general().scenario
+    for dtype, steps in ((np.float32, 400), (np.float64, 5)):
+        tr = simulate(sc, None, steps, mode="shared", dtype=dtype)
+        again = Trace(**{f: getattr(tr, f) for f in ("x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow",
+                                                     "resolution_lost")}, meta={})
+        assert tr.meta["resolution_lost_from"] == again.meta["resolution_lost_from"]
+        assert tr.meta["resolution_lost_for_good_from"] == again.meta["resolution_lost_for_good_from"]
+    assert tr.meta["resolution_lost_from"] is None
+    lost = simulate(sc, None, 400, mode="shared", dtype=np.float32)
+    assert lost.meta["resolution_lost_from"] is not None and lost.resolution_lost.any()
+
+
+def test_kept_setup_follows_the_simd_choice_and_the_storage(monkeypatch):
+    sc = examples.paper_general().scenario
+    mask = _masks(30, 1, 4)[0]
+    first = simulate(sc, mask, 30, mode="shared")
+    monkeypatch.setenv("QCDOS_SIMD", "baseline")
+    base = simulate(sc, mask, 30, mode="shared")
+    assert base.meta["simd"] == "sse2" and base.equals(first)
+    dynamic = simulate(sc, mask, 30, mode="shared", storage="dynamic")
+    assert dynamic.meta["kernel"].startswith("shared<double,X") and dynamic.equals(first)
+    monkeypatch.delenv("QCDOS_SIMD")
+    assert simulate(sc, mask, 30, mode="shared").meta["simd"] == first.meta["simd"]
+
+
+def test_concurrent_calls_on_one_scenario():
+    sc = examples.paper_general().scenario
+    masks = _masks(50, 8, 5)
+    expected = [simulate(sc, m, 50, mode="shared") for m in masks]
+    got = [None] * len(masks)
+
+    def work(i):
+        for _ in range(5):
+            got[i] = simulate(sc, masks[i], 50, mode="shared")
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(masks))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert all(g.equals(e) for g, e in zip(got, expected))
+
+
+def test_a_replaced_scenario_is_not_served_from_the_old_ones_cache():
+    sc = examples.paper_general().scenario
+    mask = _masks(20, 1, 6)[0]
+    one = simulate(sc, mask, 20, mode="shared")
+    other = sc.replace(x0=-sc.x0)
+    two = simulate(other, mask, 20, mode="shared")
+    assert np.array_equal(two.x[0], -sc.x0) and not np.array_equal(one.x, two.x)
+    assert simulate(sc, mask, 20, mode="shared").equals(one)
+
+
+def test_bad_arguments_still_name_the_argument_on_the_fast_path():
+    sc = examples.paper_general().scenario
+    simulate(sc, None, 3, mode="shared")  # the scenario's setup is kept from here on
+    for kwargs, field in [(dict(steps=-1), "steps"), (dict(steps=2**32), "steps"), (dict(mode="Shared"), "mode"),
+                          (dict(backend=["cpp"]), "backend"), (dict(wire=b"bytes"), "wire"),
+                          (dict(storage=None), "storage"), (dict(packet_profile="FULL"), "packet_profile"),
+                          (dict(record="everything"), "record"), (dict(threads=0), "threads")]:
+        args = dict(scenario=sc, dos=None, steps=3, mode="shared")
+        args.update(kwargs)
+        with pytest.raises(qcdos.errors.ConfigError) as exc:
+            simulate(**args)
+        assert exc.value.field == field
+
+
+def test_simulate_many_meta_of_the_array_path_equals_the_per_run_path():
+    ex = examples.paper_general()
+    masks = _masks(ex.steps, 40, 7)
+    fast = qcdos.simulate_many(ex.scenario, masks, ex.steps, mode="shared", threads=2)
+    slow = qcdos.simulate_many(ex.scenario, list(masks), ex.steps, mode="shared", threads=2)
+    assert isinstance(fast["meta"], list) and len(fast["meta"]) == len(masks)
+    assert fast["meta"] == slow["meta"]
+    assert all(m["zoom_guard"] is None or isinstance(m["zoom_guard"], int) for m in fast["meta"])
+    for name in qcdos.batch.SUMMARY_FIELDS:
+        assert np.array_equal(np.asarray(fast[name]), np.asarray(slow[name])), name
