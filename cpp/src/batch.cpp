@@ -31,11 +31,11 @@ double disagreement_at(const SimProblem& p, const Scalar* x, std::int64_t k) {
   return worst;
 }
 
-/// max that propagates NaN, as np.maximum.
-template <class Scalar>
-Scalar nan_max(Scalar a, Scalar b) {
-  if (std::isnan(a) || std::isnan(b)) return std::numeric_limits<Scalar>::quiet_NaN();
-  return a < b ? b : a;
+/// The true entries of flags[0..count).
+inline std::int64_t count_true(const bool* flags, std::int64_t count) {
+  std::int64_t c = 0;
+  for (std::int64_t e = 0; e < count; ++e) c += static_cast<unsigned char>(flags[e]);
+  return c;
 }
 
 }  // namespace
@@ -44,7 +44,6 @@ Scalar nan_max(Scalar a, Scalar b) {
 template <class Scalar>
 struct SummaryScratch {
   std::vector<Scalar> hi, lo, mean;  ///< state_moments of x, when the kernel did not fill them
-  std::vector<char> lost, nonfinite;
 };
 
 /// summarize with a worker's scratch; `moments_filled`: the run's kernel filled
@@ -55,39 +54,34 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
 
 namespace {
 
-/// Resolution and finiteness of `rows` consecutive instants of x (C order,
-/// rows × N × n): the formula of qcdos.trace.resolution_lost (ulps = 64) on
-/// the moments of state_moments, in Scalar, so the flags are the same bits.
-/// `filled`: out's moments_* already hold them (the shared kernel computes them
-/// during the run); else they are computed here into the scratch.
+/// Resolution and finiteness of instant `k` of x from its moments (hi, lo,
+/// mean: n entries each): the formula of qcdos.trace.resolution_lost (ulps =
+/// 64) in Scalar, so the flags are the same bits. np.maximum's NaN
+/// propagation is kept as two flags instead of NaN values: a NaN magnitude
+/// (a NaN extreme) makes the instant non-finite and lost, a NaN deviation
+/// (inf - inf) fails the comparison.
 template <class Scalar>
-void resolution_flags(const SimOutputs<Scalar>& out, bool filled, std::int64_t rows, std::int64_t N, int n,
-                      SummaryScratch<Scalar>& scratch) {
-  const Scalar *hi = out.moments_hi, *lo = out.moments_lo, *mean = out.moments_mean;
-  if (!filled) {
-    const std::size_t cells = static_cast<std::size_t>(rows * n);
-    scratch.hi.resize(cells);
-    scratch.lo.resize(cells);
-    scratch.mean.resize(cells);
-    state_moments(out.x, rows, N, n, scratch.hi.data(), scratch.lo.data(), scratch.mean.data(), 1);
-    hi = scratch.hi.data();
-    lo = scratch.lo.data();
-    mean = scratch.mean.data();
-  }
+struct RowFlags {
+  bool lost, nonfinite;
+};
+
+template <class Scalar>
+RowFlags<Scalar> row_flags(const Scalar* hi, const Scalar* lo, const Scalar* mean, int n) {
   const Scalar scale = Scalar(64) * std::numeric_limits<Scalar>::epsilon();
-  scratch.lost.assign(static_cast<std::size_t>(rows), 0);
-  scratch.nonfinite.assign(static_cast<std::size_t>(rows), 0);
-  for (std::int64_t k = 0; k < rows; ++k) {
-    Scalar mag = 0, dev = 0;
-    for (int c = 0; c < n; ++c) {
-      const std::size_t e = static_cast<std::size_t>(k * n + c);
-      mag = nan_max(mag, nan_max(std::abs(hi[e]), std::abs(lo[e])));
-      dev = nan_max(dev, nan_max(static_cast<Scalar>(hi[e] - mean[e]), static_cast<Scalar>(mean[e] - lo[e])));
-    }
-    const bool finite = std::isfinite(mag);
-    scratch.nonfinite[k] = !finite;
-    scratch.lost[k] = (dev <= scale * mag && mag > 0) || !finite;
+  Scalar mag = 0, dev = 0;
+  bool mag_nan = false, dev_nan = false;
+  for (int c = 0; c < n; ++c) {
+    const Scalar a = std::abs(hi[c]), b = std::abs(lo[c]);
+    const Scalar d = static_cast<Scalar>(hi[c] - mean[c]), e = static_cast<Scalar>(mean[c] - lo[c]);
+    mag_nan |= std::isnan(a) || std::isnan(b);
+    dev_nan |= std::isnan(d) || std::isnan(e);
+    mag = mag < a ? a : mag;
+    mag = mag < b ? b : mag;
+    dev = dev < d ? d : dev;
+    dev = dev < e ? e : dev;
   }
+  const bool finite = !mag_nan && std::isfinite(mag);
+  return {(!dev_nan && dev <= static_cast<Scalar>(scale * mag) && mag > 0) || !finite, !finite};
 }
 
 /// Scratch trace buffers owned by one worker.
@@ -240,6 +234,11 @@ void batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t*
   };
   std::vector<Failure> failures(threads);  // each worker's first (its runs come in increasing order)
   const std::size_t S = static_cast<std::size_t>(base.steps + 1);
+  // Runs are taken in chunks of consecutive ones: fewer atomic increments on
+  // the shared counter, and each worker writes whole stretches of report.runs
+  // and summaries instead of every other entry (cache lines shared between
+  // the workers). Chunks stay small beside runs / threads, to balance the load.
+  const std::size_t chunk = std::max<std::size_t>(1, std::min<std::size_t>(16, runs / (8 * std::size_t{threads})));
   std::atomic<std::size_t> next{0};
   auto worker = [&](unsigned t) {
     NetworkRunner<Scalar> runner(base);
@@ -248,23 +247,25 @@ void batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t*
     if (runner.setup().status == SimStatus::ok) out = scratch.bind(base);  // bind() needs checked steps and N
     SimProblem p = base;
     for (;;) {
-      const std::size_t r = next.fetch_add(1, std::memory_order_relaxed);
-      if (r >= runs) return;
-      if (masks != nullptr) {
-        p.jammed = masks + r * S;
-        mask_intervals(p.jammed, base.steps, base.delta_t, scratch.intervals);
-        p.intervals = scratch.intervals.data();
-        p.n_intervals = static_cast<std::int64_t>(scratch.intervals.size() / 2);
+      const std::size_t first = next.fetch_add(chunk, std::memory_order_relaxed);
+      if (first >= runs) return;
+      for (std::size_t r = first; r < std::min(runs, first + chunk); ++r) {
+        if (masks != nullptr) {
+          p.jammed = masks + r * S;
+          mask_intervals(p.jammed, base.steps, base.delta_t, scratch.intervals);
+          p.intervals = scratch.intervals.data();
+          p.n_intervals = static_cast<std::int64_t>(scratch.intervals.size() / 2);
+        }
+        if (seeds != nullptr) p.seed = seeds[r];
+        const SimReport& rep = runner.run(p, out);
+        if (r == 0) report.first = rep;
+        report.runs[r] = RunCounts{rep.dos_events, rep.zoom_guard_from, rep.rejected_packets, rep.theta_mismatches};
+        if (rep.status != SimStatus::ok) {
+          if (failures[t].run < 0) failures[t] = Failure{static_cast<std::int64_t>(r), rep};
+          continue;
+        }
+        summaries[r] = summarize_run(p, out, threshold, rep.moments_filled, scratch.summary);
       }
-      if (seeds != nullptr) p.seed = seeds[r];
-      const SimReport& rep = runner.run(p, out);
-      if (r == 0) report.first = rep;
-      report.runs[r] = RunCounts{rep.dos_events, rep.zoom_guard_from, rep.rejected_packets, rep.theta_mismatches};
-      if (rep.status != SimStatus::ok) {
-        if (failures[t].run < 0) failures[t] = Failure{static_cast<std::int64_t>(r), rep};
-        continue;
-      }
-      summaries[r] = summarize_run(p, out, threshold, rep.moments_filled, scratch.summary);
     }
   };
   on_threads(threads, worker);
@@ -294,11 +295,18 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
     }
   } else if (!out.keep_z) {  // z not recorded (simulate_many(summary=False, record=...) reads no summary)
     mx = -1;
-    for (std::int64_t e = 0; e < S * N; ++e) ov += out.overflow[e] ? 1 : 0;
+    ov = count_true(out.overflow, S * N);
   } else {
+    // max |z| = max(max z, −min z, 0): two reductions in int32 that the
+    // compiler vectorises (|z| <= R < 2^23, so −min z fits; int64 only at the end).
     const std::int64_t nz = S * N * n;
-    for (std::int64_t e = 0; e < nz; ++e) mx = std::max<std::int64_t>(mx, std::llabs(static_cast<long long>(out.z[e])));
-    for (std::int64_t e = 0; e < S * N; ++e) ov += out.overflow[e] ? 1 : 0;
+    std::int32_t z_hi = 0, z_lo = 0;
+    for (std::int64_t e = 0; e < nz; ++e) {
+      z_hi = std::max(z_hi, out.z[e]);
+      z_lo = std::min(z_lo, out.z[e]);
+    }
+    mx = std::max<std::int64_t>(z_hi, -static_cast<std::int64_t>(z_lo));
+    ov = count_true(out.overflow, S * N);
   }
   s.max_index = mx;
   s.overflow_count = ov;
@@ -315,7 +323,7 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
   if (out.latest_only) {
     for (std::int64_t k = 0; k < S && s.overflow_first < 0; ++k)
       if (out.overflow_count[k] > 0) s.overflow_first = k;
-  } else {
+  } else if (ov > 0) {  // no overflow counted: none to find
     for (std::int64_t e = 0; e < S * N; ++e)
       if (out.overflow[e]) {
         s.overflow_first = e / N;
@@ -325,17 +333,28 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
   // Resolution of δ and finiteness of x: every instant, or k = 0 and k = steps
   // when only those rows were kept.
   const std::int64_t rows = out.latest_only ? std::min<std::int64_t>(S, 2) : S;
-  resolution_flags(out, moments_filled && !out.latest_only, rows, N, static_cast<int>(n), scratch);
-  const std::vector<char>& lost = scratch.lost;
-  const std::vector<char>& nonfinite = scratch.nonfinite;
+  const Scalar *m_hi = out.moments_hi, *lo_m = out.moments_lo, *mean = out.moments_mean;
+  if (!(moments_filled && !out.latest_only)) {  // state_moments of x into the worker's scratch
+    const std::size_t cells = static_cast<std::size_t>(rows * n);
+    scratch.hi.resize(cells);
+    scratch.lo.resize(cells);
+    scratch.mean.resize(cells);
+    state_moments(out.x, rows, N, static_cast<int>(n), scratch.hi.data(), scratch.lo.data(), scratch.mean.data(), 1);
+    m_hi = scratch.hi.data();
+    lo_m = scratch.lo.data();
+    mean = scratch.mean.data();
+  }
   s.every_instant = !out.latest_only || S <= 2;
   auto instant = [&](std::int64_t row) { return out.latest_only && row == 1 ? p.steps : row; };
+  bool lost_last = false;
   for (std::int64_t r = 0; r < rows; ++r) {
-    if (lost[r] && s.resolution_lost_from < 0) s.resolution_lost_from = instant(r);
-    if (nonfinite[r] && s.nonfinite_from < 0) s.nonfinite_from = instant(r);
-    if (!lost[r]) s.last_resolved = instant(r);
+    const RowFlags<Scalar> f = row_flags(m_hi + r * n, lo_m + r * n, mean + r * n, static_cast<int>(n));
+    if (f.lost && s.resolution_lost_from < 0) s.resolution_lost_from = instant(r);
+    if (f.nonfinite && s.nonfinite_from < 0) s.nonfinite_from = instant(r);
+    if (!f.lost) s.last_resolved = instant(r);
+    lost_last = f.lost;
   }
-  s.resolution_lost_final = lost[rows - 1] != 0;
+  s.resolution_lost_final = lost_last;
   if (!s.every_instant && s.resolution_lost_final) s.last_resolved = -1;  // the instants between are unknown
   if (s.last_resolved >= 0)
     s.disagreement_resolved = disagreement_at(p, out.x, out.row_of(s.last_resolved, N) / N);

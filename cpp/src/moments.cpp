@@ -89,12 +89,48 @@ void moments_rows_small(const Scalar* x, std::int64_t begin, std::int64_t end, s
   }
 }
 
+/// moments_rows_small with the component count NC = n known at compile time:
+/// the same operations in the same order per component (so the same bits),
+/// the NC components of a row side by side (shared mode's n = 1, 2 kernels
+/// call this once per group of rows of every run of a batch).
+template <class Scalar, int NC>
+void moments_rows_small_fixed(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, Scalar* hi,
+                              Scalar* lo, Scalar* mean) {
+  const Scalar nan = std::numeric_limits<Scalar>::quiet_NaN();
+  const Scalar count = static_cast<Scalar>(N);
+  for (std::int64_t k = begin; k < end; ++k) {
+    const Scalar* row = x + k * N * NC;
+    Scalar top[NC], bottom[NC], sum[NC];
+    bool any_nan[NC];
+    for (int c = 0; c < NC; ++c) {
+      top[c] = bottom[c] = sum[c] = row[c];  // from the first element, as np.cumsum
+      any_nan[c] = row[c] != row[c];
+    }
+    for (std::int64_t i = 1; i < N; ++i)
+      for (int c = 0; c < NC; ++c) {
+        const Scalar v = row[i * NC + c];
+        any_nan[c] |= v != v;
+        top[c] = v > top[c] ? v : top[c];
+        bottom[c] = v < bottom[c] ? v : bottom[c];
+        sum[c] += v;
+      }
+    for (int c = 0; c < NC; ++c) {
+      const std::int64_t at = k * NC + c;
+      hi[at] = any_nan[c] ? nan : top[c];
+      lo[at] = any_nan[c] ? nan : bottom[c];
+      mean[at] = sum[c] / count;
+    }
+  }
+}
+
 constexpr std::int64_t kSmallNetwork = 16;
 
 template <class Scalar>
 void moments_rows_any(const Scalar* x, std::int64_t begin, std::int64_t end, std::int64_t N, int n, Scalar* hi,
                       Scalar* lo, Scalar* mean) {
-  if (N < kSmallNetwork) moments_rows_small<Scalar>(x, begin, end, N, n, hi, lo, mean);
+  if (N < kSmallNetwork && n == 2) moments_rows_small_fixed<Scalar, 2>(x, begin, end, N, hi, lo, mean);
+  else if (N < kSmallNetwork && n == 1) moments_rows_small_fixed<Scalar, 1>(x, begin, end, N, hi, lo, mean);
+  else if (N < kSmallNetwork) moments_rows_small<Scalar>(x, begin, end, N, n, hi, lo, mean);
   else if (n == 2) moments_rows<Scalar, 2>(x, begin, end, N, n, hi, lo, mean);
   else if (n == 1) moments_rows<Scalar, 1>(x, begin, end, N, n, hi, lo, mean);
   else moments_rows<Scalar, 0>(x, begin, end, N, n, hi, lo, mean);

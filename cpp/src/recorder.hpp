@@ -63,8 +63,13 @@ void record_zero_counters(const SimOutputs<Scalar>& out, std::int64_t k) {
   out.partial_deliveries[k] = 0;
   out.sync_mismatches[k] = 0;
   out.copy_mismatches[k] = 0;
-  for (std::int64_t* counter : {out.losses, out.stale_links, out.recoveries, out.refreshes, out.adoptions})
-    if (counter != nullptr) counter[k] = 0;
+  // One test per counter, written out: a loop over an initializer_list of
+  // the five pointers cost more than the stores (once per instant of every run).
+  if (out.losses != nullptr) out.losses[k] = 0;
+  if (out.stale_links != nullptr) out.stale_links[k] = 0;
+  if (out.recoveries != nullptr) out.recoveries[k] = 0;
+  if (out.refreshes != nullptr) out.refreshes[k] = 0;
+  if (out.adoptions != nullptr) out.adoptions[k] = 0;
 }
 
 }  // namespace qcdos::host::detail
