@@ -89,7 +89,8 @@ def test_design_modules_import_scipy_only_inside_functions():
 
 #: The order of docs/architecture.md ("Parts and what each may import"), bottom up.
 LAYERS = ["errors", "limits", "_util", "_core", "agent", "dos_schedule", "dos_generators", "dos", "dos_families",
-          "scenario", "trace", "loss", "reference", "reference_unquantized", "simulate", "batch", "design", "examples",
+          "scenario", "trace", "_summaries", "loss", "reference", "reference_unquantized", "simulate", "_batch_args",
+          "batch", "design", "examples",
           "config", "report", "paper", "plot", "study", "adversary", "cli", "__main__",
           "__init__"]
 
