@@ -319,10 +319,10 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
 
     from . import _core
 
-    mask_rows = mask_runs = None
+    mask_rows = row_runs = None
     if isinstance(dos, np.ndarray) and dos.ndim == 2 and dos.dtype == np.bool_:
         mask_rows = np.ascontiguousarray(dos)
-        mask_runs = mask_runs(mask_rows, steps)
+        row_runs = mask_runs(mask_rows, steps)
     # Scenario arrays are converted once per distinct scenario object.
     cache: dict[int, dict] = {}
     dos_cache: dict[int, tuple] = {}
@@ -346,8 +346,8 @@ def simulate_many(scenarios, dos=None, steps: int = 0, *, seeds=0, mode: str = "
         d = dos_list[r]
         key = (id(d), base["delta_t"])
         got = dos_cache.get(key)
-        if got is None and mask_runs is not None:  # a 2-D mask array: no schedule object per run
-            k0, length = mask_runs[r]
+        if got is None and row_runs is not None:  # a 2-D mask array: no schedule object per run
+            k0, length = row_runs[r]
             got = (mask_rows[r], np.ascontiguousarray(np.column_stack((k0 * base["delta_t"],
                                                                         length * base["delta_t"]))))
         elif got is None:

@@ -307,7 +307,8 @@ def _reference(scenario, mask, steps, dt_, record, drops, packet_profile) -> Tra
 # docs/performance.md). The last scenario is looked up first: a weak reference
 # compared by identity, cheaper than a WeakKeyDictionary lookup.
 _PREPARED: "weakref.WeakKeyDictionary[Scenario, dict]" = weakref.WeakKeyDictionary()
-_LAST_PREPARED: tuple = (lambda: None, None)
+_NO_LAST: tuple = (lambda: None, None)
+_LAST_PREPARED: tuple = _NO_LAST
 
 
 def _prepared(scenario: Scenario) -> dict:
@@ -330,7 +331,14 @@ def _prepared(scenario: Scenario) -> dict:
 
 def _set_last(scenario: Scenario, got: dict) -> None:
     global _LAST_PREPARED
-    _LAST_PREPARED = (weakref.ref(scenario), got)
+    _LAST_PREPARED = (weakref.ref(scenario, _forget_last), got)
+
+
+def _forget_last(ref) -> None:
+    """The last scenario was collected: let its arrays go with it."""
+    global _LAST_PREPARED
+    if _LAST_PREPARED[0] is ref:
+        _LAST_PREPARED = _NO_LAST
 
 
 def _network(prepared: dict):

@@ -134,3 +134,19 @@ def test_simulate_many_meta_of_the_array_path_equals_the_per_run_path():
     assert all(m["zoom_guard"] is None or isinstance(m["zoom_guard"], int) for m in fast["meta"])
     for name in qcdos.batch.SUMMARY_FIELDS:
         assert np.array_equal(np.asarray(fast[name]), np.asarray(slow[name])), name
+
+
+def test_the_kept_setup_goes_with_its_scenario():
+    import gc
+    import importlib
+    import weakref
+
+    simulate_module = importlib.import_module("qcdos.simulate")
+
+    sc = examples.paper_general().scenario.replace()
+    simulate(sc, None, 3, mode="shared")
+    network = weakref.ref(simulate_module._prepared(sc)["network"])
+    assert network() is not None
+    del sc
+    gc.collect()
+    assert network() is None  # neither the per-scenario cache nor the last-scenario shortcut keeps it
