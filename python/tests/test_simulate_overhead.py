@@ -150,3 +150,14 @@ def test_the_kept_setup_goes_with_its_scenario():
     del sc
     gc.collect()
     assert network() is None  # neither the per-scenario cache nor the last-scenario shortcut keeps it
+
+
+def test_simulate_many_per_run_path_with_a_mask_array():
+    # A list of scenarios takes the per-run path, which reads the runs of the 2-D mask array's rows.
+    ex = examples.paper_general()
+    masks = _masks(ex.steps, 6, 8)
+    fast = qcdos.simulate_many(ex.scenario, masks, ex.steps, mode="shared")
+    per_run = qcdos.simulate_many([ex.scenario] * len(masks), masks, ex.steps, mode="shared")
+    assert fast["meta"] == per_run["meta"]
+    for name in qcdos.batch.SUMMARY_FIELDS:
+        assert np.array_equal(np.asarray(fast[name]), np.asarray(per_run[name])), name
