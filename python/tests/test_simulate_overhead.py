@@ -70,6 +70,7 @@ def test_resolution_keys_made_in_cpp_equal_the_traces_own():
 
 
 def test_kept_setup_follows_the_simd_choice_and_the_storage(monkeypatch):
+    monkeypatch.delenv("QCDOS_SIMD", raising=False)  # `first` is the default choice, whatever the caller's environment
     sc = examples.paper_general().scenario
     mask = _masks(30, 1, 4)[0]
     first = simulate(sc, mask, 30, mode="shared")
