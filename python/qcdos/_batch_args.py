@@ -37,12 +37,9 @@ def check_batch_arguments(steps, mode, wire, storage, threads, threshold, diverg
     return steps, mode, wire, storage, threads, threshold, divergence, allow_overflow, link_loss
 
 
-def mask_runs(masks: np.ndarray, steps: int) -> list:
-    """For a 2-D boolean array (one mask per row): per row, the first jammed instant
-    and the length in instants of every run of jammed instants, computed for all
-    rows at once. ``k0 * delta_t`` and ``length * delta_t`` are then the intervals
-    ``DosSchedule.from_steps(row, delta_t).intervals`` gives, bit for bit (the
-    same products; from_steps' schedule keeps them as they are)."""
+def check_mask_rows(masks: np.ndarray, steps: int) -> None:
+    """A 2-D boolean mask array (one run per row) has rows of steps + 1 instants
+    and no row jammed at instant 0; the ConfigError names the first bad run."""
     if masks.shape[1] != steps + 1:
         raise ConfigError("dos", f"run 0: a boolean mask must have shape (steps+1,) = ({steps + 1},), "
                                  f"got rows of {masks.shape[1]}")
@@ -50,6 +47,15 @@ def mask_runs(masks: np.ndarray, steps: int) -> list:
     if bad.size:
         raise ConfigError("dos", f"run {int(bad[0])}: mask[0] must be False: there is no transmission attempt "
                                  "at instant 0")
+
+
+def mask_runs(masks: np.ndarray, steps: int) -> list:
+    """For a 2-D boolean array (one mask per row): per row, the first jammed instant
+    and the length in instants of every run of jammed instants, computed for all
+    rows at once. ``k0 * delta_t`` and ``length * delta_t`` are then the intervals
+    ``DosSchedule.from_steps(row, delta_t).intervals`` gives, bit for bit (the
+    same products; from_steps' schedule keeps them as they are)."""
+    check_mask_rows(masks, steps)
     padded = np.zeros((masks.shape[0], masks.shape[1] + 2), dtype=np.int8)
     padded[:, 1:-1] = masks
     edges = np.diff(padded, axis=1)

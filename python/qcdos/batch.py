@@ -43,8 +43,8 @@ import sys
 
 import numpy as np
 
-from ._batch_args import (as_list, check_batch_arguments, is_mask, is_mask_array, is_single_dos, mask_runs,
-                          seed_array)
+from ._batch_args import (as_list, check_batch_arguments, check_mask_rows, is_mask, is_mask_array, is_single_dos,
+                          mask_runs, seed_array)
 # check_verdict is importable from here too (qcdos.study uses it).
 from ._summaries import (CONSENSUS_THRESHOLD, DIVERGENCE_RATIO, MEASURED_FIELDS, OUTCOMES, SUMMARY_FIELDS,  # noqa: F401
                          VERDICT_FIELDS, check_verdict, classify, summarize)
@@ -74,13 +74,7 @@ def _run_arrays(scenario, steps, dos, seeds, mode, link_loss, dt_, wire, storage
         masks = np.ascontiguousarray(dos)
         if masks.shape[0] == 0:
             raise ConfigError("dos", "expected at least one run")
-        if masks.shape[1] != steps + 1:
-            raise ConfigError("dos", f"run 0: a boolean mask must have shape (steps+1,) = ({steps + 1},), "
-                                     f"got rows of {masks.shape[1]}")
-        bad = np.flatnonzero(masks[:, 0])
-        if bad.size:
-            raise ConfigError("dos", f"run {int(bad[0])}: mask[0] must be False: there is no transmission "
-                                     "attempt at instant 0")
+        check_mask_rows(masks, steps)
         jammed, intervals = masks[0], np.zeros((0, 2))  # replaced per run in C++
     else:
         check_memory(MASK_BYTES_PER_INSTANT * (steps + 1), "steps", f"the DoS mask of {steps} instants", max_memory)
