@@ -125,7 +125,13 @@ class Scenario:
     name: str = field(default="scenario", compare=False)
 
     def __post_init__(self):
-        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731 (frozen dataclass)
+        def set_(name, value):  # frozen dataclass
+            # The validated arrays are the scenario's own copies, read-only: a
+            # Scenario is immutable, and the compiled simulator keeps what it
+            # derived from them between calls (an edit in place would not reach it).
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+            object.__setattr__(self, name, value)
         A = _matrix("A", self.A, (None, None))
         if A.shape[0] != A.shape[1]:
             raise ConfigError("A", f"expected a square matrix, got shape {A.shape}")

@@ -73,3 +73,22 @@ def test_disconnected_sparse_graph_and_measured_state_needs_identity():
     with pytest.raises(qcdos.ConfigError) as err:
         base(F=None)
     assert err.value.field == "C"
+
+
+def test_scenario_arrays_are_read_only_copies():
+    # A Scenario is immutable: its validated arrays are its own copies and
+    # refuse edits in place (the compiled simulator keeps what it derived from
+    # them between calls, so an edit would not reach a later run).
+    K = np.array([[0.5]])
+    x0 = np.array([[1.0], [-1.0]])
+    sc = qcdos.Scenario(A=[[1.0]], B=[[1.0]], C=[[1.0]], K=K, F=None, laplacian=[[1.0, -1.0], [-1.0, 1.0]], x0=x0,
+                        gamma1=0.9, gamma2=1.2, theta0=1.0, sigma=0.5, R=5)
+    for name in ("A", "B", "C", "K", "x0", "laplacian"):
+        arr = getattr(sc, name)
+        assert not arr.flags.writeable, name
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0, 0] = 2.0
+    K[0, 0] = 0.25  # the caller's arrays stay the caller's
+    x0[0, 0] = 3.0
+    assert sc.K[0, 0] == 0.5 and sc.x0[0, 0] == 1.0
+    assert sc.replace(theta0=2.0).K[0, 0] == 0.5
