@@ -107,6 +107,12 @@ class Scenario:
     ------
     ConfigError
         Naming the first invalid field.
+
+    Notes
+    -----
+    A scenario is immutable: the arrays it holds are float64 copies of the
+    arguments and read-only (an assignment into one raises ``ValueError``).
+    For other values use :meth:`replace`.
     """
 
     A: np.ndarray
