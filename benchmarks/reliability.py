@@ -14,7 +14,11 @@ Measures what docs/reliability.md quotes ("Lost packets"):
     fraction, instants to resync after a loss (median, max), refresh
     overhead in bits per instant, and the check "at p = 1 % at least 99 % of
     the runs that reach consensus at p = 0 still do";
-(c) figures of a Gilbert-Elliott burst case and a receiver-down case.
+(c) figures of a Gilbert-Elliott burst case and a receiver-down case;
+(d) the cells of (b) on qcdos.examples.paper_general_neutral (the same
+    example with A / rho(A), so that double resolves the disagreement at any
+    horizon), at the paper's 10 s and at 30 s, with the paper's DoS density:
+    whether a run that misses the threshold at 100 instants is late or lost.
 
 Usage::
 
@@ -49,6 +53,8 @@ from qcdos.simulate import core_supports_drops
 PROBABILITIES = (0.0, 0.001, 0.01, 0.05, 0.1, 0.2)
 SINGLE_DROP_STEPS = 88  # double resolves this example's disagreement up to instant 88 (rho(A) = 1.27)
 STEPS = 100
+#: (d): the neutral variant (rho(A) = 1) at the paper's horizon and at three times it.
+NEUTRAL_HORIZONS = (10.0, 30.0)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -159,7 +165,10 @@ def single_drops(run: Runner, sc, D: int) -> dict:
 
 # --------------------------------------------------------------------------- (b)
 
-def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, dos_cases=(False, True)) -> dict:
+def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, dos_cases=(False, True),
+              make_example=examples.paper_general, steps: int = STEPS) -> dict:
+    """Cells of (b): one per (DoS, p); ``make_example(seed)`` gives the scenario
+    and the DoS of each seed, ``steps`` the horizon in instants."""
     extra_bits = 8 * (sizes["full"]["refresh_float64"] - sizes["full"]["normal"])
     extra_bits32 = 8 * (sizes["full"]["refresh_float32"] - sizes["full"]["normal"])
     out = {}
@@ -168,8 +177,8 @@ def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, do
         for p in PROBABILITIES:
             flags, delays, censored, refreshes, losses = [], [], 0, 0, 0
             for seed in range(seeds):
-                ex = examples.paper_general(seed=seed)
-                t = run(ex.scenario, ex.dos if with_dos else None, STEPS, IidLoss(p), seed)
+                ex = make_example(seed)
+                t = run(ex.scenario, ex.dos if with_dos else None, steps, IidLoss(p), seed)
                 flags.append(bool(summarize(t)["consensus"]))
                 d, c = resync_delays(t)
                 delays += d
@@ -180,7 +189,7 @@ def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, do
             key = f"{'dos' if with_dos else 'no_dos'}/p={p:g}"
             base = consensus[0.0]
             out[key] = {
-                "dos": with_dos, "p": p, "runs": seeds,
+                "dos": with_dos, "p": p, "runs": seeds, "steps": steps,
                 "consensus_fraction": float(np.mean(flags)),
                 "kept_consensus_of_p0": (float(np.mean(consensus[p][base])) if base.any() else None),
                 "losses_per_run": losses / seeds,
@@ -189,9 +198,9 @@ def iid_sweep(run: Runner, seeds: int, sizes: dict, n: int, N: int, progress, do
                 "resync_max": int(max(delays)) if delays else None,
                 "resync_censored": censored,
                 "refreshes_per_run": refreshes / seeds,
-                "overhead_bits_per_instant": refreshes * extra_bits / (seeds * STEPS),
-                "overhead_bits_per_instant_per_agent": refreshes * extra_bits / (seeds * STEPS * N),
-                "overhead_bits_per_instant_float32": refreshes * extra_bits32 / (seeds * STEPS),
+                "overhead_bits_per_instant": refreshes * extra_bits / (seeds * steps),
+                "overhead_bits_per_instant_per_agent": refreshes * extra_bits / (seeds * steps * N),
+                "overhead_bits_per_instant_float32": refreshes * extra_bits32 / (seeds * steps),
             }
             progress(key, out[key])
     return out
@@ -262,14 +271,21 @@ def markdown(result: dict) -> str:
              f"| instants to resync: median / max | {a['resync_delay_median']:g} / {a['resync_delay_max']} |",
              f"| consensus (ratio < 1e-2) by instant {a['steps']} | {100 * a['consensus_fraction']:.1f} % |",
              f"| runs without consensus, by outcome | {a['failure_outcomes']} |", "",
-             "| DoS | p | consensus | kept of p = 0 | losses/run | resync median / max (censored) | refresh bits/instant (float64) |",
+             *iid_table(result["iid"])]
+    for steps, cells in (result.get("neutral_iid") or {}).items():
+        lines += ["", f"paper_general_neutral (rho(A) = 1), {steps.split('=')[1]} instants:", "", *iid_table(cells)]
+    return "\n".join(lines) + "\n"
+
+
+def iid_table(cells: dict) -> list:
+    lines = ["| DoS | p | consensus | kept of p = 0 | losses/run | resync median / max (censored) | refresh bits/instant (float64) |",
              "|---|---:|---:|---:|---:|---:|---:|"]
-    for key, r in result["iid"].items():
+    for r in cells.values():
         kept = "—" if r["kept_consensus_of_p0"] is None else f"{100 * r['kept_consensus_of_p0']:.1f} %"
         rs = "—" if r["resync_median"] is None else f"{r['resync_median']:g} / {r['resync_max']} ({r['resync_censored']})"
         lines.append(f"| {'paper' if r['dos'] else 'none'} | {100 * r['p']:g} % | {100 * r['consensus_fraction']:.1f} % "
                      f"| {kept} | {r['losses_per_run']:.2f} | {rs} | {r['overhead_bits_per_instant']:.1f} |")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def main(argv=None) -> int:
@@ -277,7 +293,7 @@ def main(argv=None) -> int:
     parser.add_argument("--backend", choices=("auto", "faithful", "reference"), default="auto")
     parser.add_argument("--seeds", type=int, default=1000)
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "docs" / "figures")
-    parser.add_argument("--skip", choices=("a", "b", "c"), action="append", default=[])
+    parser.add_argument("--skip", choices=("a", "b", "c", "d"), action="append", default=[])
     parser.add_argument("--dos", choices=("both", "none", "paper"), default="both",
                         help="(b) without DoS, with the paper's DoS, or both; the other half is kept from an "
                              "existing reliability.json in --out (to split a slow reference run in two)")
@@ -313,6 +329,16 @@ def main(argv=None) -> int:
             k.startswith("dos/"), float(k.split("=")[1])))}
     else:
         result["iid"] = previous.get("iid")
+    if "d" not in args.skip:
+        result["neutral_iid"] = {}
+        for horizon in NEUTRAL_HORIZONS:
+            steps = int(round(horizon / 0.1))
+            result["neutral_iid"][f"steps={steps}"] = iid_sweep(
+                run, args.seeds, sizes, sc.n, sc.N,
+                lambda key, r, steps=steps: print("(d)", steps, key, r, f"{time.time() - t0:.0f} s", flush=True),
+                make_example=lambda seed, horizon=horizon: examples.paper_general_neutral(seed, horizon), steps=steps)
+    else:
+        result["neutral_iid"] = previous.get("neutral_iid")
     if "c" not in args.skip:
         result["figures"] = figures(run, args.out)
         print("(c)", result["figures"], flush=True)

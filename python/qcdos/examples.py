@@ -1,5 +1,8 @@
 """The two numerical examples of the paper's Section IV, with every open choice stated.
 
+:func:`paper_general_neutral` is a third, not in the paper: the general example
+with its unstable mode made neutral, for studies over long horizons.
+
 The paper prints the dynamics, gains, zoom factors, quantizer range and the
 DoS statistics it generated, but not the graph, the initial states, θ0, σ,
 C_x0 or the DoS signal itself. :func:`paper_general` and :func:`paper_scalar`
@@ -31,10 +34,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .design import consensus_gain, spectral_radius
 from .dos import DosSchedule, random_schedule
+from .errors import ConfigError
 from .scenario import Scenario
 
-__all__ = ["Example", "STAR_LAPLACIAN", "paper_general", "paper_scalar"]
+__all__ = ["Example", "STAR_LAPLACIAN", "paper_general", "paper_general_neutral", "paper_scalar"]
 
 #: Star graph on 4 agents (hub 0); spectrum {0, 1, 1, 4}.
 STAR_LAPLACIAN = np.array([[3.0, -1.0, -1.0, -1.0],
@@ -106,6 +111,60 @@ def paper_general(seed: int = 0) -> Example:
                    "Paper Sec. IV general example: N=4 (star, spectrum {0,1,1,4}), n=2, observer F, "
                    f"K=diag(4.2,4.2), gamma1=0.85, gamma2=1.4, R=5; theta0=0.8, sigma=0.5, C_x0=1; "
                    f"random DoS (15 bursts, 1.9 s in 10 s, continuous placement, seed {int(seed)}).",
+                   spec)
+
+
+def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
+    """The general example with its unstable mode made neutral, for long horizons.
+
+    The paper's general example cannot be judged beyond about 9 s: its common
+    mode grows like ρ(A)^k = 1.273^k while the disagreement δ shrinks, and from
+    instant 89 double no longer resolves δ against the states
+    (``Trace.resolution_lost``). This variant keeps everything of
+    :func:`paper_general` (graph, B, C, F, x0, γ1 = 0.85, γ2 = 1.4, θ0, σ,
+    R = 5) except:
+
+    * ``A / ρ(A)``: the same eigenvectors, eigenvalues 1 and 0.7536, so the
+      common mode neither grows nor decays and δ stays resolved at any horizon;
+    * ``K = design.consensus_gain(A / ρ(A), B, L)`` (ρ(J) = 0.6): the paper's
+      K = 4.2·I is not a consensus gain for this A (ρ(J) = 0.891 > γ1), and the
+      same design applied to the paper's A gives K ≈ 4.2·I;
+    * the DoS keeps the paper's density over ``horizon``: round(1.5·horizon)
+      bursts and 0.19·horizon seconds jammed (15 and 1.9 s per 10 s), random
+      with ``seed`` as in :func:`paper_general`.
+
+    Parameters
+    ----------
+    seed : int
+        Seed of the DoS generator.
+    horizon : float
+        Seconds (a multiple of Δ = 0.1 s; at least 1 s). Default 30 s (300 instants).
+
+    Returns
+    -------
+    Example
+    """
+    dt = 0.1
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)) \
+            or not np.isfinite(horizon) or not 1.0 <= float(horizon) <= 1e6:
+        raise ConfigError("horizon", f"expected a number of seconds in [1, 1e6], got {horizon!r}")
+    steps = int(round(float(horizon) / dt))
+    if abs(steps * dt - float(horizon)) > 1e-9 * max(1.0, float(horizon)):
+        raise ConfigError("horizon", f"expected a multiple of delta_t = {dt}, got {horizon!r}")
+    base = paper_general(seed).scenario
+    A = base.A / spectral_radius(base.A)
+    K = consensus_gain(A, base.B, base.laplacian)
+    sc = Scenario(A=A, B=base.B, C=base.C, K=K, F=base.F, laplacian=STAR_LAPLACIAN, x0=GENERAL_X0,
+                  gamma1=base.gamma1, gamma2=base.gamma2, theta0=base.theta0, sigma=base.sigma, R=base.R,
+                  delta_t=dt, name="paper_general_neutral")
+    bursts, jammed = int(round(1.5 * float(horizon))), 0.19 * float(horizon)
+    spec = {"kind": "random", "n_intervals": bursts, "jammed_time": jammed, "seed": int(seed),
+            "placement": "continuous"}
+    dos = random_schedule(float(horizon), bursts, jammed, int(seed), delta_t=dt, placement="continuous")
+    return Example("paper_general_neutral", sc, dos, steps, float(horizon), 1.0,
+                   "Paper Sec. IV general example with A scaled to rho(A) = 1 (A / 1.2730) and K from "
+                   "design.consensus_gain (rho(J) = 0.6); everything else as paper_general; random DoS at the "
+                   f"paper's density ({bursts} bursts, {jammed:g} s in {float(horizon):g} s, seed {int(seed)}).",
                    spec)
 
 

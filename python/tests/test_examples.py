@@ -7,9 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from qcdos.batch import summarize
 from qcdos.config import load_config
-from qcdos.design import spectral_radius
-from qcdos.examples import STAR_LAPLACIAN, paper_general, paper_scalar
+from qcdos.design import consensus_gain, spectral_radius
+from qcdos.errors import ConfigError
+from qcdos.examples import STAR_LAPLACIAN, paper_general, paper_general_neutral, paper_scalar
+from qcdos.simulate import simulate
 from qcdos.report import run_example
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -108,3 +111,42 @@ def test_ring_gains_are_stabilizing():
     assert rep["outcome"]["overflow_count"] == 0
     assert rep["outcome"]["consensus"] is True
     assert rep["dos"]["jammed_fraction"] == pytest.approx(0.1)
+
+
+def test_neutral_variant_keeps_the_paper_example_but_its_growing_mode():
+    base, ex = paper_general(3).scenario, paper_general_neutral(3)
+    sc = ex.scenario
+    assert spectral_radius(sc.A) == pytest.approx(1.0, abs=1e-12)
+    assert np.allclose(sc.A * spectral_radius(base.A), base.A, rtol=0, atol=1e-12)
+    # K is the calculator's consensus gain for this A (rho(J) = 0.6 < gamma1); the paper's 4.2 I is not
+    assert np.array_equal(sc.K, consensus_gain(sc.A, sc.B, sc.laplacian))
+    rho_J = max(spectral_radius(sc.A - lam * sc.B @ sc.K) for lam in (1.0, 4.0))
+    assert rho_J == pytest.approx(0.6, abs=1e-9)
+    assert max(spectral_radius(sc.A - lam * sc.B @ base.K) for lam in (1.0, 4.0)) > sc.gamma1
+    for name in ("B", "C", "F", "x0"):
+        assert np.array_equal(getattr(sc, name), getattr(base, name)), name
+    assert (sc.gamma1, sc.gamma2, sc.theta0, sc.sigma, sc.R) == (base.gamma1, base.gamma2, base.theta0, base.sigma,
+                                                                base.R)
+    # the paper's DoS density (15 bursts and 1.9 s per 10 s) over the longer horizon
+    st = ex.dos.statistics(ex.horizon, sc.delta_t)
+    assert (ex.horizon, ex.steps, st.n) == (30.0, 300, 45)
+    assert st.jammed_time == pytest.approx(5.7, abs=1e-9)
+
+
+def test_neutral_variant_stays_resolved_and_reaches_consensus_over_long_horizons():
+    # what the variant is for: the paper's example loses the disagreement to rounding
+    # within 120 instants while it is still above 1e-6 of the initial one; the variant keeps
+    # it resolved until it is itself at rounding level (1e-15 of the initial one)
+    ex = paper_general_neutral(0, horizon=60.0)
+    s = summarize(simulate(ex.scenario, ex.dos, ex.steps))
+    assert s["outcome"] == "converged", s
+    assert s["resolution_lost_from"] > 300 and s["disagreement_resolved"] < 1e-12 * s["disagreement0"], s
+    paper = paper_general(0)
+    lost = summarize(simulate(paper.scenario, paper.dos, 120))
+    assert 0 < lost["resolution_lost_from"] < 120 and lost["disagreement_resolved"] > 1e-6 * lost["disagreement0"]
+
+
+@pytest.mark.parametrize("horizon", [0.5, 2e6, float("nan"), True, "30", 30.05])
+def test_neutral_variant_refuses_a_bad_horizon(horizon):
+    with pytest.raises(ConfigError, match="horizon"):
+        paper_general_neutral(horizon=horizon)
