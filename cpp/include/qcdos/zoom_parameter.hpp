@@ -98,7 +98,10 @@ class ZoomParameter {
   /// The upper clamp of θ (configure's `upper`).
   Scalar upper_clamp() const noexcept { return upper_; }
   bool guard_engaged() const noexcept { return guard_engaged_; }
-  /// Number of successful instants so far; its low byte is the packet's sync byte.
+  /// Number of successful instants so far. Its low byte (sync_byte) was the
+  /// first packet format's sync field; the current format carries the epoch and
+  /// the last success's age instead (docs/recovery.md). Kept for callers that
+  /// log it.
   std::uint32_t successes() const noexcept { return successes_; }
   std::uint8_t sync_byte() const noexcept { return static_cast<std::uint8_t>(successes_ & 0xFFu); }
 

@@ -195,7 +195,7 @@ struct SimReport {
   int threads = 1;               ///< threads that ran the instant loop
   std::size_t dos_events = 0;    ///< on/off events processed within the horizon
   std::int64_t zoom_guard_from = -1;  ///< first instant θ was clamped (agent 0), -1 if never
-  std::int64_t rejected_packets = 0;  ///< packets refused for reasons other than the sync byte
+  std::int64_t rejected_packets = 0;  ///< packets refused: bytes that do not decode, unknown sender, repeat, stale instant, index range, refresh body
   std::int64_t theta_mismatches = 0;  ///< agent-instants whose θ differed from agent 0's
   std::int64_t wire_id_colours = 0;   ///< faithful: distinct 16-bit wire ids in use
   bool short_addresses = false;       ///< faithful, N > 65536: ids from a distance-2 colouring
