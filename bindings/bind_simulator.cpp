@@ -39,7 +39,8 @@ void check_shape(const py::array& a, const char* name, std::initializer_list<py:
 }
 
 /// What one run hands back: the trace arrays (as allocate_trace names them),
-/// the resolution flags, the moments of x and the report's meta.
+/// the resolution flags, the moments of x (only when asked for: simulate_network
+/// returns them; qcdos.simulate's call does not) and the report's meta.
 struct RunResult {
   qcdos::bindings::TraceArrays arrays;
   py::array_t<bool> lost;
@@ -49,19 +50,27 @@ struct RunResult {
 
 template <class Scalar>
 RunResult run_trace(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record,
-                    qcdos::host::NetworkRunner<Scalar>* runner) {
+                    qcdos::host::NetworkRunner<Scalar>* runner, bool moments_array) {
   qcdos::host::SimOutputs<Scalar> out;
   py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
   qcdos::bindings::TraceArrays d = qcdos::bindings::allocate_trace_arrays(p, out, record, scratch, /*recovery=*/true);
   const py::ssize_t rows = py::ssize_t(p.steps + 1);
   // The moments of x for Trace.resolution_lost (see state_moments): shared
-  // mode fills them during the run. One array for the three (hi, lo, mean =
-  // x_moments): the flags are set here from them.
-  py::array_t<Scalar> moments({py::ssize_t(3), rows, py::ssize_t(p.n)});
-  out.moments_hi = moments.mutable_data();
+  // mode fills them during the run. One buffer for the three (hi, lo, mean):
+  // the flags are set here from them. A NumPy array only when the caller
+  // returns it (simulate_network's x_moments).
+  py::object moments;
+  std::vector<Scalar> moments_buffer;
+  if (moments_array) {
+    moments = qcdos::bindings::fresh_array<Scalar>({py::ssize_t(3), rows, py::ssize_t(p.n)});
+    out.moments_hi = qcdos::bindings::data_of<Scalar>(moments);
+  } else {
+    moments_buffer.resize(static_cast<std::size_t>(3 * rows * p.n));
+    out.moments_hi = moments_buffer.data();
+  }
   out.moments_lo = out.moments_hi + rows * p.n;
   out.moments_mean = out.moments_lo + rows * p.n;
-  py::array_t<bool> lost(rows);
+  py::array_t<bool> lost = qcdos::bindings::fresh_array<bool>({rows});
   qcdos::host::SimReport rep;
   {
     py::gil_scoped_release release;
@@ -79,7 +88,7 @@ RunResult run_trace(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFie
                                  p.threads);
     if (rep.status == qcdos::host::SimStatus::ok)
       qcdos::bindings::resolution_from_moments(out.moments_hi, out.moments_lo, out.moments_mean, rows,
-                                               py::ssize_t(p.n), lost.mutable_data());
+                                               py::ssize_t(p.n), qcdos::bindings::data_of(lost));
   }
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
   return RunResult{d, lost, moments, qcdos::bindings::meta_of(rep)};
@@ -141,48 +150,57 @@ class PreparedNetwork {
   }
 
   /// One run (the arguments after the scenario's of simulate_network).
+  /// `moments_array`: return the moments of x as a NumPy array too.
   RunResult run(long long steps, py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
                 py::object drops_o, const std::string& packet_profile, py::object config_id_o, bool wire_bytes,
                 const std::string& dtype, bool force_dynamic, int threads,
-                const qcdos::bindings::RecordFields& record) {
+                const qcdos::bindings::RecordFields& record, bool moments_array = false) {
     if (steps < 0) raise_config("steps", "expected an integer >= 0");
     if (jammed_o.is_none() && intervals_o.is_none()) raise_config("jammed", "expected a mask, intervals or both");
     // A schedule's mask (jammed None): the events of its intervals at the
     // instants, DosSchedule.jammed's rule (DosTimeline::mask). A mask's intervals
     // (intervals None): its runs of jammed instants, those of
     // DosSchedule.from_steps (mask_intervals). run_network checks that the two agree.
+    // The derived one lives in a C++ buffer for the run (no NumPy array).
     CArray<double> intervals;
+    const double* interval_data = nullptr;
+    std::int64_t n_intervals = 0;
     if (!intervals_o.is_none()) {
       intervals = as_array<double>(intervals_o, "intervals", 2);
       if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
+      interval_data = intervals.data();
+      n_intervals = intervals.shape(0);
     }
     CArray<bool> jammed;
+    const bool* mask = nullptr;
+    std::unique_ptr<bool[]> derived_mask;
     if (!jammed_o.is_none()) {
       jammed = as_array<bool>(jammed_o, "jammed", 1);
       check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
+      mask = jammed.data();
     } else {
-      jammed = CArray<bool>(py::ssize_t(steps + 1));
-      bool* mask = jammed.mutable_data();
-      std::fill_n(mask, steps + 1, false);
-      if (intervals.shape(0) > 0) {  // no intervals: no DoS, the mask stays all False
+      derived_mask.reset(new bool[static_cast<std::size_t>(steps + 1)]);
+      std::fill_n(derived_mask.get(), steps + 1, false);
+      if (n_intervals > 0) {  // no intervals: no DoS, the mask stays all False
         qcdos::host::DosTimeline timeline;
         // Intervals the timeline refuses leave the mask empty; run_network then reports them.
-        if (timeline.build(intervals.data(), intervals.shape(0), delta_t, steps)) timeline.mask(steps, mask);
+        if (timeline.build(interval_data, n_intervals, delta_t, steps)) timeline.mask(steps, derived_mask.get());
       }
+      mask = derived_mask.get();
     }
+    std::vector<double> derived_intervals;
     if (intervals_o.is_none()) {
-      std::vector<double> iv;
-      qcdos::host::mask_intervals(jammed.data(), steps, delta_t, iv);
-      intervals = CArray<double>({static_cast<py::ssize_t>(iv.size() / 2), py::ssize_t{2}});
-      std::copy(iv.begin(), iv.end(), intervals.mutable_data());
+      qcdos::host::mask_intervals(mask, steps, delta_t, derived_intervals);
+      interval_data = derived_intervals.data();
+      n_intervals = static_cast<std::int64_t>(derived_intervals.size() / 2);
     }
 
     qcdos::host::SimProblem p = base_;
     p.steps = steps;
     p.delta_t = delta_t;
-    p.jammed = jammed.data();
-    p.intervals = intervals.data();
-    p.n_intervals = intervals.shape(0);
+    p.jammed = mask;
+    p.intervals = interval_data;
+    p.n_intervals = n_intervals;
     if (mode == "faithful") p.mode = qcdos::host::SimMode::faithful;
     else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
     else if (mode == "unquantized") p.mode = qcdos::host::SimMode::unquantized;
@@ -202,7 +220,7 @@ class PreparedNetwork {
     if (threads < 1) raise_config("threads", "expected an integer >= 1");
     p.threads = threads;
     p.simd_baseline = qcdos::bindings::simd_baseline_requested();
-    if (dtype == "float32") return run_trace<float>(p, record, nullptr);
+    if (dtype == "float32") return run_trace<float>(p, record, nullptr, moments_array);
     if (dtype != "float64") raise_config("dtype", "expected 'float64' or 'float32'");
     // Shared mode, double, small networks: the setup (model, links, storage)
     // is kept for the next run of this scenario (NetworkRunner: the same
@@ -211,16 +229,16 @@ class PreparedNetwork {
     // Large networks set up anew each time: their setup is small beside the
     // run and would otherwise stay allocated as long as the scenario.
     if (p.mode != qcdos::host::SimMode::shared || p.N > kRunnerMaxAgents || p.n_drops > 0 || !keep_runner_)
-      return run_trace<double>(p, record, nullptr);
+      return run_trace<double>(p, record, nullptr, moments_array);
     std::unique_lock<std::mutex> lock(runner_mutex_, std::try_to_lock);
-    if (!lock.owns_lock()) return run_trace<double>(p, record, nullptr);
+    if (!lock.owns_lock()) return run_trace<double>(p, record, nullptr, moments_array);
     const RunnerKey key{p.force_dynamic, p.simd_baseline};
     if (runner_ == nullptr || !(runner_key_ == key)) {
-      if (qcdos::host::check_problem(p).status != qcdos::host::SimStatus::ok) return run_trace<double>(p, record, nullptr);
+      if (qcdos::host::check_problem(p).status != qcdos::host::SimStatus::ok) return run_trace<double>(p, record, nullptr, moments_array);
       runner_ = std::make_unique<qcdos::host::NetworkRunner<double>>(p);
       runner_key_ = key;
     }
-    return run_trace<double>(p, record, runner_.get());
+    return run_trace<double>(p, record, runner_.get(), moments_array);
   }
 
   /// simulate_network's result: the trace arrays, resolution_lost, x_moments and meta in one dict.
@@ -230,7 +248,7 @@ class PreparedNetwork {
                     const qcdos::bindings::RecordFields& record) {
     keep_runner_ = false;  // made for this one call
     RunResult r = run(steps, jammed_o, intervals_o, delta_t, mode, drops_o, packet_profile, config_id_o, wire_bytes,
-                      dtype, force_dynamic, threads, record);
+                      dtype, force_dynamic, threads, record, /*moments_array=*/true);
     py::dict d = qcdos::bindings::trace_dict(r.arrays, /*recovery=*/true);
     d["resolution_lost"] = r.lost;
     d["x_moments"] = r.moments;
@@ -238,18 +256,28 @@ class PreparedNetwork {
     return d;
   }
 
-  /// qcdos.simulate's call: the positional arguments of qcdos.trace.Trace, in
+  /// qcdos.simulate's call: the attributes of the qcdos.trace.Trace, as the
+  /// dict that becomes its __dict__ (qcdos.trace.trace_from_attributes), in
   /// the order of its fields (x, xhat, xtilde, u, theta, z, jammed, overflow,
   /// partial_deliveries, sync_mismatches, resolution_lost, delta_t, backend,
   /// mode, meta, copy_mismatches, then the recovery counters, theta_max,
-  /// theta_min, link_losses, link_recoveries), so that the Trace is built
-  /// without matching two dozen keywords. meta gets the keys simulate adds,
-  /// in the order it adds them (dtype, wire, the first instants of lost
+  /// theta_min, link_losses, link_recoveries), complete as Trace.__post_init__
+  /// would leave them: per-link counts that are all zero are the read-only
+  /// zero view given to set_zero_link_counts. meta gets the keys simulate
+  /// adds, in the order it adds them (dtype, wire, the first instants of lost
   /// resolution, packet_profile).
-  py::tuple trace_fields(long long steps, py::object jammed_o, py::object intervals_o, double delta_t,
-                         py::object mode_o, py::object drops_o, py::object packet_profile_o, py::object config_id_o,
-                         py::object wire_o, py::object dtype_o, bool force_dynamic, int threads, py::object record_o) {
-    const qcdos::bindings::RecordFields record = qcdos::bindings::record_fields(record_o);
+  py::dict trace_attributes(long long steps, py::object jammed_o, py::object intervals_o, double delta_t,
+                            py::object mode_o, py::object drops_o, py::object packet_profile_o,
+                            py::object config_id_o, py::object wire_o, py::object dtype_o, bool force_dynamic,
+                            int threads, py::object record_o) {
+    if (zero_link_counts_.is_none()) raise_config("link_losses", "set_zero_link_counts was not called");
+    // The record argument is almost always the same tuple object (qcdos.trace.OPTIONAL_FIELDS):
+    // converted once (a tuple of str cannot change).
+    if (!record_o.is(last_record_o_)) {
+      last_record_ = qcdos::bindings::record_fields(record_o);
+      last_record_o_ = py::isinstance<py::tuple>(record_o) ? record_o : py::object();
+    }
+    const qcdos::bindings::RecordFields record = last_record_;
     const std::string mode = py::cast<std::string>(mode_o), wire = py::cast<std::string>(wire_o);
     if (wire != "indices" && wire != "bytes") raise_config("wire", "expected 'indices' or 'bytes'");
     RunResult r = run(steps, jammed_o, intervals_o, delta_t, mode, drops_o, py::cast<std::string>(packet_profile_o),
@@ -257,7 +285,7 @@ class PreparedNetwork {
     r.meta[QCDOS_KEY("dtype")] = dtype_o;
     r.meta[QCDOS_KEY("wire")] = wire_o;
     // Trace.__post_init__'s two keys, from the flags (it keeps keys that are there).
-    const bool* lost = r.lost.data();
+    const bool* lost = qcdos::bindings::data_of(r.lost);
     const std::int64_t S = steps + 1;
     std::int64_t first = -1, last_kept = -1;
     for (std::int64_t k = 0; k < S; ++k) {
@@ -269,10 +297,45 @@ class PreparedNetwork {
         !lost[S - 1] ? py::object(py::none()) : py::object(py::int_(last_kept >= 0 ? last_kept + 1 : 0));
     r.meta[QCDOS_KEY("packet_profile")] = packet_profile_o;
     const qcdos::bindings::TraceArrays& a = r.arrays;
-    return py::make_tuple(a.x, a.xhat, a.xtilde, a.u, a.theta, a.z, a.jammed, a.overflow, a.partial_deliveries,
-                          a.sync_mismatches, r.lost, delta_t, QCDOS_KEY("cpp"), mode_o, r.meta, a.copy_mismatches,
-                          a.losses, a.stale_links, a.recoveries, a.refreshes, a.adoptions, a.theta_max, a.theta_min,
-                          a.link_losses, a.link_recoveries);
+    py::dict d;
+    const auto set = [&d](py::handle key, py::handle value) {
+      if (PyDict_SetItem(d.ptr(), key.ptr(), value.ptr()) != 0) throw py::error_already_set();
+    };
+    set(QCDOS_KEY("x"), a.x);
+    set(QCDOS_KEY("xhat"), a.xhat);
+    set(QCDOS_KEY("xtilde"), a.xtilde);
+    set(QCDOS_KEY("u"), a.u);
+    set(QCDOS_KEY("theta"), a.theta);
+    set(QCDOS_KEY("z"), a.z);
+    set(QCDOS_KEY("jammed"), a.jammed);
+    set(QCDOS_KEY("overflow"), a.overflow);
+    set(QCDOS_KEY("partial_deliveries"), a.partial_deliveries);
+    set(QCDOS_KEY("sync_mismatches"), a.sync_mismatches);
+    set(QCDOS_KEY("resolution_lost"), r.lost);
+    set(QCDOS_KEY("delta_t"), py::float_(delta_t));
+    set(QCDOS_KEY("backend"), QCDOS_KEY("cpp"));
+    set(QCDOS_KEY("mode"), mode_o);
+    set(QCDOS_KEY("meta"), r.meta);
+    set(QCDOS_KEY("copy_mismatches"), a.copy_mismatches);
+    set(QCDOS_KEY("losses"), a.losses);
+    set(QCDOS_KEY("stale_links"), a.stale_links);
+    set(QCDOS_KEY("recoveries"), a.recoveries);
+    set(QCDOS_KEY("refreshes"), a.refreshes);
+    set(QCDOS_KEY("adoptions"), a.adoptions);
+    set(QCDOS_KEY("theta_max"), a.theta_max);
+    set(QCDOS_KEY("theta_min"), a.theta_min);
+    set(QCDOS_KEY("link_losses"), a.link_losses.is_none() ? zero_link_counts_ : a.link_losses);
+    set(QCDOS_KEY("link_recoveries"), a.link_recoveries.is_none() ? zero_link_counts_ : a.link_recoveries);
+    return d;
+  }
+
+  /// The read-only all-zero (N, N) view (qcdos.trace.no_link_counts(N)) that
+  /// trace_attributes hands out for per-link counts nobody recorded.
+  void set_zero_link_counts(py::object zeros) {
+    py::array a = py::array::ensure(zeros);
+    if (!a || a.ndim() != 2 || a.shape(0) != base_.N || a.shape(1) != base_.N)
+      raise_config("link_losses", "expected an (N, N) array");
+    zero_link_counts_ = zeros;
   }
 
  private:
@@ -289,6 +352,9 @@ class PreparedNetwork {
   std::mutex runner_mutex_;
   std::unique_ptr<qcdos::host::NetworkRunner<double>> runner_;
   RunnerKey runner_key_;
+  py::object zero_link_counts_ = py::none();
+  py::object last_record_o_;  ///< the record tuple last converted (null: none)
+  qcdos::bindings::RecordFields last_record_;
 };
 
 py::dict simulate_network(py::object A_o, py::object B_o, py::object C_o, py::object F_o, py::object K_o, double gamma1,
@@ -319,15 +385,19 @@ void bind_simulator(py::module_& m) {
         "Use qcdos.simulate.simulate(), which validates the arguments and builds a Trace.");
   py::class_<PreparedNetwork>(m, "PreparedNetwork",
                               "A scenario's arrays converted for the simulator once (qcdos.simulate keeps one per "
-                              "Scenario); trace_fields runs it.")
+                              "Scenario); trace_attributes runs it.")
       .def(py::init<py::object, py::object, py::object, py::object, py::object, double, double, double, double,
                     long long, py::object, py::object, py::object, py::object>(),
            py::arg("A"), py::arg("B"), py::arg("C"), py::arg("F"), py::arg("K"), py::arg("gamma1"), py::arg("gamma2"),
            py::arg("theta0"), py::arg("sigma"), py::arg("R"), py::arg("indptr"), py::arg("indices"),
            py::arg("weights"), py::arg("x0"))
-      .def("trace_fields", &PreparedNetwork::trace_fields, py::arg("steps"), py::arg("jammed"), py::arg("intervals"),
-           py::arg("delta_t"), py::arg("mode"), py::arg("drops"), py::arg("packet_profile"), py::arg("config_id"),
-           py::arg("wire"), py::arg("dtype"), py::arg("force_dynamic"), py::arg("threads"), py::arg("record"),
-           "One run as the positional arguments of qcdos.trace.Trace (meta with dtype, wire, the resolution "
-           "keys and packet_profile). Use qcdos.simulate.simulate().");
+      .def("trace_attributes", &PreparedNetwork::trace_attributes, py::arg("steps"), py::arg("jammed"),
+           py::arg("intervals"), py::arg("delta_t"), py::arg("mode"), py::arg("drops"), py::arg("packet_profile"),
+           py::arg("config_id"), py::arg("wire"), py::arg("dtype"), py::arg("force_dynamic"), py::arg("threads"),
+           py::arg("record"),
+           "One run as the attributes of a qcdos.trace.Trace (qcdos.trace.trace_from_attributes; meta with dtype, "
+           "wire, the resolution keys and packet_profile). Use qcdos.simulate.simulate().")
+      .def("set_zero_link_counts", &PreparedNetwork::set_zero_link_counts, py::arg("zeros"),
+           "The read-only (N, N) zero view trace_attributes returns for per-link counts not recorded "
+           "(qcdos.trace.no_link_counts(N)).");
 }

@@ -66,6 +66,36 @@ inline RecordFields record_fields(py::handle record) {
 /// a hash, a few dozen times per run of a short simulation.
 #define QCDOS_KEY(text) ([]() -> py::handle { static const py::handle key = py::str(text).release(); return key; }())
 
+/// A new, uninitialised C-order NumPy array of T with `nd` dimensions `dims`,
+/// made by NumPy's C API directly: pybind11's array_t constructor builds its
+/// shape and stride vectors on the heap and looks the dtype up on every call,
+/// which for the two dozen arrays of a short simulate() call cost about as
+/// much as NumPy's own allocation (docs/performance.md, per-call overhead).
+template <class T>
+py::array_t<T> fresh_array(int nd, const py::ssize_t* dims) {
+  auto& api = py::detail::npy_api::get();
+  static PyObject* const descr = py::dtype::of<T>().release().ptr();  // kept for the process
+  Py_INCREF(descr);  // PyArray_NewFromDescr steals a reference
+  PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, descr, nd, dims, nullptr, nullptr, 0, nullptr);
+  if (a == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::array_t<T>>(a);
+}
+template <class T>
+py::array_t<T> fresh_array(std::initializer_list<py::ssize_t> shape) {
+  return fresh_array<T>(static_cast<int>(shape.size()), shape.begin());
+}
+/// The data of an array made by fresh_array (writable, C order: no checks).
+template <class T>
+T* data_of(const py::array_t<T>& a) {
+  return reinterpret_cast<T*>(py::detail::array_proxy(a.ptr())->data);
+}
+/// data_of for an array held as a plain object (a default-constructed
+/// py::array_t is an allocated empty array, so optional ones are held so).
+template <class T>
+T* data_of(py::handle a) {
+  return reinterpret_cast<T*>(py::detail::array_proxy(a.ptr())->data);
+}
+
 /// The arrays of one run's trace (None where not recorded), as allocate_trace_arrays makes them.
 struct TraceArrays {
   py::object x, xhat, xtilde, u, theta, z, jammed, overflow, partial_deliveries, sync_mismatches, copy_mismatches;
@@ -86,13 +116,24 @@ TraceArrays allocate_trace_arrays(const host::SimProblem& p, host::SimOutputs<Sc
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
   const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
-  py::array_t<Scalar> x({S, N, n}), xhat({rows(record.xhat), N, n}), xtilde({rows(record.xtilde), N, n}),
-      u({rows(record.u), N, w}), theta(S);
-  py::array_t<std::int32_t> z({rows(record.z), N, n});
-  py::array_t<bool> jammed(S), overflow({S, N});
-  py::array_t<std::int64_t> partial(S), sync(S), copies(S), losses(S), stale(S), recoveries(S), refreshes(S),
-      adoptions(S);
-  py::array_t<Scalar> theta_max(S), theta_min(S);
+  py::array_t<Scalar> x = fresh_array<Scalar>({S, N, n}), xhat = fresh_array<Scalar>({rows(record.xhat), N, n}),
+                      xtilde = fresh_array<Scalar>({rows(record.xtilde), N, n}),
+                      u = fresh_array<Scalar>({rows(record.u), N, w}), theta = fresh_array<Scalar>({S});
+  py::array_t<std::int32_t> z = fresh_array<std::int32_t>({rows(record.z), N, n});
+  py::array_t<bool> jammed = fresh_array<bool>({S}), overflow = fresh_array<bool>({S, N});
+  py::array_t<std::int64_t> partial = fresh_array<std::int64_t>({S}), sync = fresh_array<std::int64_t>({S}),
+                            copies = fresh_array<std::int64_t>({S});
+  // The recovery protocol's counts exist only with `recovery` (else None).
+  py::object losses, stale, recoveries, refreshes, adoptions, theta_max, theta_min;
+  if (recovery) {
+    losses = fresh_array<std::int64_t>({S});
+    stale = fresh_array<std::int64_t>({S});
+    recoveries = fresh_array<std::int64_t>({S});
+    refreshes = fresh_array<std::int64_t>({S});
+    adoptions = fresh_array<std::int64_t>({S});
+    theta_max = fresh_array<Scalar>({S});
+    theta_min = fresh_array<Scalar>({S});
+  }
   // The per-link counts are N x N: recorded up to N = kMaxLinkMatrixAgents
   // (32 MiB each); None beyond (the per-instant counts are always there).
   // Only faithful mode can lose or recover a link: with drops, or after a
@@ -110,39 +151,39 @@ TraceArrays allocate_trace_arrays(const host::SimProblem& p, host::SimOutputs<Sc
   const bool link_matrices = recovery && links_can_change && N <= kMaxLinkMatrixAgents;
   py::object link_losses = py::none(), link_recoveries = py::none();
   if (link_matrices) {
-    py::array_t<std::int64_t> ll({N, N}), lr({N, N});
-    std::fill_n(ll.mutable_data(), N * N, std::int64_t{0});
-    std::fill_n(lr.mutable_data(), N * N, std::int64_t{0});
-    out.link_losses = ll.mutable_data();
-    out.link_recoveries = lr.mutable_data();
+    py::array_t<std::int64_t> ll = fresh_array<std::int64_t>({N, N}), lr = fresh_array<std::int64_t>({N, N});
+    std::fill_n(data_of(ll), N * N, std::int64_t{0});
+    std::fill_n(data_of(lr), N * N, std::int64_t{0});
+    out.link_losses = data_of(ll);
+    out.link_recoveries = data_of(lr);
     link_losses = ll;
     link_recoveries = lr;
   }
-  out.x = x.mutable_data();
-  out.xhat = xhat.mutable_data();
-  out.xtilde = xtilde.mutable_data();
-  out.u = u.mutable_data();
-  out.theta = theta.mutable_data();
-  out.z = z.mutable_data();
-  out.jammed = jammed.mutable_data();
-  out.overflow = overflow.mutable_data();
-  out.partial_deliveries = partial.mutable_data();
-  out.sync_mismatches = sync.mutable_data();
-  out.copy_mismatches = copies.mutable_data();
+  out.x = data_of(x);
+  out.xhat = data_of(xhat);
+  out.xtilde = data_of(xtilde);
+  out.u = data_of(u);
+  out.theta = data_of(theta);
+  out.z = data_of(z);
+  out.jammed = data_of(jammed);
+  out.overflow = data_of(overflow);
+  out.partial_deliveries = data_of(partial);
+  out.sync_mismatches = data_of(sync);
+  out.copy_mismatches = data_of(copies);
   if (recovery) {
     // Modes without the protocol leave these as they are: no loss, no
     // recovery, and (unquantized mode, which has no θ) NaN extremes.
-    for (py::array_t<std::int64_t>* a : {&losses, &stale, &recoveries, &refreshes, &adoptions})
-      std::fill_n(a->mutable_data(), S, std::int64_t{0});
-    std::fill_n(theta_max.mutable_data(), S, std::numeric_limits<Scalar>::quiet_NaN());
-    std::fill_n(theta_min.mutable_data(), S, std::numeric_limits<Scalar>::quiet_NaN());
-    out.losses = losses.mutable_data();
-    out.stale_links = stale.mutable_data();
-    out.recoveries = recoveries.mutable_data();
-    out.refreshes = refreshes.mutable_data();
-    out.adoptions = adoptions.mutable_data();
-    out.theta_max = theta_max.mutable_data();
-    out.theta_min = theta_min.mutable_data();
+    for (const py::object* a : {&losses, &stale, &recoveries, &refreshes, &adoptions})
+      std::fill_n(data_of<std::int64_t>(*a), S, std::int64_t{0});
+    std::fill_n(data_of<Scalar>(theta_max), S, std::numeric_limits<Scalar>::quiet_NaN());
+    std::fill_n(data_of<Scalar>(theta_min), S, std::numeric_limits<Scalar>::quiet_NaN());
+    out.losses = data_of<std::int64_t>(losses);
+    out.stale_links = data_of<std::int64_t>(stale);
+    out.recoveries = data_of<std::int64_t>(recoveries);
+    out.refreshes = data_of<std::int64_t>(refreshes);
+    out.adoptions = data_of<std::int64_t>(adoptions);
+    out.theta_max = data_of<Scalar>(theta_max);
+    out.theta_min = data_of<Scalar>(theta_min);
   }
   out.keep_xhat = record.xhat;
   out.keep_xtilde = record.xtilde;

@@ -15,6 +15,8 @@ Contents
     a report number formatted with a format spec; the JSON strings pass through
 ``check_steps``, ``check_choice``, ``check_threads``, ``dos_mask_and_intervals``, ``WIRES``, ``STORAGES``
     argument checks shared by :func:`qcdos.simulate` and :func:`qcdos.simulate_many`
+``environment_has``, ``THREADS_IRRELEVANT_AGENTS``, ``THREADS_IRRELEVANT_CELLS``
+    the cheap tests of :func:`qcdos.simulate`'s fast path (an environment variable set; a run too small for threads)
 ``dos_real``, ``dos_int``, ``dos_delta_t``, ``dos_window``, ``dos_rng``, ``dos_steps_for``, ``GRID_TOL``
     argument checks of the DoS modules (:mod:`qcdos.dos_schedule`, :mod:`qcdos.dos_generators`)
 ``check_integer``, ``check_scenario``
@@ -158,6 +160,44 @@ def available_cpus() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # not on Linux
         return os.cpu_count() or 1
+
+
+#: Below these sizes the compiled simulator runs on one thread whatever ``threads`` asks
+#: (cpp/src: ``team_size`` gives each thread at least 512 agents of the instant loop, so
+#: N < 1024 is one thread; ``state_moments`` takes one thread per 65536 agent-rows and
+#: ``prefault`` none under 64 MiB of trace), so ``threads=None`` there need not ask the OS
+#: for the affinity mask (:func:`available_cpus`): 1 gives the same run and the same meta.
+THREADS_IRRELEVANT_AGENTS = 1024
+THREADS_IRRELEVANT_CELLS = 65536
+
+
+def environment_has(name: str) -> bool:
+    """Whether ``os.environ`` holds ``name``, read now, as ``name in os.environ``.
+
+    ``os.environ.get`` raises and catches two ``KeyError`` inside when the
+    variable is unset, which is the usual case and costs about a tenth of a
+    short ``simulate()`` call; CPython's ``os.environ`` keeps its items in
+    the dict ``_data`` under encoded keys, which is read directly when it is
+    there (the same answer: every change to ``os.environ`` goes through it).
+    Other implementations take ``name in os.environ``.
+    """
+    data, key = _ENVIRON_DATA, _ENVIRON_KEYS.get(name)
+    if data is None or key is None:
+        return name in os.environ
+    return key in data
+
+
+def _environ_internals():
+    data = getattr(os.environ, "_data", None)
+    encode = getattr(os.environ, "encodekey", None)
+    if type(data) is not dict or encode is None:
+        return None, None
+    return data, encode
+
+
+_ENVIRON_DATA, _encode_key = _environ_internals()
+#: The encoded keys of the variables environment_has is asked about.
+_ENVIRON_KEYS = {name: _encode_key(name) for name in ("QCDOS_MAX_MEMORY",)} if _encode_key else {}
 
 
 def check_threads(threads) -> int:

@@ -30,13 +30,13 @@ import numpy as np
 
 # available_cpus is re-exported: qcdos.simulate.available_cpus() is how users ask for the default thread count.
 from ._util import STORAGES, WIRES, available_cpus, check_choice, check_steps, check_threads  # noqa: F401
-from ._util import dos_mask_and_intervals
+from ._util import THREADS_IRRELEVANT_AGENTS, THREADS_IRRELEVANT_CELLS, dos_mask_and_intervals, environment_has
 from .errors import ConfigError
-from .limits import check_memory, trace_bytes
+from .limits import DEFAULT_MAX_MEMORY, ENV_VAR, check_memory, trace_bytes
 from .limits import max_memory as memory_limit
 from .loss import EMPTY_DROPS, IidLoss, realise
 from .scenario import Scenario
-from .trace import OPTIONAL_FIELDS, Trace, float_dtype, record_fields
+from .trace import OPTIONAL_FIELDS, Trace, float_dtype, no_link_counts, record_fields, trace_from_attributes
 
 __all__ = ["simulate", "BACKENDS", "MODES", "PACKET_PROFILES", "core_supports_drops"]
 
@@ -214,13 +214,25 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     prepared = _prepared(scenario)
     if dtype_name not in prepared["precision_ok"]:
         check_precision_once(scenario, dt_, dtype_name)
-    threads = check_threads(threads)
-    record = record_fields(record)
+    N, n, w = prepared["sizes"]
+    if threads is None and N < THREADS_IRRELEVANT_AGENTS and (steps + 1) * N < THREADS_IRRELEVANT_CELLS:
+        # Every CPU (available_cpus()) or one: the same run, bit for bit and
+        # in its threads (a network this small runs on one thread whatever is
+        # asked, see _util), without asking the OS for the affinity mask.
+        threads = 1
+    elif not (type(threads) is int and 1 <= threads <= 1024):
+        threads = check_threads(threads)
+    if not (type(record) is str and record == "all"):
+        record = record_fields(record)
+    else:
+        record = OPTIONAL_FIELDS
     # Before the DoS mask and the trace are allocated: a typo in steps or N must
     # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
-    N, n, w = prepared["sizes"]
-    nbytes = trace_bytes(N, n, w, steps, dt_.itemsize, record)
-    if nbytes > memory_limit(max_memory):  # the message only when it is needed
+    nbytes = _trace_bytes(N, n, w, steps, dt_.itemsize, record)
+    # The limit is read at every call (QCDOS_MAX_MEMORY may change between
+    # calls); environment_has is the cheap test of the usual case, unset.
+    limit = DEFAULT_MAX_MEMORY if max_memory is None and not environment_has(ENV_VAR) else memory_limit(max_memory)
+    if nbytes > limit:  # the message only when it is needed
         check_memory(nbytes, "steps", f"the trace of {N} agents over {steps} instants", max_memory)
     if not (type(packet_profile) is str and packet_profile in PACKET_PROFILES):
         packet_profile = check_choice("packet_profile", packet_profile, PACKET_PROFILES)
@@ -263,10 +275,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
         if _network(prepared) is not None and drops.shape[0] == 0:
             # The common call: the scenario's arrays converted once (its
-            # PreparedNetwork), positional arguments, and the Trace's fields
-            # and meta (with dtype, wire, the resolution keys Trace would add
-            # and packet_profile, in the order they are added below) built in C++.
-            return Trace(*prepared["network"].trace_fields(
+            # PreparedNetwork), positional arguments, and the Trace's
+            # attributes, complete, and meta (with dtype, wire, the resolution
+            # keys Trace would add and packet_profile, in the order they are
+            # added below) built in C++: the Trace takes them as they are.
+            return trace_from_attributes(prepared["network"].trace_attributes(
                 steps, mask, intervals, scenario.delta_t, mode, drops, packet_profile, config_id, wire, dtype_name,
                 storage == "dynamic", threads, record))
         trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
@@ -275,6 +288,9 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
+#: limits.trace_bytes of the calls seen (a pure function of small integers and
+#: the record tuple): a loop of short runs computes it once.
+_trace_bytes = functools.lru_cache(maxsize=1024)(trace_bytes)
 #: steps must be below this (check_steps: the packet's 32-bit instant counter).
 _STEPS_LIMIT = 2**32 - 1
 #: The names the compiled simulator takes for the working types (numpy's
@@ -350,7 +366,12 @@ def _network(prepared: dict):
 
         if not hasattr(_core, "PreparedNetwork"):
             return None
-        network = prepared["network"] = _core.PreparedNetwork(**prepared["arrays"])
+        network = _core.PreparedNetwork(**prepared["arrays"])
+        if hasattr(network, "set_zero_link_counts"):
+            network.set_zero_link_counts(no_link_counts(prepared["sizes"][0]))
+        else:  # a build from before trace_attributes
+            return None
+        prepared["network"] = network
     return network
 
 

@@ -55,6 +55,26 @@ def link_counts(receivers: np.ndarray, senders: np.ndarray, counts: np.ndarray, 
     return out
 
 
+def trace_from_attributes(attributes: dict) -> "Trace":
+    """The :class:`Trace` whose attributes are ``attributes``, taken as they are.
+
+    For the compiled simulator's results (``qcdos.simulate``'s usual call,
+    ``_core.PreparedNetwork.trace_attributes``): a dict with every field of
+    :class:`Trace`, in field order, already as ``__post_init__`` would leave
+    it (the protocol's counters present, all-zero per-link counts as
+    :func:`no_link_counts`, the resolution keys in ``meta``). Nothing is
+    checked or converted again: on a short run the dataclass ``__init__`` and
+    ``__post_init__`` cost about as much as the simulation. Not part of the
+    public API.
+    """
+    trace = _new_object(Trace)
+    trace.__dict__ = attributes
+    return trace
+
+
+_new_object = object.__new__
+
+
 def _is_no_link_counts(a) -> bool:
     return isinstance(a, np.ndarray) and a.ndim == 2 and a.strides == (0, 0) and a.size > 0 and a.flat[0] == 0
 
