@@ -8,7 +8,10 @@
 #include <limits>
 #include <memory>
 #include <thread>
+#include <type_traits>
 #include <vector>
+
+#include "qcdos/uniform_quantizer.hpp"  // QCDOS_QUANTIZER_SSE2
 
 namespace qcdos::host {
 
@@ -31,11 +34,121 @@ double disagreement_at(const SimProblem& p, const Scalar* x, std::int64_t k) {
   return worst;
 }
 
-/// The true entries of flags[0..count).
+/// Below this many agents a summary computes the resolution flags of x
+/// itself, after the run (small_row_scan): the rows are in the cache anyway,
+/// and the kernel's pass over groups of rows (moments_rows_any) cost more
+/// than the run's control loop there.
+constexpr std::int64_t kSummaryMomentsAgents = 16;
+
+/// What summarize_run reads of the rows' flags (instants = rows: every row kept).
+struct RowScan {
+  std::int64_t first_lost = -1, first_nonfinite = -1, last_resolved = -1;
+  bool lost_last = false;
+};
+
+/// The flags row_flags(...) gives for every row k of a (rows, N, n) array x
+/// (lost, nonfinite) from the row's moments (state_moments: exact max and min, NaN if
+/// the component has a NaN; the left-to-right sum over agents divided by N),
+/// computed without storing them, both components in one SSE2 register for
+/// double and n = 2. The same flags: without NaN, max and min are exact and
+/// order-free (so are the maxima over components row_flags takes from 0), the
+/// sums run in the same order per component, and a NaN anywhere in a
+/// component makes the row lost and non-finite, as in row_flags. What
+/// summarize_run reads of them goes into `scan`. False: not this case (the
+/// caller takes state_moments and row_flags).
+template <class Scalar>
+bool small_row_scan(const Scalar* x, std::int64_t rows, std::int64_t N, std::int64_t n, RowScan& scan) {
+#if QCDOS_QUANTIZER_SSE2
+  if constexpr (std::is_same<Scalar, double>::value) {
+    if (n != 2 || N >= kSummaryMomentsAgents) return false;
+    scan = RowScan{};
+    const auto record = [&scan](std::int64_t k, bool lost, bool nonfinite) {
+      if (lost && scan.first_lost < 0) scan.first_lost = k;
+      if (nonfinite && scan.first_nonfinite < 0) scan.first_nonfinite = k;
+      if (!lost) scan.last_resolved = k;
+      scan.lost_last = lost;
+    };
+    const double scale = 64.0 * std::numeric_limits<double>::epsilon();
+    const __m128d count = _mm_set1_pd(static_cast<double>(N)), sign = _mm_set1_pd(-0.0);
+    for (std::int64_t k = 0; k < rows; ++k) {
+      const double* row = x + k * N * 2;
+      __m128d top = _mm_loadu_pd(row), bottom = top, sum = top;
+      __m128d unordered = _mm_cmpunord_pd(top, top);
+      for (std::int64_t i = 1; i < N; ++i) {
+        const __m128d v = _mm_loadu_pd(row + 2 * i);
+        unordered = _mm_or_pd(unordered, _mm_cmpunord_pd(v, v));
+        top = _mm_max_pd(v, top);  // exact when nothing is NaN
+        bottom = _mm_min_pd(v, bottom);
+        sum = _mm_add_pd(sum, v);  // x[0] + x[1] + ... per component, as np.cumsum
+      }
+      if (_mm_movemask_pd(unordered) != 0) {  // a NaN extreme: the magnitude is NaN
+        record(k, true, true);
+        continue;
+      }
+      const __m128d mean = _mm_div_pd(sum, count);
+      const __m128d mags = _mm_max_pd(_mm_andnot_pd(sign, top), _mm_andnot_pd(sign, bottom));
+      const __m128d d = _mm_sub_pd(top, mean), e = _mm_sub_pd(mean, bottom);
+      const bool dev_nan = _mm_movemask_pd(_mm_or_pd(_mm_cmpunord_pd(d, d), _mm_cmpunord_pd(e, e))) != 0;
+      const __m128d devs = _mm_max_pd(d, e);
+      alignas(16) double m2[2], d2[2];
+      _mm_store_pd(m2, mags);
+      _mm_store_pd(d2, devs);
+      const double mag = std::max(0.0, std::max(m2[0], m2[1])), dev = std::max(0.0, std::max(d2[0], d2[1]));
+      const bool finite = std::isfinite(mag);
+      const bool lost = (!dev_nan && dev <= scale * mag && mag > 0) || !finite;
+      record(k, lost, !finite);
+    }
+    return true;
+  }
+#endif
+  (void)x, (void)rows, (void)N, (void)n, (void)scan;
+  return false;
+}
+
+/// The true entries of flags[0..count) (bools are the bytes 0 and 1: sixteen
+/// at a time summed by SSE2's sum of absolute differences).
 inline std::int64_t count_true(const bool* flags, std::int64_t count) {
-  std::int64_t c = 0;
-  for (std::int64_t e = 0; e < count; ++e) c += static_cast<unsigned char>(flags[e]);
+  std::int64_t c = 0, e = 0;
+#if QCDOS_QUANTIZER_SSE2
+  __m128i sums = _mm_setzero_si128();
+  for (; e + 16 <= count; e += 16)
+    sums = _mm_add_epi64(sums, _mm_sad_epu8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(flags + e)),
+                                            _mm_setzero_si128()));
+  alignas(16) std::int64_t two[2];
+  _mm_store_si128(reinterpret_cast<__m128i*>(two), sums);
+  c = two[0] + two[1];
+#endif
+  for (; e < count; ++e) c += static_cast<unsigned char>(flags[e]);
   return c;
+}
+
+/// max(0, z[0..count)) and min(0, z[0..count)), four at a time with SSE2
+/// (exact: integer maxima do not depend on the order).
+inline void z_range(const std::int32_t* z, std::int64_t count, std::int32_t& z_hi, std::int32_t& z_lo) {
+  std::int32_t hi = 0, lo = 0;
+  std::int64_t e = 0;
+#if QCDOS_QUANTIZER_SSE2
+  __m128i vh = _mm_setzero_si128(), vl = vh;
+  for (; e + 4 <= count; e += 4) {
+    const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(z + e));
+    const __m128i gt = _mm_cmpgt_epi32(v, vh), lt = _mm_cmplt_epi32(v, vl);
+    vh = _mm_or_si128(_mm_and_si128(gt, v), _mm_andnot_si128(gt, vh));
+    vl = _mm_or_si128(_mm_and_si128(lt, v), _mm_andnot_si128(lt, vl));
+  }
+  alignas(16) std::int32_t h4[4], l4[4];
+  _mm_store_si128(reinterpret_cast<__m128i*>(h4), vh);
+  _mm_store_si128(reinterpret_cast<__m128i*>(l4), vl);
+  for (int j = 0; j < 4; ++j) {
+    hi = std::max(hi, h4[j]);
+    lo = std::min(lo, l4[j]);
+  }
+#endif
+  for (; e < count; ++e) {
+    hi = std::max(hi, z[e]);
+    lo = std::min(lo, z[e]);
+  }
+  z_hi = hi;
+  z_lo = lo;
 }
 
 }  // namespace
@@ -136,7 +249,9 @@ struct Scratch {
     o.sync_mismatches = sync.data();
     o.copy_mismatches = copies.data();
     o.latest_only = !full;
-    if (full) {
+    if (full && p.N < kSummaryMomentsAgents) {
+      o.keep_xhat = o.keep_xtilde = o.keep_u = false;  // the summary computes its flags (small_row_scan)
+    } else if (full) {
       o.keep_xhat = o.keep_xtilde = o.keep_u = false;
       // The moments of x for the resolution flags: shared mode computes them
       // during the run, while the rows are in the cache (SimReport::moments_filled).
@@ -297,14 +412,10 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
     mx = -1;
     ov = count_true(out.overflow, S * N);
   } else {
-    // max |z| = max(max z, −min z, 0): two reductions in int32 that the
-    // compiler vectorises (|z| <= R < 2^23, so −min z fits; int64 only at the end).
-    const std::int64_t nz = S * N * n;
+    // max |z| = max(max z, −min z, 0): two reductions in int32
+    // (|z| <= R < 2^23, so −min z fits; int64 only at the end).
     std::int32_t z_hi = 0, z_lo = 0;
-    for (std::int64_t e = 0; e < nz; ++e) {
-      z_hi = std::max(z_hi, out.z[e]);
-      z_lo = std::min(z_lo, out.z[e]);
-    }
+    z_range(out.z, S * N * n, z_hi, z_lo);
     mx = std::max<std::int64_t>(z_hi, -static_cast<std::int64_t>(z_lo));
     ov = count_true(out.overflow, S * N);
   }
@@ -334,7 +445,9 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
   // when only those rows were kept.
   const std::int64_t rows = out.latest_only ? std::min<std::int64_t>(S, 2) : S;
   const Scalar *m_hi = out.moments_hi, *lo_m = out.moments_lo, *mean = out.moments_mean;
-  if (!(moments_filled && !out.latest_only)) {  // state_moments of x into the worker's scratch
+  RowScan scan;
+  const bool small = !out.latest_only && !moments_filled && small_row_scan(out.x, rows, N, n, scan);
+  if (!small && !(moments_filled && !out.latest_only)) {  // state_moments of x into the worker's scratch
     const std::size_t cells = static_cast<std::size_t>(rows * n);
     scratch.hi.resize(cells);
     scratch.lo.resize(cells);
@@ -347,7 +460,13 @@ RunSummary summarize_run(const SimProblem& p, const SimOutputs<Scalar>& out, dou
   s.every_instant = !out.latest_only || S <= 2;
   auto instant = [&](std::int64_t row) { return out.latest_only && row == 1 ? p.steps : row; };
   bool lost_last = false;
-  for (std::int64_t r = 0; r < rows; ++r) {
+  if (small) {  // every row kept: instant(r) = r
+    s.resolution_lost_from = scan.first_lost;
+    s.nonfinite_from = scan.first_nonfinite;
+    s.last_resolved = scan.last_resolved;
+    lost_last = scan.lost_last;
+  }
+  for (std::int64_t r = 0; r < rows && !small; ++r) {
     const RowFlags<Scalar> f = row_flags(m_hi + r * n, lo_m + r * n, mean + r * n, static_cast<int>(n));
     if (f.lost && s.resolution_lost_from < 0) s.resolution_lost_from = instant(r);
     if (f.nonfinite && s.nonfinite_from < 0) s.nonfinite_from = instant(r);

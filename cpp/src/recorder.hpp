@@ -72,4 +72,13 @@ void record_zero_counters(const SimOutputs<Scalar>& out, std::int64_t k) {
   if (out.adoptions != nullptr) out.adoptions[k] = 0;
 }
 
+/// record_zero_counters for instants 0..count−1 at once (a mode that knows
+/// before its loop that every count is zero: shared mode under global DoS).
+template <class Scalar>
+void zero_counters(const SimOutputs<Scalar>& out, std::int64_t count) {
+  for (std::int64_t* counter : {out.partial_deliveries, out.sync_mismatches, out.copy_mismatches, out.losses,
+                                out.stale_links, out.recoveries, out.refreshes, out.adoptions})
+    if (counter != nullptr) std::fill_n(counter, count, std::int64_t{0});
+}
+
 }  // namespace qcdos::host::detail

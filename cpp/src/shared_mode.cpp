@@ -42,16 +42,32 @@ struct SharedMode {
     const SharedMode& mode;
     int t, team;
     std::int64_t first, last;
-    /// The rows of the current instant, formed once per instant by transmit
-    /// for both phases (a SimOutputs is some forty pointers: on a small
-    /// network forming it twice costs as much as an agent's step).
+    /// The rows of the current instant, moved there once per instant by
+    /// transmit for both phases: only the six per-agent pointers the loops
+    /// read change (SimOutputs::at's arithmetic); copying the whole
+    /// SimOutputs, some forty fields, cost about a tenth of an instant of a
+    /// 4-agent network.
     SimOutputs<Scalar> now;
+
+    /// `now` at the rows of instant k, as mode.out.at(k, N, n, w) forms them.
+    void move_rows(std::int64_t k) {
+      const SimOutputs<Scalar>& out = mode.out;
+      const Loop& loop = mode.loop;
+      const std::int64_t N = loop.N, n = loop.n, w = loop.w;
+      const std::int64_t kept = out.row_of(k, N), cycled = (k % 2) * N;
+      now.x = out.x + kept * n;
+      now.overflow = out.overflow + kept;
+      now.xhat = out.xhat + (out.keep_xhat ? kept : cycled) * n;
+      now.xtilde = out.xtilde + (out.keep_xtilde ? kept : cycled) * n;
+      now.u = out.u + (out.keep_u ? kept : cycled) * w;
+      now.z = out.z + (out.keep_z ? kept : cycled) * n;
+    }
 
     /// 2. plant, observer, encoder — and the agents' own decoders, whose
     /// outcome is known (global DoS) — for instant k.
     PhaseError transmit(std::int64_t k) {
       const Loop& loop = mode.loop;
-      now = mode.out.at(k, loop.N, loop.n, loop.w);
+      move_rows(k);
       loop.advance(now, mode.jammed[k] != 0, mode.thetas[k - 1], first, last);
       return PhaseError{};
     }
@@ -193,13 +209,12 @@ class SharedSetup final : public PreparedRun<Scalar> {
     thetas_.resize(static_cast<std::size_t>(steps) + 1);
     thetas_[0] = zoom.theta();
     out.theta[0] = thetas_[0];
-    record_zero_counters(out, 0);
+    zero_counters(out, steps + 1);  // no loss, no recovery under global DoS: one fill per counter
     tally_latest(out, 0, 0, N, n);
     for (std::int64_t k = 1; k <= steps; ++k) {
       (void)zoom.update(!plan.jammed_at(k));  // a clamp is reported below, as zoom_guard_from
       thetas_[k] = zoom.theta();
       out.theta[k] = thetas_[k];
-      record_zero_counters(out, k);
       if (rep.zoom_guard_from < 0 && zoom.guard_engaged()) rep.zoom_guard_from = k;
     }
     rep.dos_events = plan.dos_events;
