@@ -50,7 +50,7 @@ struct RunResult {
 
 template <class Scalar>
 RunResult run_trace(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFields& record,
-                    qcdos::host::NetworkRunner<Scalar>* runner, bool moments_array) {
+                    qcdos::host::NetworkRunner<Scalar>* runner, bool moments_array, const py::dict* meta_template) {
   qcdos::host::SimOutputs<Scalar> out;
   py::list scratch;  // the two-row buffers of the arrays not recorded, alive until the run is over
   qcdos::bindings::TraceArrays d = qcdos::bindings::allocate_trace_arrays(p, out, record, scratch, /*recovery=*/true);
@@ -91,7 +91,8 @@ RunResult run_trace(qcdos::host::SimProblem& p, const qcdos::bindings::RecordFie
                                                py::ssize_t(p.n), qcdos::bindings::data_of(lost));
   }
   if (rep.status != qcdos::host::SimStatus::ok) qcdos::bindings::raise_status(rep, "scenario", "laplacian");
-  return RunResult{d, lost, moments, qcdos::bindings::meta_of(rep)};
+  return RunResult{d, lost, moments,
+                   qcdos::bindings::meta_of(rep, meta_template ? qcdos::bindings::dict_like(*meta_template) : py::dict())};
 }
 
 /// The scenario's part of a SimProblem (matrices, zoom and quantizer, graph,
@@ -154,7 +155,8 @@ class PreparedNetwork {
   RunResult run(long long steps, py::object jammed_o, py::object intervals_o, double delta_t, const std::string& mode,
                 py::object drops_o, const std::string& packet_profile, py::object config_id_o, bool wire_bytes,
                 const std::string& dtype, bool force_dynamic, int threads,
-                const qcdos::bindings::RecordFields& record, bool moments_array = false) {
+                const qcdos::bindings::RecordFields& record, bool moments_array = false,
+                const py::dict* meta_template = nullptr) {
     if (steps < 0) raise_config("steps", "expected an integer >= 0");
     if (jammed_o.is_none() && intervals_o.is_none()) raise_config("jammed", "expected a mask, intervals or both");
     // A schedule's mask (jammed None): the events of its intervals at the
@@ -162,22 +164,25 @@ class PreparedNetwork {
     // (intervals None): its runs of jammed instants, those of
     // DosSchedule.from_steps (mask_intervals). run_network checks that the two agree.
     // The derived one lives in a C++ buffer for the run (no NumPy array).
-    CArray<double> intervals;
+    // The converted inputs are held as plain objects: a default-constructed
+    // py::array_t is an (empty) array allocated for nothing.
+    py::object intervals_keep, jammed_keep, drops_keep;
     const double* interval_data = nullptr;
     std::int64_t n_intervals = 0;
     if (!intervals_o.is_none()) {
-      intervals = as_array<double>(intervals_o, "intervals", 2);
+      const CArray<double> intervals = as_array<double>(intervals_o, "intervals", 2);
       if (intervals.shape(1) != 2) raise_config("intervals", "expected shape (Q, 2)");
       interval_data = intervals.data();
       n_intervals = intervals.shape(0);
+      intervals_keep = intervals;
     }
-    CArray<bool> jammed;
     const bool* mask = nullptr;
     std::unique_ptr<bool[]> derived_mask;
     if (!jammed_o.is_none()) {
-      jammed = as_array<bool>(jammed_o, "jammed", 1);
+      const CArray<bool> jammed = as_array<bool>(jammed_o, "jammed", 1);
       check_shape(jammed, "jammed", {py::ssize_t(steps + 1)});
       mask = jammed.data();
+      jammed_keep = jammed;
     } else {
       derived_mask.reset(new bool[static_cast<std::size_t>(steps + 1)]);
       std::fill_n(derived_mask.get(), steps + 1, false);
@@ -205,9 +210,19 @@ class PreparedNetwork {
     else if (mode == "shared") p.mode = qcdos::host::SimMode::shared;
     else if (mode == "unquantized") p.mode = qcdos::host::SimMode::unquantized;
     else raise_config("mode", "expected 'faithful', 'shared' or 'unquantized'");
-    const CArray<std::int64_t> drops = qcdos::bindings::drops_array(drops_o);
-    p.drops = drops.data();
-    p.n_drops = drops.shape(0);
+    // No lost packets (qcdos.simulate's EMPTY_DROPS, a (0, 3) array): nothing to convert.
+    static const std::int64_t kNoDrops[3] = {0, 0, 0};
+    if (py::isinstance<py::array>(drops_o) && py::detail::array_proxy(drops_o.ptr())->nd == 2 &&
+        py::detail::array_proxy(drops_o.ptr())->dimensions[0] == 0 &&
+        py::detail::array_proxy(drops_o.ptr())->dimensions[1] == 3) {
+      p.drops = kNoDrops;
+      p.n_drops = 0;
+    } else {
+      const CArray<std::int64_t> drops = qcdos::bindings::drops_array(drops_o);
+      p.drops = drops.data();
+      p.n_drops = drops.shape(0);
+      drops_keep = drops;
+    }
     if (packet_profile == "full") p.packet_profile = qcdos::PacketProfile::full;
     else if (packet_profile == "compact") p.packet_profile = qcdos::PacketProfile::compact;
     else raise_config("packet_profile", "expected 'full' or 'compact', got '" + packet_profile + "'");
@@ -220,7 +235,7 @@ class PreparedNetwork {
     if (threads < 1) raise_config("threads", "expected an integer >= 1");
     p.threads = threads;
     p.simd_baseline = qcdos::bindings::simd_baseline_requested();
-    if (dtype == "float32") return run_trace<float>(p, record, nullptr, moments_array);
+    if (dtype == "float32") return run_trace<float>(p, record, nullptr, moments_array, meta_template);
     if (dtype != "float64") raise_config("dtype", "expected 'float64' or 'float32'");
     // Shared mode, double, small networks: the setup (model, links, storage)
     // is kept for the next run of this scenario (NetworkRunner: the same
@@ -229,16 +244,16 @@ class PreparedNetwork {
     // Large networks set up anew each time: their setup is small beside the
     // run and would otherwise stay allocated as long as the scenario.
     if (p.mode != qcdos::host::SimMode::shared || p.N > kRunnerMaxAgents || p.n_drops > 0 || !keep_runner_)
-      return run_trace<double>(p, record, nullptr, moments_array);
+      return run_trace<double>(p, record, nullptr, moments_array, meta_template);
     std::unique_lock<std::mutex> lock(runner_mutex_, std::try_to_lock);
-    if (!lock.owns_lock()) return run_trace<double>(p, record, nullptr, moments_array);
+    if (!lock.owns_lock()) return run_trace<double>(p, record, nullptr, moments_array, meta_template);
     const RunnerKey key{p.force_dynamic, p.simd_baseline};
     if (runner_ == nullptr || !(runner_key_ == key)) {
-      if (qcdos::host::check_problem(p).status != qcdos::host::SimStatus::ok) return run_trace<double>(p, record, nullptr, moments_array);
+      if (qcdos::host::check_problem(p).status != qcdos::host::SimStatus::ok) return run_trace<double>(p, record, nullptr, moments_array, meta_template);
       runner_ = std::make_unique<qcdos::host::NetworkRunner<double>>(p);
       runner_key_ = key;
     }
-    return run_trace<double>(p, record, runner_.get(), moments_array);
+    return run_trace<double>(p, record, runner_.get(), moments_array, meta_template);
   }
 
   /// simulate_network's result: the trace arrays, resolution_lost, x_moments and meta in one dict.
@@ -280,10 +295,19 @@ class PreparedNetwork {
     const qcdos::bindings::RecordFields record = last_record_;
     const std::string mode = py::cast<std::string>(mode_o), wire = py::cast<std::string>(wire_o);
     if (wire != "indices" && wire != "bytes") raise_config("wire", "expected 'indices' or 'bytes'");
+    // The dicts this call returns, copied from templates of their keys in order (see dict_like).
+    static const py::dict* const meta_keys = new py::dict(qcdos::bindings::key_template(
+        {QCDOS_META_KEYS, "dtype", "wire", "resolution_lost_from", "resolution_lost_for_good_from", "packet_profile"}));
+    static const py::dict* const trace_keys = new py::dict(qcdos::bindings::key_template(
+        {"x", "xhat", "xtilde", "u", "theta", "z", "jammed", "overflow", "partial_deliveries", "sync_mismatches",
+         "resolution_lost", "delta_t", "backend", "mode", "meta", "copy_mismatches", "losses", "stale_links",
+         "recoveries", "refreshes", "adoptions", "theta_max", "theta_min", "link_losses", "link_recoveries"}));
     RunResult r = run(steps, jammed_o, intervals_o, delta_t, mode, drops_o, py::cast<std::string>(packet_profile_o),
-                      config_id_o, wire == "bytes", py::cast<std::string>(dtype_o), force_dynamic, threads, record);
-    r.meta[QCDOS_KEY("dtype")] = dtype_o;
-    r.meta[QCDOS_KEY("wire")] = wire_o;
+                      config_id_o, wire == "bytes", py::cast<std::string>(dtype_o), force_dynamic, threads, record,
+                      /*moments_array=*/false, meta_keys);
+    const auto set_meta = [&r](py::handle key, py::handle value) { qcdos::bindings::set_item(r.meta, key, value); };
+    set_meta(QCDOS_KEY("dtype"), dtype_o);
+    set_meta(QCDOS_KEY("wire"), wire_o);
     // Trace.__post_init__'s two keys, from the flags (it keeps keys that are there).
     const bool* lost = qcdos::bindings::data_of(r.lost);
     const std::int64_t S = steps + 1;
@@ -292,15 +316,13 @@ class PreparedNetwork {
       if (lost[k] && first < 0) first = k;
       if (!lost[k]) last_kept = k;
     }
-    r.meta[QCDOS_KEY("resolution_lost_from")] = first < 0 ? py::object(py::none()) : py::object(py::int_(first));
-    r.meta[QCDOS_KEY("resolution_lost_for_good_from")] =
-        !lost[S - 1] ? py::object(py::none()) : py::object(py::int_(last_kept >= 0 ? last_kept + 1 : 0));
-    r.meta[QCDOS_KEY("packet_profile")] = packet_profile_o;
+    set_meta(QCDOS_KEY("resolution_lost_from"), first < 0 ? py::object(py::none()) : py::object(py::int_(first)));
+    set_meta(QCDOS_KEY("resolution_lost_for_good_from"),
+             !lost[S - 1] ? py::object(py::none()) : py::object(py::int_(last_kept >= 0 ? last_kept + 1 : 0)));
+    set_meta(QCDOS_KEY("packet_profile"), packet_profile_o);
     const qcdos::bindings::TraceArrays& a = r.arrays;
-    py::dict d;
-    const auto set = [&d](py::handle key, py::handle value) {
-      if (PyDict_SetItem(d.ptr(), key.ptr(), value.ptr()) != 0) throw py::error_already_set();
-    };
+    const py::dict d = qcdos::bindings::dict_like(*trace_keys);
+    const auto set = [&d](py::handle key, py::handle value) { qcdos::bindings::set_item(d, key, value); };
     set(QCDOS_KEY("x"), a.x);
     set(QCDOS_KEY("xhat"), a.xhat);
     set(QCDOS_KEY("xtilde"), a.xtilde);

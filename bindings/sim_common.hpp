@@ -64,18 +64,32 @@ inline RecordFields record_fields(py::handle record) {
 /// An interned Python string for a dict key, made once per call site: a key
 /// made from a C string each time (pybind11's d["x"]) costs a UTF-8 decode and
 /// a hash, a few dozen times per run of a short simulation.
-#define QCDOS_KEY(text) ([]() -> py::handle { static const py::handle key = py::str(text).release(); return key; }())
+/// Interned, so that it is the very object Python's attribute names and the
+/// key templates below use (dict lookups then match by identity).
+#define QCDOS_KEY(text)                                                                      \
+  ([]() -> py::handle {                                                                      \
+    static const py::handle key = py::reinterpret_steal<py::str>(PyUnicode_InternFromString(text)).release(); \
+    return key;                                                                              \
+  }())
 
 /// A new, uninitialised C-order NumPy array of T with `nd` dimensions `dims`,
 /// made by NumPy's C API directly: pybind11's array_t constructor builds its
 /// shape and stride vectors on the heap and looks the dtype up on every call,
 /// which for the two dozen arrays of a short simulate() call cost about as
 /// much as NumPy's own allocation (docs/performance.md, per-call overhead).
+/// NumPy's descriptor of T, looked up once (a new reference per call: the
+/// array constructors steal one).
+template <class T>
+PyObject* descr_of() {
+  static PyObject* const descr = py::dtype::of<T>().release().ptr();  // kept for the process
+  Py_INCREF(descr);
+  return descr;
+}
+
 template <class T>
 py::array_t<T> fresh_array(int nd, const py::ssize_t* dims) {
   auto& api = py::detail::npy_api::get();
-  static PyObject* const descr = py::dtype::of<T>().release().ptr();  // kept for the process
-  Py_INCREF(descr);  // PyArray_NewFromDescr steals a reference
+  PyObject* const descr = descr_of<T>();
   PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, descr, nd, dims, nullptr, nullptr, 0, nullptr);
   if (a == nullptr) throw py::error_already_set();
   return py::reinterpret_steal<py::array_t<T>>(a);
@@ -95,6 +109,53 @@ template <class T>
 T* data_of(py::handle a) {
   return reinterpret_cast<T*>(py::detail::array_proxy(a.ptr())->data);
 }
+
+/// Makes the arrays of one trace. A small trace (at most kBytes in all) gets
+/// them as views into one NumPy buffer, each at a 64-byte boundary: one
+/// allocation instead of two dozen (NumPy's allocator looks its handler up
+/// in a context variable on every call, about as costly as the rest of a
+/// short run's array). A view keeps the buffer alive, so an array kept from
+/// such a trace holds at most kBytes. Larger traces: one allocation per array.
+class TraceAllocator {
+ public:
+  static constexpr py::ssize_t kBytes = py::ssize_t{64} << 10;
+
+  /// `bytes`: the sum of bytes_of(...) of every array that will be made.
+  explicit TraceAllocator(py::ssize_t bytes) {
+    if (bytes <= kBytes) {
+      arena_ = fresh_array<std::uint8_t>({std::max<py::ssize_t>(bytes, 1)});
+      next_ = data_of<std::uint8_t>(arena_);
+      end_ = next_ + bytes;
+    }
+  }
+  /// The room an array of `count` T takes in the buffer.
+  template <class T>
+  static py::ssize_t bytes_of(py::ssize_t count) {
+    return (count * static_cast<py::ssize_t>(sizeof(T)) + 63) / 64 * 64;
+  }
+  template <class T>
+  py::array_t<T> make(std::initializer_list<py::ssize_t> shape) {
+    if (!arena_) return fresh_array<T>(shape);
+    py::ssize_t count = 1;
+    for (py::ssize_t d : shape) count *= d;
+    const py::ssize_t room = bytes_of<T>(count);
+    if (next_ + room > end_) return fresh_array<T>(shape);  // not counted by the caller
+    auto& api = py::detail::npy_api::get();
+    constexpr int kCarray = 0x0001 | 0x0100 | 0x0400;  // NPY_ARRAY_C_CONTIGUOUS | ALIGNED | WRITEABLE
+    PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, descr_of<T>(), static_cast<int>(shape.size()),
+                                            shape.begin(), nullptr, next_, kCarray, nullptr);
+    if (a == nullptr) throw py::error_already_set();
+    auto view = py::reinterpret_steal<py::array_t<T>>(a);
+    if (api.PyArray_SetBaseObject_(a, arena_.inc_ref().ptr()) != 0) throw py::error_already_set();
+    next_ += room;
+    return view;
+  }
+
+ private:
+  py::object arena_;
+  std::uint8_t* next_ = nullptr;
+  std::uint8_t* end_ = nullptr;
+};
 
 /// The arrays of one run's trace (None where not recorded), as allocate_trace_arrays makes them.
 struct TraceArrays {
@@ -116,23 +177,31 @@ TraceArrays allocate_trace_arrays(const host::SimProblem& p, host::SimOutputs<Sc
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
   const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
-  py::array_t<Scalar> x = fresh_array<Scalar>({S, N, n}), xhat = fresh_array<Scalar>({rows(record.xhat), N, n}),
-                      xtilde = fresh_array<Scalar>({rows(record.xtilde), N, n}),
-                      u = fresh_array<Scalar>({rows(record.u), N, w}), theta = fresh_array<Scalar>({S});
-  py::array_t<std::int32_t> z = fresh_array<std::int32_t>({rows(record.z), N, n});
-  py::array_t<bool> jammed = fresh_array<bool>({S}), overflow = fresh_array<bool>({S, N});
-  py::array_t<std::int64_t> partial = fresh_array<std::int64_t>({S}), sync = fresh_array<std::int64_t>({S}),
-                            copies = fresh_array<std::int64_t>({S});
+  using A = TraceAllocator;
+  const py::ssize_t bytes =
+      A::bytes_of<Scalar>(S * N * n) + A::bytes_of<Scalar>(rows(record.xhat) * N * n) +
+      A::bytes_of<Scalar>(rows(record.xtilde) * N * n) + A::bytes_of<Scalar>(rows(record.u) * N * w) +
+      A::bytes_of<Scalar>(S) + A::bytes_of<std::int32_t>(rows(record.z) * N * n) + A::bytes_of<bool>(S) +
+      A::bytes_of<bool>(S * N) + 3 * A::bytes_of<std::int64_t>(S) +
+      (recovery ? 5 * A::bytes_of<std::int64_t>(S) + 2 * A::bytes_of<Scalar>(S) : 0);
+  TraceAllocator alloc(bytes);
+  py::array_t<Scalar> x = alloc.make<Scalar>({S, N, n}), xhat = alloc.make<Scalar>({rows(record.xhat), N, n}),
+                      xtilde = alloc.make<Scalar>({rows(record.xtilde), N, n}),
+                      u = alloc.make<Scalar>({rows(record.u), N, w}), theta = alloc.make<Scalar>({S});
+  py::array_t<std::int32_t> z = alloc.make<std::int32_t>({rows(record.z), N, n});
+  py::array_t<bool> jammed = alloc.make<bool>({S}), overflow = alloc.make<bool>({S, N});
+  py::array_t<std::int64_t> partial = alloc.make<std::int64_t>({S}), sync = alloc.make<std::int64_t>({S}),
+                            copies = alloc.make<std::int64_t>({S});
   // The recovery protocol's counts exist only with `recovery` (else None).
   py::object losses, stale, recoveries, refreshes, adoptions, theta_max, theta_min;
   if (recovery) {
-    losses = fresh_array<std::int64_t>({S});
-    stale = fresh_array<std::int64_t>({S});
-    recoveries = fresh_array<std::int64_t>({S});
-    refreshes = fresh_array<std::int64_t>({S});
-    adoptions = fresh_array<std::int64_t>({S});
-    theta_max = fresh_array<Scalar>({S});
-    theta_min = fresh_array<Scalar>({S});
+    losses = alloc.make<std::int64_t>({S});
+    stale = alloc.make<std::int64_t>({S});
+    recoveries = alloc.make<std::int64_t>({S});
+    refreshes = alloc.make<std::int64_t>({S});
+    adoptions = alloc.make<std::int64_t>({S});
+    theta_max = alloc.make<Scalar>({S});
+    theta_min = alloc.make<Scalar>({S});
   }
   // The per-link counts are N x N: recorded up to N = kMaxLinkMatrixAgents
   // (32 MiB each); None beyond (the per-instant counts are always there).
@@ -285,20 +354,69 @@ inline bool simd_baseline_requested() {
   return v != nullptr && std::string(v) == "baseline";
 }
 
-/// The run report as the Trace's meta dict.
-inline py::dict meta_of(const host::SimReport& rep) {
-  py::dict meta;
-  meta[QCDOS_KEY("kernel")] = py::str(rep.kernel);
-  meta[QCDOS_KEY("simd")] = py::str(rep.simd);
-  meta[QCDOS_KEY("threads")] = py::int_(rep.threads);
-  meta[QCDOS_KEY("dos_events")] = py::int_(rep.dos_events);
-  meta[QCDOS_KEY("zoom_guard")] =
-      rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from));
-  meta[QCDOS_KEY("rejected_packets")] = py::int_(rep.rejected_packets);
-  meta[QCDOS_KEY("theta_mismatches")] = py::int_(rep.theta_mismatches);
-  meta[QCDOS_KEY("wire_id_colours")] = py::int_(rep.wire_id_colours);
-  meta[QCDOS_KEY("short_addresses")] = py::bool_(rep.short_addresses);
-  meta[QCDOS_KEY("bytes_per_agent")] = py::int_(rep.bytes_per_agent);
+/// A new dict with the keys (and values) of `tmpl`, in its order: one copy of
+/// its table instead of a dict grown key by key (two resizes and a rehash
+/// each for the two dozen keys of a trace), so that setting the keys after it
+/// replaces values in place.
+inline py::dict dict_like(const py::dict& tmpl) {
+  PyObject* d = PyDict_Copy(tmpl.ptr());
+  if (d == nullptr) throw py::error_already_set();
+  return py::reinterpret_steal<py::dict>(d);
+}
+
+/// d[key] = value (a borrowed key, e.g. QCDOS_KEY).
+inline void set_item(const py::dict& d, py::handle key, py::handle value) {
+  if (PyDict_SetItem(d.ptr(), key.ptr(), value.ptr()) != 0) throw py::error_already_set();
+}
+
+/// The keys of meta_of, in its order.
+#define QCDOS_META_KEYS                                                                                       \
+  "kernel", "simd", "threads", "dos_events", "zoom_guard", "rejected_packets", "theta_mismatches", \
+      "wire_id_colours", "short_addresses", "bytes_per_agent"
+
+/// A dict of the given keys (values None), in their order, for dict_like.
+inline py::dict key_template(std::initializer_list<const char*> keys) {
+  py::dict d;
+  for (const char* k : keys) {
+    const py::object key = py::reinterpret_steal<py::object>(PyUnicode_InternFromString(k));
+    if (!key) throw py::error_already_set();
+    set_item(d, key, py::none());
+  }
+  return d;
+}
+
+/// The Python text of a report string, cached per call site's last value
+/// (a run's kernel and SIMD names repeat from call to call).
+struct CachedText {
+  std::string text;
+  py::object value;
+  py::handle of(const std::string& s) {
+    if (!value || s != text) {
+      text = s;
+      value = py::str(s);
+    }
+    return value;
+  }
+};
+
+/// The run report as the Trace's meta dict: the keys of QCDOS_META_KEYS, in
+/// that order, set in `meta` (a copy of a template that has them first, or
+/// empty: then made from one).
+inline py::dict meta_of(const host::SimReport& rep, py::dict meta = py::dict()) {
+  static const py::dict* const tmpl = new py::dict(key_template({QCDOS_META_KEYS}));
+  static CachedText* const kernel = new CachedText, * const simd = new CachedText;
+  if (PyDict_GET_SIZE(meta.ptr()) == 0) meta = dict_like(*tmpl);
+  set_item(meta, QCDOS_KEY("kernel"), kernel->of(rep.kernel));
+  set_item(meta, QCDOS_KEY("simd"), simd->of(rep.simd));
+  set_item(meta, QCDOS_KEY("threads"), py::int_(rep.threads));
+  set_item(meta, QCDOS_KEY("dos_events"), py::int_(rep.dos_events));
+  set_item(meta, QCDOS_KEY("zoom_guard"),
+           rep.zoom_guard_from < 0 ? py::object(py::none()) : py::object(py::int_(rep.zoom_guard_from)));
+  set_item(meta, QCDOS_KEY("rejected_packets"), py::int_(rep.rejected_packets));
+  set_item(meta, QCDOS_KEY("theta_mismatches"), py::int_(rep.theta_mismatches));
+  set_item(meta, QCDOS_KEY("wire_id_colours"), py::int_(rep.wire_id_colours));
+  set_item(meta, QCDOS_KEY("short_addresses"), py::bool_(rep.short_addresses));
+  set_item(meta, QCDOS_KEY("bytes_per_agent"), py::int_(rep.bytes_per_agent));
   return meta;
 }
 

@@ -209,8 +209,11 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     if not (type(seed) is int and 0 <= seed < 2**64):
         if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or not 0 <= seed < 2**64:
             raise ConfigError("seed", f"expected an integer in [0, 2^64), got {seed!r}")
-    dt_ = float_dtype(dtype)
-    dtype_name = _DTYPE_NAMES[dt_]
+    if dtype is np.float64:  # the default, without a dtype lookup
+        dt_, dtype_name = _FLOAT64, "float64"
+    else:
+        dt_ = float_dtype(dtype)
+        dtype_name = _DTYPE_NAMES[dt_]
     prepared = _prepared(scenario)
     if dtype_name not in prepared["precision_ok"]:
         check_precision_once(scenario, dt_, dtype_name)
@@ -228,7 +231,9 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
         record = OPTIONAL_FIELDS
     # Before the DoS mask and the trace are allocated: a typo in steps or N must
     # be a clear error here, not a MemoryError (or an OOM kill) minutes later.
-    nbytes = _trace_bytes(N, n, w, steps, dt_.itemsize, record)
+    nbytes = prepared["trace_bytes"].get((steps, dtype_name, record))
+    if nbytes is None:
+        nbytes = _remember_trace_bytes(prepared, steps, dt_, dtype_name, record)
     # The limit is read at every call (QCDOS_MAX_MEMORY may change between
     # calls); environment_has is the cheap test of the usual case, unset.
     limit = DEFAULT_MAX_MEMORY if max_memory is None and not environment_has(ENV_VAR) else memory_limit(max_memory)
@@ -273,13 +278,16 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     else:
         if mode == "shared" and wire == "bytes":
             raise ConfigError("wire", "serialised packets exist only in mode='faithful'")
-        if _network(prepared) is not None and drops.shape[0] == 0:
+        network = prepared["network"]
+        if network is None:
+            network = _network(prepared)
+        if network is not None and (drops is EMPTY_DROPS or drops.shape[0] == 0):
             # The common call: the scenario's arrays converted once (its
             # PreparedNetwork), positional arguments, and the Trace's
             # attributes, complete, and meta (with dtype, wire, the resolution
             # keys Trace would add and packet_profile, in the order they are
             # added below) built in C++: the Trace takes them as they are.
-            return trace_from_attributes(prepared["network"].trace_attributes(
+            return trace_from_attributes(network.trace_attributes(
                 steps, mask, intervals, scenario.delta_t, mode, drops, packet_profile, config_id, wire, dtype_name,
                 storage == "dynamic", threads, record))
         trace = _cpp(scenario, mask, intervals, steps, mode, drops, packet_profile, int(config_id), dt_, wire,
@@ -288,14 +296,25 @@ def simulate(scenario: Scenario, dos, steps: int, backend: str = "cpp", mode: st
     return trace  # meta['resolution_lost_from'/'..._for_good_from'] set by Trace
 
 
-#: limits.trace_bytes of the calls seen (a pure function of small integers and
-#: the record tuple): a loop of short runs computes it once.
-_trace_bytes = functools.lru_cache(maxsize=1024)(trace_bytes)
+def _remember_trace_bytes(prepared: dict, steps: int, dt_: np.dtype, dtype_name: str, record: tuple) -> int:
+    """limits.trace_bytes of this scenario's trace, kept per (steps, dtype,
+    record) in its prepared dict (a loop of short runs computes it once; at
+    most 256 entries)."""
+    N, n, w = prepared["sizes"]
+    nbytes = trace_bytes(N, n, w, steps, dt_.itemsize, record)
+    known = prepared["trace_bytes"]
+    if len(known) >= 256:
+        known.clear()
+    known[(steps, dtype_name, record)] = nbytes
+    return nbytes
+
+
 #: steps must be below this (check_steps: the packet's 32-bit instant counter).
 _STEPS_LIMIT = 2**32 - 1
 #: The names the compiled simulator takes for the working types (numpy's
 #: dtype.name is computed in Python on every access).
 _DTYPE_NAMES = {np.dtype(np.float64): "float64", np.dtype(np.float32): "float32"}
+_FLOAT64 = np.dtype(np.float64)
 #: No DoS: no intervals (the compiled simulator then builds the all-False mask).
 _NO_INTERVALS = np.zeros((0, 2))
 _NO_INTERVALS.flags.writeable = False
@@ -335,7 +354,8 @@ def _prepared(scenario: Scenario) -> dict:
     if got is None:
         indptr, indices, weights = scenario.adjacency_lists()
         as64 = lambda m: None if m is None else np.ascontiguousarray(m, dtype=np.float64)  # noqa: E731
-        got = {"precision_ok": set(), "network": None, "sizes": (scenario.N, scenario.n, scenario.w)}
+        got = {"precision_ok": set(), "network": None, "sizes": (scenario.N, scenario.n, scenario.w),
+               "trace_bytes": {}}
         got["arrays"] = dict(
             A=as64(scenario.A), B=as64(scenario.B), C=as64(scenario.C), F=as64(scenario.F), K=as64(scenario.K),
             gamma1=scenario.gamma1, gamma2=scenario.gamma2, theta0=scenario.theta0, sigma=scenario.sigma,
