@@ -521,13 +521,17 @@ class LinearPlant_2_2_1:
         ...
 class PreparedNetwork:
     """
-    A scenario's arrays converted for the simulator once (qcdos.simulate keeps one per Scenario); trace_fields runs it.
+    A scenario's arrays converted for the simulator once (qcdos.simulate keeps one per Scenario); trace_attributes runs it.
     """
     def __init__(self, A: typing.Any, B: typing.Any, C: typing.Any, F: typing.Any, K: typing.Any, gamma1: typing.SupportsFloat | typing.SupportsIndex, gamma2: typing.SupportsFloat | typing.SupportsIndex, theta0: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex, R: typing.SupportsInt | typing.SupportsIndex, indptr: typing.Any, indices: typing.Any, weights: typing.Any, x0: typing.Any) -> None:
         ...
-    def trace_fields(self, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: typing.Any, drops: typing.Any, packet_profile: typing.Any, config_id: typing.Any, wire: typing.Any, dtype: typing.Any, force_dynamic: bool, threads: typing.SupportsInt | typing.SupportsIndex, record: typing.Any) -> tuple:
+    def set_zero_link_counts(self, zeros: typing.Any) -> None:
         """
-        One run as the positional arguments of qcdos.trace.Trace (meta with dtype, wire, the resolution keys and packet_profile). Use qcdos.simulate.simulate().
+        The read-only (N, N) zero view trace_attributes returns for per-link counts not recorded (qcdos.trace.no_link_counts(N)).
+        """
+    def trace_attributes(self, steps: typing.SupportsInt | typing.SupportsIndex, jammed: typing.Any, intervals: typing.Any, delta_t: typing.SupportsFloat | typing.SupportsIndex, mode: typing.Any, drops: typing.Any, packet_profile: typing.Any, config_id: typing.Any, wire: typing.Any, dtype: typing.Any, force_dynamic: bool, threads: typing.SupportsInt | typing.SupportsIndex, record: typing.Any) -> dict:
+        """
+        One run as the attributes of a qcdos.trace.Trace (qcdos.trace.trace_from_attributes; meta with dtype, wire, the resolution keys and packet_profile). Use qcdos.simulate.simulate().
         """
 class StateDecoder:
     """

@@ -162,3 +162,84 @@ def test_simulate_many_per_run_path_with_a_mask_array():
     assert fast["meta"] == per_run["meta"]
     for name in qcdos.batch.SUMMARY_FIELDS:
         assert np.array_equal(np.asarray(fast[name]), np.asarray(per_run[name])), name
+
+
+def test_the_fast_trace_has_what_a_constructed_trace_has():
+    # simulate's usual call takes the Trace's attributes from C++ as they are
+    # (qcdos.trace.trace_from_attributes): the same attributes, in field order,
+    # each array its own writable array, as Trace(...) leaves them.
+    import dataclasses
+
+    sc = examples.paper_general().scenario
+    tr = simulate(sc, _masks(12, 1, 4)[0], 12, mode="shared")
+    names = [f.name for f in dataclasses.fields(Trace)]
+    assert list(vars(tr)) == names
+    rebuilt = Trace(**{name: getattr(tr, name) for name in names})
+    assert rebuilt.equals(tr) and rebuilt.meta == tr.meta
+    assert dataclasses.replace(tr).equals(tr)
+    arrays = [getattr(tr, name) for name in names if isinstance(getattr(tr, name), np.ndarray)]
+    per_trace = [a for a in arrays if a is not tr.link_losses and a is not tr.link_recoveries]
+    assert len({id(a) for a in per_trace}) == len(per_trace)
+    for a in per_trace:
+        assert a.flags.writeable and a.flags.c_contiguous
+        assert not any(np.shares_memory(a, b) for b in per_trace if b is not a)
+    # all-zero per-link counts: the read-only zero view Trace itself would put there
+    assert tr.link_losses.shape == (sc.N, sc.N) and not tr.link_losses.flags.writeable and not tr.link_losses.any()
+    tr.x[0, 0, 0] = 42.0  # writable, and nothing else changes with it
+    assert rebuilt.x[0, 0, 0] == 42.0 and tr.xhat[0, 0, 0] != 42.0
+
+
+def test_threads_none_on_a_small_network_runs_as_every_cpu_would():
+    # threads=None does not ask the OS for the affinity mask when the network
+    # is too small for threads: the run and its meta are those of available_cpus().
+    sc = examples.paper_general().scenario
+    mask = _masks(30, 1, 5)[0]
+    for mode in ("shared", "faithful"):
+        auto = simulate(sc, mask, 30, mode=mode)
+        every = simulate(sc, mask, 30, mode=mode, threads=_available_cpus())
+        assert auto.equals(every) and auto.meta == every.meta
+
+
+def _available_cpus():
+    from qcdos.simulate import available_cpus
+
+    return available_cpus()
+
+
+def test_the_memory_limit_follows_the_environment_between_calls(monkeypatch):
+    # The unset variable is tested without os.environ.get (environment_has):
+    # setting and removing it between calls must still be seen at once.
+    from qcdos._util import environment_has
+
+    sc = examples.paper_general().scenario
+    monkeypatch.delenv("QCDOS_MAX_MEMORY", raising=False)
+    assert not environment_has("QCDOS_MAX_MEMORY")
+    assert simulate(sc, None, 50, mode="shared").steps == 50
+    monkeypatch.setenv("QCDOS_MAX_MEMORY", "1K")
+    assert environment_has("QCDOS_MAX_MEMORY")
+    with pytest.raises(qcdos.ConfigError, match="above the memory limit of 1 KiB"):
+        simulate(sc, None, 50, mode="shared")
+    monkeypatch.delenv("QCDOS_MAX_MEMORY")
+    assert not environment_has("QCDOS_MAX_MEMORY")
+    assert simulate(sc, None, 50, mode="shared").steps == 50
+
+
+def test_small_network_batch_flags_equal_summarize_through_divergence():
+    # simulate_many's summaries of small networks take the resolution and
+    # finiteness flags from x in one pass after the run (no kernel moments):
+    # equal to summarize(simulate(...)) also when resolution is lost and x
+    # becomes non-finite (rho(A) > 1 over a few thousand instants).
+    from qcdos.batch import SUMMARY_FIELDS, summarize
+
+    sc = examples.paper_general().scenario
+    steps = 3100
+    masks = np.zeros((3, steps + 1), dtype=bool)
+    masks[1, 5:40] = True
+    masks[2, 1::3] = True
+    res = qcdos.simulate_many(sc, masks, steps, mode="shared")
+    assert (res["nonfinite_from"] >= 0).all() and (res["resolution_lost_from"] >= 0).all()
+    for r in range(masks.shape[0]):
+        one = summarize(simulate(sc, masks[r], steps, mode="shared"))
+        for key in SUMMARY_FIELDS:
+            got, want = np.asarray(res[key][r]), np.asarray(one[key])
+            assert got.tolist() == want.tolist() or (got.dtype.kind == "f" and np.isnan(got) and np.isnan(want)), key
