@@ -74,6 +74,33 @@ struct ControlArithmetic : EigenArithmetic {
 #endif
 };
 
+/// The lane forms of the model's matrices the pair kernel reads (A, B, C, F as
+/// PairModel for both observer kinds, K and B for control), broadcast once
+/// per setup instead of at every instant (on a 4-agent network that was a
+/// tenth of advance). The loops copy them into their own frame, where the
+/// compiler can keep them in registers (see LoopModel).
+template <class Scalar, int N_, int W_, int V_, class = void>
+struct PairConstants {
+  template <class Model>
+  explicit PairConstants(const Model&) noexcept {}
+};
+#if QCDOS_QUANTIZER_SSE2
+template <int N_, int W_, int V_>
+struct PairConstants<double, N_, W_, V_, std::enable_if_t<kPairKernelApplies<N_, W_, V_>>> {
+  PairModel<N_, W_, V_, ObserverKind::luenberger> luenberger;
+  PairModel<N_, W_, V_, ObserverKind::measured_state> measured;
+  LaneMatrix<W_, N_> K;
+  LaneMatrix<N_, W_> B;
+  explicit PairConstants(const AgentModel<double, N_, W_, V_>& m) noexcept
+      : luenberger(m), measured(m), K(LaneMatrix<W_, N_>::broadcast(m.K())), B(LaneMatrix<N_, W_>::broadcast(m.B())) {}
+  template <ObserverKind Kind>
+  const PairModel<N_, W_, V_, Kind>& model() const noexcept {
+    if constexpr (Kind == ObserverKind::luenberger) return luenberger;
+    else return measured;
+  }
+};
+#endif
+
 template <class Scalar, int N_, int W_, int V_>
 struct SharedLoop {
   using T = Types<Scalar, N_, W_, V_>;
@@ -100,6 +127,8 @@ struct SharedLoop {
   int uniform_degree;
   Pair* pairs;  ///< kPairs: ceil(N/2) pairs
   bool wide;    ///< run the AVX2 copies of the fixed-size loops (shared_simd_level)
+  /// kPairs: the model's lane forms (the setup's, built once)
+  const PairConstants<Scalar, N_, W_, V_>* constants;
 
   /// Instant k (trace rows `out`) for agents [first, last) (first even: whole
   /// pairs); the Eigen kernels run on one thread, all agents.
@@ -207,7 +236,7 @@ struct SharedLoop {
   template <ObserverKind Kind, bool Success, bool Vex>
   QCDOS_ALWAYS_INLINE void advance_pairs_body(const SimOutputs<Scalar>& out, Scalar theta_prev, std::int64_t first,
                                               std::int64_t last) const {
-    const PairModel<N_, W_, V_, Kind> m(model);
+    const PairModel<N_, W_, V_, Kind> m = constants->template model<Kind>();  // a copy in this frame
     const UniformQuantizer<double> quantizer = model.quantizer();
     const Lane2 theta{_mm_set1_pd(theta_prev)}, step{_mm_set1_pd(theta_prev * model.two_sigma())};
     constexpr Eigen::Index n = N_;
@@ -391,8 +420,8 @@ struct SharedLoop {
   template <bool UnitWeights, int Degree>
   QCDOS_ALWAYS_INLINE void control_pairs_loop(const SimOutputs<Scalar>& out, std::int64_t first,
                                               std::int64_t last) const {
-    const LaneMatrix<W_, N_> K = LaneMatrix<W_, N_>::broadcast(model.K());
-    const LaneMatrix<N_, W_> B = LaneMatrix<N_, W_>::broadcast(model.B());
+    const LaneMatrix<W_, N_> K = constants->K;  // copies in this frame
+    const LaneMatrix<N_, W_> B = constants->B;
     constexpr Eigen::Index w = W_;
     Pair* const pairs = this->pairs;
     const Scalar* const xt = out.xtilde;
@@ -429,7 +458,7 @@ struct SharedLoop {
 #if QCDOS_QUANTIZER_SSE2
     if constexpr (kPairs) {
       Lanes<N_> bu;
-      PairArithmetic::product(bu, LaneMatrix<N_, W_>::broadcast(model.B()), Lanes<W_>{});
+      PairArithmetic::product(bu, constants->B, Lanes<W_>{});
       for (std::int64_t p = first / 2; p < (last + 1) / 2; ++p) pairs[p].bu = bu;
     }
 #endif

@@ -153,8 +153,9 @@ class SharedSetup final : public PreparedRun<Scalar> {
     for (std::int64_t i = 1; i < N && regular; ++i) regular = indptr[i + 1] - indptr[i] == degree0;
     const int uniform_degree = regular && degree0 >= 2 && degree0 <= 4 ? static_cast<int>(degree0) : 0;
     const bool wide = std::strcmp(shared_simd_level(p.simd_baseline), "avx2") == 0;
+    constants_.emplace(model_);
     loop_.emplace(Loop{model_, N, p.n, p.w, indptr, p.indices, states_.data(), u_.data(), offsets_.data(), nb_w_.data(),
-                       unit_weights, uniform_degree, pairs_.data(), wide});
+                       unit_weights, uniform_degree, pairs_.data(), wide, &*constants_});
     return true;
   }
 
@@ -243,6 +244,7 @@ class SharedSetup final : public PreparedRun<Scalar> {
   std::vector<typename T::Input> u_;
   std::vector<std::int64_t> offsets_;
   std::vector<Scalar> thetas_;  ///< θ(k), k = 0..steps, of the current run
+  std::optional<PairConstants<Scalar, N_, W_, V_>> constants_;  ///< the pair kernel's lane forms of model_
   std::optional<Loop> loop_;
 };
 
