@@ -44,10 +44,8 @@ struct AgentFixture {
   std::array<AgentT, kAgents> agents;
   /// Genuine packet of each agent for the prepared instant.
   std::array<std::vector<std::uint8_t>, kAgents> packets;
-  /// The indices in each genuine packet.
-  std::array<std::array<std::int32_t, 2>, kAgents> indices{};
   /// u(7) of each agent when every genuine neighbour packet arrives (compared
-  /// only when all of them stored their indices, i.e. the close was ok).
+  /// only when each slot stored its sender's genuine packet, byte for byte).
   std::array<typename AgentT::Input, kAgents> u_all_delivered;
   int history = 0;
   bool ok = false;
@@ -116,7 +114,6 @@ struct AgentFixture {
         if (qcdos::is_error(agents[i].finish(u[i]))) return false;
     }
     for (int i = 0; i < kAgents; ++i) {
-      indices[i] = {agents[i].outgoing_indices()(0), agents[i].outgoing_indices()(1)};
       AgentT copy = agents[i];
       for (std::size_t slot = 0; slot < copy.neighbour_count(); ++slot) {
         const int sender = copy.neighbour(slot)->id;

@@ -189,7 +189,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::uint32_t W = agent.verification_window();
   Snapshot expected, after;
   snapshot(agent, expected);
-  bool genuine[3] = {false, false, false};  // slot stored the genuine packet's indices
+  // Slot stored its sender's genuine packet: the same bytes, not only the same
+  // indices (a forged header with another age or epoch can verify and store
+  // those indices on a copy that the genuine packet would have made stale).
+  bool genuine[3] = {false, false, false};
   bool any_refresh = false;
   bool request_heard = false;  // a heard packet carried the request flag
 
@@ -265,7 +268,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
           slot.z[0] = parsed.indices[0];
           slot.z[1] = parsed.indices[1];
           ++expected.stored;
-          genuine[slot_index] = f.indices[slot.id][0] == slot.z[0] && f.indices[slot.id][1] == slot.z[1];
+          const auto& real = f.packets[slot.id];
+          genuine[slot_index] = record_size == real.size() && std::memcmp(record, real.data(), record_size) == 0;
         } else {
           set_state(qcdos::SlotState::stale);
           ++expected.sync_mismatches;
