@@ -179,10 +179,11 @@ def environment_has(name: str) -> bool:
     short ``simulate()`` call; CPython's ``os.environ`` keeps its items in
     the dict ``_data`` under encoded keys, which is read directly when it is
     there (the same answer: every change to ``os.environ`` goes through it).
-    Other implementations take ``name in os.environ``.
+    Other implementations, and an ``os.environ`` replaced by another mapping
+    since import, take ``name in os.environ``.
     """
     data, key = _ENVIRON_DATA, _ENVIRON_KEYS.get(name)
-    if data is None or key is None:
+    if data is None or key is None or os.environ is not _ENVIRON or os.environ._data is not data:
         return name in os.environ
     return key in data
 
@@ -195,6 +196,7 @@ def _environ_internals():
     return data, encode
 
 
+_ENVIRON = os.environ
 _ENVIRON_DATA, _encode_key = _environ_internals()
 #: The encoded keys of the variables environment_has is asked about.
 _ENVIRON_KEYS = {name: _encode_key(name) for name in ("QCDOS_MAX_MEMORY",)} if _encode_key else {}
