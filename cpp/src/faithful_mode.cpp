@@ -96,28 +96,38 @@ struct FaithfulLoop {
     const PacketHeader& h = outbox[j];
     const std::int32_t* z = z_row + j * state_size();
     if (!h.refresh) return a.receive_from_slot(slot, h, z);
-    const RefreshView<Scalar> body{refresh_x + j * state_size(), refresh_theta[j], refresh_guard[j]};
+    const RefreshView<Scalar> body = refresh_of(j);
     return a.receive_from_slot(slot, h, z, &body);
   }
+  RefreshView<Scalar> refresh_of(std::int64_t j) const noexcept {
+    return RefreshView<Scalar>{refresh_x + j * state_size(), refresh_theta[j], refresh_guard[j]};
+  }
+
+  /// The packets of every link into one receiver (Agent::receive_all's
+  /// source): slot s's is the packet of sender senders[s].
+  struct Round {
+    const FaithfulLoop& loop;
+    const std::int64_t* senders;
+    const std::int32_t* z_row;
+    const PacketHeader& header(std::size_t s) const noexcept { return loop.outbox[senders[s]]; }
+    const std::int32_t* indices(std::size_t s) const noexcept { return z_row + senders[s] * loop.state_size(); }
+    RefreshView<Scalar> refresh(std::size_t s) const noexcept { return loop.refresh_of(senders[s]); }
+  };
 
   /// Instant k's deliveries to agent i: every link j → i in slot order, except
   /// the dropped ones (`drop`: the next drop of this instant at or after i's
-  /// first link; advanced past i's). The statuses are not looked at here: the
-  /// agent counts verification failures and refusals itself, and close()
-  /// takes the differences of its counters.
-  QCDOS_ALWAYS_INLINE void deliver_to(std::int64_t i, const std::int32_t* z_row, const std::int64_t*& drop,
-                                      const std::int64_t* drop_end) const {
+  /// first link; advanced past i's). Returns ok when every link delivered
+  /// and every packet stored its z (then the agent counted no verification
+  /// failure and no refusal); otherwise close() takes the differences of the
+  /// agent's counters.
+  QCDOS_ALWAYS_INLINE Status deliver_to(std::int64_t i, const std::int32_t* z_row, const std::int64_t*& drop,
+                                        const std::int64_t* drop_end) const {
     const std::int64_t begin = indptr[i], end = indptr[i + 1];
     AgentT& a = agents[i];
     const bool dropped_here = drop != drop_end && *drop < end;
-    if (!wire_bytes && !dropped_here) {
-      // The common case: every link delivers (header, indices). Slot s of
-      // agent i is its link begin + s (Agent::configure took them in CSR order).
-      // A loop of its own, without the per-link tests of the options below.
-      std::size_t slot = 0;
-      for (std::int64_t e = begin; e < end; ++e, ++slot) (void)deliver_one(a, slot, indices[e], z_row);
-      return;
-    }
+    // The common case: every link delivers (header, indices). Slot s of
+    // agent i is its link begin + s (Agent::configure took them in CSR order).
+    if (!wire_bytes && !dropped_here) return a.receive_all(Round{*this, indices + begin, z_row});
     for (std::int64_t e = begin; e < end; ++e) {
       if (drop != drop_end && *drop == e) {
         ++drop;
@@ -127,6 +137,7 @@ struct FaithfulLoop {
       (void)(wire_bytes ? a.receive_packet(buffers + j * pkt, lengths[j])
                         : deliver_one(a, static_cast<std::size_t>(e - begin), j, z_row));
     }
+    return Status::partial_delivery;  // not known to be ok: close() takes the counters' differences
   }
 
   /// Instant k−1's check for receivers in [first, last) (when `check_previous`:
@@ -213,9 +224,10 @@ struct FaithfulLoop {
         // refusal once in its rejected counter (a phase error cannot occur here:
         // the agent was prepared in open()).
         const std::uint32_t sync_before = a.sync_mismatch_count(), rejected_before = a.rejected_count();
-        deliver_to(i, z_row, drop, drop_end);
-        sync += a.sync_mismatch_count() - sync_before;
-        rejected += a.rejected_count() - rejected_before;
+        if (deliver_to(i, z_row, drop, drop_end) != Status::ok) {
+          sync += a.sync_mismatch_count() - sync_before;
+          rejected += a.rejected_count() - rejected_before;
+        }
       }
       const Status s = a.finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;

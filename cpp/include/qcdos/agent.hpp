@@ -56,6 +56,16 @@ constexpr const char* to_string(SlotState s) noexcept {
   return "unknown";
 }
 
+/// The header fields step … refresh a neighbour slot expects of its next
+/// packet (Agent::Neighbour::expected): PacketHeader's layout from `step` on.
+struct ExpectedHeader {
+  std::uint32_t step = 0;
+  std::uint8_t epoch = 0, age = 0, request = 0, refresh = 0;  ///< refresh 0xFF: the slot cannot verify
+};
+static_assert(sizeof(ExpectedHeader) == 8 && offsetof(PacketHeader, refresh) - offsetof(PacketHeader, step) ==
+                                                 offsetof(ExpectedHeader, refresh),
+              "ExpectedHeader mirrors PacketHeader's step … refresh bytes");
+
 template <class Scalar, int StateSize, int InputSize, int OutputSize, int MaxNeighbours>
 class Agent {
  public:
@@ -83,10 +93,10 @@ class Agent {
     /// that cannot verify (not live, or outside the window) holds a word whose
     /// refresh byte is 0xFF, which no header carries, so that its packets take
     /// the full checks. Derived state: recomputed whenever last_success, epoch
-    /// or state may have changed.
-    /// Kept as bytes (read and written through expected_word_of / set_expected)
-    /// so that it does not raise the slot's alignment to 8 for float agents.
-    unsigned char expected[8] = {};
+    /// or state may have changed. Fields in PacketHeader's order (4-aligned,
+    /// so it does not raise the slot's alignment to 8 for float agents), so
+    /// that finish writes single fields and admit reads it as one word.
+    ExpectedHeader expected;
     /// Last instant a packet from this sender was accepted (heard): it arrived
     /// for the current instant exactly when last_step == step() (instants start
     /// at 1). It stored a z this instant exactly when also state == live.
@@ -154,7 +164,7 @@ class Agent {
       slot.decoder.resize(n);
       slot.z.setZero(n);
       slot.theta = model->zoom().theta0();
-      set_expected(slot, expected_word(slot, 1));
+      set_expected(slot, 1);
       neighbours_.push_back(slot);
     }
     encoder_.resize(n);
@@ -184,7 +194,7 @@ class Agent {
       nb.last_step = nb.last_success = 0;
       nb.epoch = 0;
       nb.state = SlotState::live;
-      set_expected(nb, expected_word(nb, 1));
+      set_expected(nb, 1);
     }
     observer_.start(*model_, y0);
     u_.setZero();
@@ -294,6 +304,30 @@ class Agent {
       return Status::packet_unknown_sender;
     }
     return admit(neighbours_[slot], header, indices, refresh);
+  }
+
+  /// One packet for every slot, in slot order, from `source` (a round in
+  /// which every link delivered: a simulator, or a radio with a frame per
+  /// neighbour): the same as receive_from_slot(s, source.header(s),
+  /// source.indices(s), source.refresh(s) if the header is a refresh) for
+  /// s = 0, 1, …, with the phase check once. `source.refresh(s)` returns a
+  /// RefreshView and is called only for refresh packets. Returns ok when every
+  /// packet stored its z, else the first status other than ok.
+  template <class Source>
+  QCDOS_ALWAYS_INLINE Status receive_all(const Source& source) noexcept {
+    if (phase_ != Phase::prepared) return phase_ == Phase::unconfigured ? Status::not_configured : Status::wrong_phase;
+    const std::uint32_t step = step_, R = range();
+    const std::uint64_t compared = compared_word();
+    const std::size_t count = neighbours_.size();
+    Status outcome = Status::ok;
+    for (std::size_t s = 0; s < count; ++s) {
+      Neighbour& slot = neighbours_[s];
+      const PacketHeader& header = source.header(s);
+      if (slot.id == header.sender && admit_fast(slot, header, source.indices(s), step, compared, R)) continue;
+      const Status status = admit_other(s, source);
+      if (outcome == Status::ok) outcome = status;
+    }
+    return outcome;
   }
 
   /// Parses bytes from the radio in the configured format and admits them
@@ -430,42 +464,61 @@ class Agent {
  private:
   using Slots = BoundedVector<Neighbour, MaxNeighbours>;
 
-  // Admission shared by receive() and receive_from_slot(). The common case (an
-  // on-time normal packet for a live slot whose epoch and age verify, with
-  // valid indices) is tested first with a few comparisons, so that this stays
-  // small enough to be inlined into the per-packet call; everything else goes
-  // through admit_slow() in the documented order.
+  // Admission shared by receive() and receive_from_slot(): the common case
+  // first (admit_fast), everything else through admit_slow() in the
+  // documented order.
   QCDOS_ALWAYS_INLINE Status admit(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
                                    const RefreshView<Scalar>* refresh) noexcept {
-    const std::uint32_t step = step_;
-    // One comparison for instant, epoch, age, no refresh, slot live and in
-    // the window (slot.expected), then the repeat check.
-    std::uint64_t compared;
-    std::memcpy(&compared, compared_bits_, sizeof compared);
-    if (((verification_word(header) ^ expected_word_of(slot)) & compared) == 0 && slot.last_step != step) {
-      if constexpr (StateSize != Eigen::Dynamic) {
-        // Read the indices once into registers: the stores below (int32 and
-        // uint32) could alias them and the header, and would force reloads.
-        const Indices z = Eigen::Map<const Indices>(indices);
-        if (indices_in_range(z.data())) {
-          slot.z = z;
-          slot.last_step = step;
-          ++stored_count_;  // heard too: heard_count() adds the heard-only ones
-          slot.request = header.request;
-          request_heard_ |= header.request;
-          return Status::ok;
-        }
-      } else if (indices_in_range(indices)) {  // run-time size: no temporary (no heap)
-        slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
-        slot.last_step = step;
-        ++stored_count_;
-        slot.request = header.request;
-        request_heard_ |= header.request;
-        return Status::ok;
-      }
-    }
+    if (admit_fast(slot, header, indices, step_, compared_word(), range())) return Status::ok;
     return admit_slow(slot, header, indices, refresh);
   }
+
+  // The common case: an on-time normal packet for a live slot whose epoch and
+  // age verify (one comparison with slot.expected, `compared` its bits), not a
+  // repeat, with indices in [−R, R]: stores z (Receive steps 1 and 4) and
+  // returns true. Otherwise changes nothing and returns false. Small, so that
+  // it is inlined into the per-packet call.
+  QCDOS_ALWAYS_INLINE bool admit_fast(Neighbour& slot, const PacketHeader& header, const std::int32_t* indices,
+                                      std::uint32_t step, std::uint64_t compared, std::uint32_t R) noexcept {
+    if (((verification_word(header) ^ expected_word_of(slot)) & compared) != 0 || slot.last_step == step) return false;
+    if constexpr (StateSize != Eigen::Dynamic) {
+      // Read the indices once into registers: the stores below (int32 and
+      // uint32) could alias them and the header, and would force reloads.
+      const Indices z = Eigen::Map<const Indices>(indices);
+      if (!in_range(z.data(), StateSize, R)) return false;
+      slot.z = z;
+    } else {  // run-time size: no temporary (no heap)
+      if (!in_range(indices, slot.z.size(), R)) return false;
+      slot.z = Eigen::Map<const Indices>(indices, slot.z.size());
+    }
+    slot.last_step = step;
+    ++stored_count_;  // heard too: heard_count() adds the heard-only ones
+    slot.request = header.request;
+    request_heard_ |= header.request;
+    return true;
+  }
+
+  // receive_all's packets that admit_fast does not take: receive_from_slot's
+  // sender check, then admit_slow.
+  template <class Source>
+  QCDOS_COLD Status admit_other(std::size_t s, const Source& source) noexcept {
+    Neighbour& slot = neighbours_[s];
+    const PacketHeader& header = source.header(s);
+    if (slot.id != header.sender) {
+      ++rejected_count_;
+      return Status::packet_unknown_sender;
+    }
+    if (!header.refresh) return admit_slow(slot, header, source.indices(s), nullptr);
+    const RefreshView<Scalar> body = source.refresh(s);
+    return admit_slow(slot, header, source.indices(s), &body);
+  }
+
+  std::uint64_t compared_word() const noexcept {
+    std::uint64_t compared;
+    std::memcpy(&compared, compared_bits_, sizeof compared);
+    return compared;
+  }
+  std::uint32_t range() const noexcept { return static_cast<std::uint32_t>(model_->quantizer().R()); }
 
   // The checks of the wire format in order — repeated, stale instant, index
   // range, refresh body — then Receive steps 1–4 of docs/recovery.md.
@@ -547,47 +600,30 @@ class Agent {
 
   static std::uint64_t expected_word_of(const Neighbour& slot) noexcept {
     std::uint64_t word;
-    std::memcpy(&word, slot.expected, sizeof word);
+    std::memcpy(&word, &slot.expected, sizeof word);
     return word;
-  }
-  static void set_expected(Neighbour& slot, std::uint64_t word) noexcept {
-    std::memcpy(slot.expected, &word, sizeof word);
   }
 
   // Offset of the refresh flag in the verification word.
   static constexpr std::size_t kRefreshByte = offsetof(PacketHeader, refresh) - offsetof(PacketHeader, step);
 
-  // The word a packet of instant k passes verifies() with for this slot (and
-  // the fast path's other conditions: slot live, no refresh): k's step bits,
-  // the epoch field, the expected age and a zero refresh byte. For a slot that
-  // cannot pass at k (not live, or outside the window) the refresh byte is
-  // 0xFF, which no header carries, so that every packet takes the full checks.
-  std::uint64_t expected_word(const Neighbour& slot, std::uint32_t k) const noexcept {
+  // What a packet of instant k must carry to pass verifies() for this slot
+  // (and the fast path's other conditions: slot live, no refresh): k's step
+  // bits, the epoch field, the expected age and a zero refresh byte. For a
+  // slot that cannot pass at k (not live, or outside the window) the refresh
+  // byte is 0xFF, which no header carries, so that every packet takes the
+  // full checks. (finish's common path, a live slot that stored a z at k − 1,
+  // only sets step := k and age := 1: its last success is k − 1.)
+  void set_expected(Neighbour& slot, std::uint32_t k) const noexcept {
     const std::uint32_t ls = slot.last_success;
     const std::uint32_t age = k - ls;
     const bool in_window = ls != 0 ? age < window_ : k < window_;
-    PacketHeader h;
-    h.step = k;
-    h.epoch = static_cast<std::uint8_t>(slot.epoch & (window_ - 1));
-    h.age = static_cast<std::uint8_t>(ls != 0 ? age : 0u);
-    h.request = h.refresh = false;
-    unsigned char bytes[8];
-    std::memcpy(bytes, reinterpret_cast<const unsigned char*>(&h) + offsetof(PacketHeader, step), sizeof bytes);
-    if (!(in_window && slot.state == SlotState::live)) bytes[kRefreshByte] = 0xFF;
-    std::uint64_t word;
-    std::memcpy(&word, bytes, sizeof word);
-    return word;
-  }
-  // expected_word(slot, step + 1) for a live slot whose packet of `step` took
-  // the fast path (its word `accepted`: the same epoch field) and stored a z,
-  // so that its last success is now `step` (age 1, always inside the window):
-  // finish's common path.
-  static std::uint64_t expected_after_success(std::uint64_t accepted, std::uint32_t step) noexcept {
-    PacketHeader h;
-    std::memcpy(reinterpret_cast<unsigned char*>(&h) + offsetof(PacketHeader, step), &accepted, sizeof accepted);
-    h.step = step + 1;
-    h.age = 1;
-    return verification_word(h);
+    ExpectedHeader& e = slot.expected;
+    e.step = k;
+    e.epoch = static_cast<std::uint8_t>(slot.epoch & (window_ - 1));
+    e.age = static_cast<std::uint8_t>(ls != 0 ? age : 0u);
+    e.request = 0;
+    e.refresh = in_window && slot.state == SlotState::live ? 0 : 0xFF;
   }
 
   // A refresh body the copy can take: finite x̃, θ within the clamp, an age
@@ -610,12 +646,13 @@ class Agent {
 
   // z ∈ [−R, R] ⇔ z + R ∈ [0, 2R]; unsigned arithmetic wraps instead of
   // overflowing. The trip count is a constant for fixed sizes (unrolled).
-  bool indices_in_range(const std::int32_t* indices) const noexcept {
-    const Eigen::Index n = StateSize != Eigen::Dynamic ? Eigen::Index{StateSize} : model_->state_size();
-    const std::uint32_t R = static_cast<std::uint32_t>(model_->quantizer().R());
+  static bool in_range(const std::int32_t* indices, Eigen::Index n, std::uint32_t R) noexcept {
     bool out_of_range = false;
     for (Eigen::Index c = 0; c < n; ++c) out_of_range |= static_cast<std::uint32_t>(indices[c]) + R > 2u * R;
     return !out_of_range;
+  }
+  bool indices_in_range(const std::int32_t* indices) const noexcept {
+    return in_range(indices, StateSize != Eigen::Dynamic ? Eigen::Index{StateSize} : model_->state_size(), range());
   }
 
   // Finish steps 3–4 when uniform_ holds and every slot stored a z (success)
@@ -635,7 +672,8 @@ class Agent {
         nb.last_success = step;
         nb.theta = theta;
         nb.guard = guard;
-        set_expected(nb, expected_after_success(expected_word_of(nb), step));
+        nb.expected.step = step + 1;  // set_expected(nb, step + 1): the same epoch, age 1
+        nb.expected.age = 1;
         equations::couple(coupling, nb.weight, nb.decoder.value(), encoder_.value());
       }
     } else {
@@ -643,7 +681,7 @@ class Agent {
         nb.decoder.predict(A);
         nb.theta = theta;
         nb.guard = guard;
-        set_expected(nb, expected_word(nb, step + 1));
+        set_expected(nb, step + 1);
       }
     }
   }
@@ -688,7 +726,7 @@ class Agent {
         (void)rule.advance(nb.theta, nb.guard, false);
         if (success && nb.state == SlotState::live) set_state(nb, SlotState::doubtful);
       }
-      set_expected(nb, expected_word(nb, step + 1));
+      set_expected(nb, step + 1);
       if (nb.state != SlotState::live) continue;
       if (!largest.any || nb.theta > largest.theta) {
         largest = Largest{nb.theta, nb.guard, true};
