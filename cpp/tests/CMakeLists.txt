@@ -18,6 +18,7 @@ qcdos_add_test(test_quantizer test_quantizer.cpp)
 qcdos_add_test(test_packet test_packet.cpp)
 qcdos_add_test(test_packet_fuzz test_packet_fuzz.cpp)  # malformed radio input against a second parser
 qcdos_add_test(test_agent test_agent.cpp)
+qcdos_add_test(test_agent_receive_all test_agent_receive_all.cpp)  # receive_all = receive_from_slot per slot
 if(TARGET qcdos_host)
   # Limits found in review: θ's upper clamp, index_bits/packet_size ranges, run_batch argument checks.
   qcdos_add_test(test_limits test_limits.cpp)
