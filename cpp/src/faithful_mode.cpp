@@ -154,7 +154,6 @@ struct FaithfulLoop {
     CopyCheck<FaithfulLoop> check(*this, xtilde_previous);
     std::int64_t mismatched_theta = 0;
     for (std::int64_t i = first; i < last; ++i) {
-      failed_at = i;
       AgentT& a = agents[i];
       if (check_previous) {
         mismatched_theta += a.theta() != theta0 ? 1 : 0;
@@ -162,14 +161,22 @@ struct FaithfulLoop {
       }
 #ifdef QCDOS_TEST_FAULT_INJECTION
       // Two statuses, so that the report shows which agent's failure it kept.
-      if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant)
+      if ((i == test_fail_agents[0] || i == test_fail_agents[1]) && std::int64_t(a.step()) + 1 == test_fail_instant) {
+        failed_at = i;
         return PhaseError{"prepare", i == test_fail_agents[0] ? Status::invalid_argument : Status::dimension_mismatch};
+      }
 #endif
       plants[i].step(a.input());
       Status s = a.measure(plants[i].output());
-      if (s != Status::ok) return PhaseError{"measure", s};
+      if (s != Status::ok) {
+        failed_at = i;  // only a failure reports its agent
+        return PhaseError{"measure", s};
+      }
       s = a.prepare();
-      if (is_error(s)) return PhaseError{"prepare", s};
+      if (is_error(s)) {
+        failed_at = i;  // only a failure reports its agent
+        return PhaseError{"prepare", s};
+      }
       overflow_row[i] = s == Status::quantizer_overflow;
       outbox[i] = a.outgoing_header();
       if (outbox[i].refresh) {
@@ -181,7 +188,10 @@ struct FaithfulLoop {
       put(z_row + i * n, a.outgoing_indices());  // z(k) is final once prepared
       if (wire_bytes) {
         s = a.write_packet(buffers + i * pkt, pkt, lengths[i]);
-        if (s != Status::ok) return PhaseError{"write_packet", s};
+        if (s != Status::ok) {
+        failed_at = i;  // only a failure reports its agent
+        return PhaseError{"write_packet", s};
+      }
       }
     }
     if (check_previous) {
@@ -216,7 +226,6 @@ struct FaithfulLoop {
     Scalar theta_max = counts.any ? counts.theta_max : -std::numeric_limits<Scalar>::infinity();
     Scalar theta_min = counts.any ? counts.theta_min : std::numeric_limits<Scalar>::infinity();
     for (std::int64_t i = first; i < last; ++i) {
-      failed_at = i;
       AgentT& a = agents[i];
       const std::size_t not_live_before = a.not_live_count();
       if (deliveries) {
@@ -231,7 +240,10 @@ struct FaithfulLoop {
       }
       const Status s = a.finish(u_scratch);
       if (s == Status::partial_delivery) ++partial;
-      else if (is_error(s)) return PhaseError{"finish", s};
+      else if (is_error(s)) {
+        failed_at = i;  // only a failure reports its agent
+        return PhaseError{"finish", s};
+      }
       const std::size_t not_live_after = a.not_live_count();
       stale += static_cast<std::int64_t>(not_live_after);
       if ((not_live_before | not_live_after) != 0) counts.recoveries += track_slots(i);
