@@ -178,8 +178,17 @@ struct FaithfulLoop {
         return PhaseError{"prepare", s};
       }
       overflow_row[i] = s == Status::quantizer_overflow;
-      outbox[i] = a.outgoing_header();
-      if (outbox[i].refresh) {
+      // Field by field: a copy of the whole struct makes GCC pack the four
+      // one-byte fields into a word first (about ten instructions more).
+      const PacketHeader h = a.outgoing_header();
+      PacketHeader& out = outbox[i];
+      out.sender = h.sender;
+      out.step = h.step;
+      out.epoch = h.epoch;
+      out.age = h.age;
+      out.request = h.request;
+      out.refresh = h.refresh;
+      if (h.refresh) {
         put(refresh_x + i * n, a.own_decoded());  // x̃_i(k−1): finish has not run yet
         refresh_theta[i] = a.theta();
         refresh_guard[i] = a.zoom().guard_engaged();
