@@ -10,7 +10,7 @@
 //   receive(packet)…     zero or more neighbour packets for instant k: each is
 //                        heard, resets the copy if it is a refresh, and is
 //                        verified (epoch and last-success age) unless the slot
-//                        is stale
+//                        is stale (receive_all: one packet for every slot)
 //   finish(u)            success if at least one packet was heard; update the
 //                        own stream, every non-stale copy (with the copy's own
 //                        θ_j), the control over the slots that stored a z, θ
@@ -55,16 +55,6 @@ constexpr const char* to_string(SlotState s) noexcept {
   }
   return "unknown";
 }
-
-/// The header fields step … refresh a neighbour slot expects of its next
-/// packet (Agent::Neighbour::expected): PacketHeader's layout from `step` on.
-struct ExpectedHeader {
-  std::uint32_t step = 0;
-  std::uint8_t epoch = 0, age = 0, request = 0, refresh = 0;  ///< refresh 0xFF: the slot cannot verify
-};
-static_assert(sizeof(ExpectedHeader) == 8 && offsetof(PacketHeader, refresh) - offsetof(PacketHeader, step) ==
-                                                 offsetof(ExpectedHeader, refresh),
-              "ExpectedHeader mirrors PacketHeader's step … refresh bytes");
 
 template <class Scalar, int StateSize, int InputSize, int OutputSize, int MaxNeighbours>
 class Agent {

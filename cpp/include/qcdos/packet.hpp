@@ -88,6 +88,17 @@ static_assert(sizeof(bool) == 1 && offsetof(PacketHeader, epoch) == offsetof(Pac
                   offsetof(PacketHeader, refresh) == offsetof(PacketHeader, step) + 7,
               "PacketHeader: step, epoch, age, request and refresh must be adjacent");
 
+/// The header fields step … refresh a neighbour slot expects of its next
+/// packet (Agent::Neighbour::expected): PacketHeader's layout from `step` on, so that
+/// the agent compares the two as one 8-byte word.
+struct ExpectedHeader {
+  std::uint32_t step = 0;
+  std::uint8_t epoch = 0, age = 0, request = 0, refresh = 0;  ///< refresh 0xFF: the slot cannot verify
+};
+static_assert(sizeof(ExpectedHeader) == 8 && offsetof(PacketHeader, refresh) - offsetof(PacketHeader, step) ==
+                                                 offsetof(ExpectedHeader, refresh),
+              "ExpectedHeader mirrors PacketHeader's step … refresh bytes");
+
 /// The refresh body a sender writes: its x̃(k−1) (n values), θ(k−1) and θ's guard flag.
 template <class Scalar>
 struct RefreshView {
