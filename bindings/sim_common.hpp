@@ -110,52 +110,10 @@ T* data_of(py::handle a) {
   return reinterpret_cast<T*>(py::detail::array_proxy(a.ptr())->data);
 }
 
-/// Makes the arrays of one trace. A small trace (at most kBytes in all) gets
-/// them as views into one NumPy buffer, each at a 64-byte boundary: one
-/// allocation instead of two dozen (NumPy's allocator looks its handler up
-/// in a context variable on every call, about as costly as the rest of a
-/// short run's array). A view keeps the buffer alive, so an array kept from
-/// such a trace holds at most kBytes. Larger traces: one allocation per array.
-class TraceAllocator {
- public:
-  static constexpr py::ssize_t kBytes = py::ssize_t{64} << 10;
-
-  /// `bytes`: the sum of bytes_of(...) of every array that will be made.
-  explicit TraceAllocator(py::ssize_t bytes) {
-    if (bytes <= kBytes) {
-      arena_ = fresh_array<std::uint8_t>({std::max<py::ssize_t>(bytes, 1)});
-      next_ = data_of<std::uint8_t>(arena_);
-      end_ = next_ + bytes;
-    }
-  }
-  /// The room an array of `count` T takes in the buffer.
-  template <class T>
-  static py::ssize_t bytes_of(py::ssize_t count) {
-    return (count * static_cast<py::ssize_t>(sizeof(T)) + 63) / 64 * 64;
-  }
-  template <class T>
-  py::array_t<T> make(std::initializer_list<py::ssize_t> shape) {
-    if (!arena_) return fresh_array<T>(shape);
-    py::ssize_t count = 1;
-    for (py::ssize_t d : shape) count *= d;
-    const py::ssize_t room = bytes_of<T>(count);
-    if (next_ + room > end_) return fresh_array<T>(shape);  // not counted by the caller
-    auto& api = py::detail::npy_api::get();
-    constexpr int kCarray = 0x0001 | 0x0100 | 0x0400;  // NPY_ARRAY_C_CONTIGUOUS | ALIGNED | WRITEABLE
-    PyObject* a = api.PyArray_NewFromDescr_(api.PyArray_Type_, descr_of<T>(), static_cast<int>(shape.size()),
-                                            shape.begin(), nullptr, next_, kCarray, nullptr);
-    if (a == nullptr) throw py::error_already_set();
-    auto view = py::reinterpret_steal<py::array_t<T>>(a);
-    if (api.PyArray_SetBaseObject_(a, arena_.inc_ref().ptr()) != 0) throw py::error_already_set();
-    next_ += room;
-    return view;
-  }
-
- private:
-  py::object arena_;
-  std::uint8_t* next_ = nullptr;
-  std::uint8_t* end_ = nullptr;
-};
+// Each array of a trace is its own allocation (fresh_array). Views into one
+// buffer per trace saved a little per call, but then an array kept from a
+// short run (say theta, from each of many runs) kept that run's whole trace
+// alive: about 48 times the memory on the paper's example.
 
 /// The arrays of one run's trace (None where not recorded), as allocate_trace_arrays makes them.
 struct TraceArrays {
@@ -177,31 +135,23 @@ TraceArrays allocate_trace_arrays(const host::SimProblem& p, host::SimOutputs<Sc
   const py::ssize_t S = static_cast<py::ssize_t>(p.steps + 1), N = static_cast<py::ssize_t>(p.N);
   const py::ssize_t n = p.n, w = p.w;
   const auto rows = [S](bool keep) { return keep ? S : std::min<py::ssize_t>(S, 2); };
-  using A = TraceAllocator;
-  const py::ssize_t bytes =
-      A::bytes_of<Scalar>(S * N * n) + A::bytes_of<Scalar>(rows(record.xhat) * N * n) +
-      A::bytes_of<Scalar>(rows(record.xtilde) * N * n) + A::bytes_of<Scalar>(rows(record.u) * N * w) +
-      A::bytes_of<Scalar>(S) + A::bytes_of<std::int32_t>(rows(record.z) * N * n) + A::bytes_of<bool>(S) +
-      A::bytes_of<bool>(S * N) + 3 * A::bytes_of<std::int64_t>(S) +
-      (recovery ? 5 * A::bytes_of<std::int64_t>(S) + 2 * A::bytes_of<Scalar>(S) : 0);
-  TraceAllocator alloc(bytes);
-  py::array_t<Scalar> x = alloc.make<Scalar>({S, N, n}), xhat = alloc.make<Scalar>({rows(record.xhat), N, n}),
-                      xtilde = alloc.make<Scalar>({rows(record.xtilde), N, n}),
-                      u = alloc.make<Scalar>({rows(record.u), N, w}), theta = alloc.make<Scalar>({S});
-  py::array_t<std::int32_t> z = alloc.make<std::int32_t>({rows(record.z), N, n});
-  py::array_t<bool> jammed = alloc.make<bool>({S}), overflow = alloc.make<bool>({S, N});
-  py::array_t<std::int64_t> partial = alloc.make<std::int64_t>({S}), sync = alloc.make<std::int64_t>({S}),
-                            copies = alloc.make<std::int64_t>({S});
+  py::array_t<Scalar> x = fresh_array<Scalar>({S, N, n}), xhat = fresh_array<Scalar>({rows(record.xhat), N, n}),
+                      xtilde = fresh_array<Scalar>({rows(record.xtilde), N, n}),
+                      u = fresh_array<Scalar>({rows(record.u), N, w}), theta = fresh_array<Scalar>({S});
+  py::array_t<std::int32_t> z = fresh_array<std::int32_t>({rows(record.z), N, n});
+  py::array_t<bool> jammed = fresh_array<bool>({S}), overflow = fresh_array<bool>({S, N});
+  py::array_t<std::int64_t> partial = fresh_array<std::int64_t>({S}), sync = fresh_array<std::int64_t>({S}),
+                            copies = fresh_array<std::int64_t>({S});
   // The recovery protocol's counts exist only with `recovery` (else None).
   py::object losses, stale, recoveries, refreshes, adoptions, theta_max, theta_min;
   if (recovery) {
-    losses = alloc.make<std::int64_t>({S});
-    stale = alloc.make<std::int64_t>({S});
-    recoveries = alloc.make<std::int64_t>({S});
-    refreshes = alloc.make<std::int64_t>({S});
-    adoptions = alloc.make<std::int64_t>({S});
-    theta_max = alloc.make<Scalar>({S});
-    theta_min = alloc.make<Scalar>({S});
+    losses = fresh_array<std::int64_t>({S});
+    stale = fresh_array<std::int64_t>({S});
+    recoveries = fresh_array<std::int64_t>({S});
+    refreshes = fresh_array<std::int64_t>({S});
+    adoptions = fresh_array<std::int64_t>({S});
+    theta_max = fresh_array<Scalar>({S});
+    theta_min = fresh_array<Scalar>({S});
   }
   // The per-link counts are N x N: recorded up to N = kMaxLinkMatrixAgents
   // (32 MiB each); None beyond (the per-instant counts are always there).

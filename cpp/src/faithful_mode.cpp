@@ -198,9 +198,9 @@ struct FaithfulLoop {
       if (wire_bytes) {
         s = a.write_packet(buffers + i * pkt, pkt, lengths[i]);
         if (s != Status::ok) {
-        failed_at = i;  // only a failure reports its agent
-        return PhaseError{"write_packet", s};
-      }
+          failed_at = i;  // only a failure reports its agent
+          return PhaseError{"write_packet", s};
+        }
       }
     }
     if (check_previous) {

@@ -164,9 +164,11 @@ def available_cpus() -> int:
 
 #: Below these sizes the compiled simulator runs on one thread whatever ``threads`` asks
 #: (cpp/src: ``team_size`` gives each thread at least 512 agents of the instant loop, so
-#: N < 1024 is one thread; ``state_moments`` takes one thread per 65536 agent-rows and
-#: ``prefault`` none under 64 MiB of trace), so ``threads=None`` there need not ask the OS
-#: for the affinity mask (:func:`available_cpus`): 1 gives the same run and the same meta.
+#: N < 1024 is one thread; ``state_moments`` takes one thread per 65536 agent-rows), so
+#: ``threads=None`` there need not ask the OS for the affinity mask (:func:`available_cpus`):
+#: 1 gives the same run and the same meta. (Only ``prefault``, which touches the trace's
+#: pages before the run, may use fewer threads than every CPU: for a trace above 64 MiB,
+#: which these sizes reach only with large n.)
 THREADS_IRRELEVANT_AGENTS = 1024
 THREADS_IRRELEVANT_CELLS = 65536
 

@@ -128,7 +128,8 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
       common mode neither grows nor decays and δ stays resolved at any horizon;
     * ``K = design.consensus_gain(A / ρ(A), B, L)`` (ρ(J) = 0.6): the paper's
       K = 4.2·I is not a consensus gain for this A (ρ(J) = 0.891 > γ1), and the
-      same design applied to the paper's A gives K ≈ 4.2·I;
+      same design applied to the paper's A gives [[4.20, 0.21], [0.84, 4.24]],
+      close to the paper's;
     * the DoS keeps the paper's density over ``horizon``: round(1.5·horizon)
       bursts and 0.19·horizon seconds jammed (15 and 1.9 s per 10 s), random
       with ``seed`` as in :func:`paper_general`.
@@ -145,6 +146,8 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
     Example
     """
     dt = 0.1
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ConfigError("seed", f"expected an integer >= 0, got {seed!r}")
     if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)) \
             or not np.isfinite(horizon) or not 1.0 <= float(horizon) <= 1e6:
         raise ConfigError("horizon", f"expected a number of seconds in [1, 1e6], got {horizon!r}")

@@ -150,3 +150,9 @@ def test_neutral_variant_stays_resolved_and_reaches_consensus_over_long_horizons
 def test_neutral_variant_refuses_a_bad_horizon(horizon):
     with pytest.raises(ConfigError, match="horizon"):
         paper_general_neutral(horizon=horizon)
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "0", None])
+def test_neutral_variant_refuses_a_bad_seed(seed):
+    with pytest.raises(ConfigError, match="seed"):
+        paper_general_neutral(seed)

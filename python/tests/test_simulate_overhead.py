@@ -2,7 +2,7 @@
 
 simulate() keeps a scenario's converted arrays (a ``_core.PreparedNetwork``)
 and, in shared mode, its network's setup between calls, and builds the Trace
-from positional fields made in C++; simulate_many's array path builds the
+from its attribute dict made in C++; simulate_many's array path builds the
 per-run meta dicts in C++. These tests compare each against the path without
 the shortcut (``_core.simulate_network``, a fresh run each time; the per-run
 path of simulate_many) on the same inputs.
@@ -183,6 +183,9 @@ def test_the_fast_trace_has_what_a_constructed_trace_has():
     for a in per_trace:
         assert a.flags.writeable and a.flags.c_contiguous
         assert not any(np.shares_memory(a, b) for b in per_trace if b is not a)
+        # its own memory: an array kept from a short run (theta of many runs)
+        # must not keep the rest of that run's trace alive
+        assert a.base is None and a.flags.owndata
     # all-zero per-link counts: the read-only zero view Trace itself would put there
     assert tr.link_losses.shape == (sc.N, sc.N) and not tr.link_losses.flags.writeable and not tr.link_losses.any()
     tr.x[0, 0, 0] = 42.0  # writable, and nothing else changes with it
@@ -196,8 +199,10 @@ def test_threads_none_on_a_small_network_runs_as_every_cpu_would():
     mask = _masks(30, 1, 5)[0]
     for mode in ("shared", "faithful"):
         auto = simulate(sc, mask, 30, mode=mode)
-        every = simulate(sc, mask, 30, mode=mode, threads=_available_cpus())
-        assert auto.equals(every) and auto.meta == every.meta
+        # every CPU of this machine, and two (so that the check means something on one CPU too)
+        for threads in sorted({_available_cpus(), 2}):
+            every = simulate(sc, mask, 30, mode=mode, threads=threads)
+            assert auto.equals(every) and auto.meta == every.meta, threads
 
 
 def _available_cpus():
