@@ -119,8 +119,8 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
 
     The paper's general example cannot be judged beyond about 9 s: its common
     mode grows like ρ(A)^k = 1.273^k while the disagreement δ shrinks, and from
-    instant 89 double no longer resolves δ against the states
-    (``Trace.resolution_lost``). This variant keeps everything of
+    instant 89 (about 110 with the paper's DoS) double no longer resolves δ
+    against the states (``Trace.resolution_lost``). This variant keeps everything of
     :func:`paper_general` (graph, B, C, F, x0, γ1 = 0.85, γ2 = 1.4, θ0, σ,
     R = 5) except:
 
@@ -139,7 +139,7 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
     seed : int
         Seed of the DoS generator.
     horizon : float
-        Seconds (a multiple of Δ = 0.1 s; at least 1 s). Default 30 s (300 instants).
+        Seconds, a multiple of Δ = 0.1 s in [1, 10^6]. Default 30 s (300 instants).
 
     Returns
     -------
