@@ -34,7 +34,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .design import consensus_gain, spectral_radius
 from .dos import DosSchedule, random_schedule
 from .errors import ConfigError
 from .scenario import Scenario
@@ -145,6 +144,8 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
     -------
     Example
     """
+    from .design import consensus_gain, spectral_radius  # here: `import qcdos` does not load the design calculator
+
     dt = 0.1
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ConfigError("seed", f"expected an integer >= 0, got {seed!r}")
