@@ -11,6 +11,7 @@ link in the order of :func:`directed_links`. Import them from
 
 from __future__ import annotations
 
+import abc
 import numbers
 
 import numpy as np
@@ -84,12 +85,13 @@ def _sorted_unique(drops: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------- models
 
 
-class LossModel:
+class LossModel(abc.ABC):
     """Base class of the loss models: ``drops(scenario, steps, seed)`` gives a realisation.
 
     Models combine with ``|`` into a :class:`LossUnion`.
     """
 
+    @abc.abstractmethod
     def drops(self, scenario: Scenario, steps: int, seed=0) -> np.ndarray:
         """The lost packets of a run.
 
@@ -109,8 +111,8 @@ class LossModel:
             Rows ``(k, sender, receiver)``, sorted by (k, receiver, sender),
             unique.
         """
-        # The abstract base: IidLoss, GilbertElliott, ReceiverDown, ExplicitDrops and LossUnion define it.
-        raise NotImplementedError(f"{type(self).__name__} is a LossModel without drops(); subclasses must define it")
+        # Abstract: IidLoss, GilbertElliott, ReceiverDown, ExplicitDrops and LossUnion define it
+        # (abc refuses to instantiate a subclass that does not).
 
     def __or__(self, other: "LossModel") -> "LossUnion":
         if not isinstance(other, LossModel):

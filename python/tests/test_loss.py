@@ -212,3 +212,15 @@ def test_models_work_on_larger_graphs():
     _is_valid(d, sc, 300)
     d = ReceiverDown(15, 1, 301).drops(sc, 300)
     assert d.shape == (600, 3) and set(d[:, 1]) == {14, 16}
+
+
+def test_a_loss_model_must_define_drops():
+    from qcdos.loss_models import LossModel
+
+    class Incomplete(LossModel):
+        pass
+
+    with pytest.raises(TypeError, match="drops"):
+        Incomplete()
+    with pytest.raises(TypeError):
+        LossModel()
