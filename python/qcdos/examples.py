@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dos import DosSchedule, random_schedule
+from ._util import check_integer
 from .errors import ConfigError
 from .scenario import Scenario
 
@@ -147,8 +148,7 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
     from .design import consensus_gain, spectral_radius  # here: `import qcdos` does not load the design calculator
 
     dt = 0.1
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ConfigError("seed", f"expected an integer >= 0, got {seed!r}")
+    seed = check_integer("seed", seed, 0)
     if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.integer, np.floating)) \
             or not np.isfinite(horizon) or not 1.0 <= float(horizon) <= 1e6:
         raise ConfigError("horizon", f"expected a number of seconds in [1, 1e6], got {horizon!r}")
@@ -162,13 +162,13 @@ def paper_general_neutral(seed: int = 0, horizon: float = 30.0) -> Example:
                   gamma1=base.gamma1, gamma2=base.gamma2, theta0=base.theta0, sigma=base.sigma, R=base.R,
                   delta_t=dt, name="paper_general_neutral")
     bursts, jammed = int(round(1.5 * float(horizon))), 0.19 * float(horizon)
-    spec = {"kind": "random", "n_intervals": bursts, "jammed_time": jammed, "seed": int(seed),
+    spec = {"kind": "random", "n_intervals": bursts, "jammed_time": jammed, "seed": seed,
             "placement": "continuous"}
-    dos = random_schedule(float(horizon), bursts, jammed, int(seed), delta_t=dt, placement="continuous")
+    dos = random_schedule(float(horizon), bursts, jammed, seed, delta_t=dt, placement="continuous")
     return Example("paper_general_neutral", sc, dos, steps, float(horizon), 1.0,
                    "Paper Sec. IV general example with A scaled to rho(A) = 1 (A / 1.2730) and K from "
                    "design.consensus_gain (rho(J) = 0.6); everything else as paper_general; random DoS at the "
-                   f"paper's density ({bursts} bursts, {jammed:g} s in {float(horizon):g} s, seed {int(seed)}).",
+                   f"paper's density ({bursts} bursts, {jammed:g} s in {float(horizon):g} s, seed {seed}).",
                    spec)
 
 
