@@ -602,7 +602,7 @@ def test_caller_array_is_not_aliased():
                       ".trace"}),
     ("reference_common.py", {"__future__", "numbers", "numpy", ".errors"}),  # the quantizer, products
     ("loss.py", {"__future__", "numbers", "numpy", "._util", ".errors", ".loss_models", ".scenario"}),  # its drops
-    ("loss_models.py", {"__future__", "numbers", "numpy", "._util", ".errors", ".scenario"}),  # the loss models
+    ("loss_models.py", {"__future__", "abc", "numbers", "numpy", "._util", ".errors", ".scenario"}),  # the loss models
 ])
 def test_reference_never_imports_the_compiled_core(module, allowed):
     src = pathlib.Path(__file__).parents[1] / "qcdos" / module
