@@ -16,11 +16,12 @@ How it is written (the choices a careful numba user makes):
 * flat state arrays (the plant state is written straight into the output
   trace, the observer state and the decoded state x̃ ping-pong between two
   rows), CSR neighbour lists;
-* one fused pass over the agents per instant: agent i first computes its
-  input u_i(k-1) from the decoded states x̃(k-1) of its neighbours (the row of
-  the previous instant, which nothing overwrites during this pass), then its
-  plant, observer, encoder and decoder for instant k into the other row. No
-  input array exists at all;
+* two short passes over the agents per instant, in one inlined function that
+  the serial, prange and batch kernels share (:func:`_instant`): first every
+  input u_i(k-1) from the decoded states x~(k-1) of the neighbours (the row of
+  the previous instant, which nothing overwrites during the instant), then
+  plant, observer, encoder and decoder for instant k into the other row;
+  the quantizer is the closed form with one correction step (:func:`_index`);
 * the problem's arrays are converted once (:func:`prepare`) and reused by
   every call, so a timed call allocates its outputs and runs the kernel only;
 * ``prange`` only where it pays: :func:`run_parallel` splits the agents into
@@ -56,79 +57,103 @@ PARALLEL_MIN_AGENTS = 2048
 
 
 @njit(inline="always")
-def _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q, i, no_u, jam_k, th, step,
-                   x_src, src, x_dst, dst, xh):
-    """Agent i's instant: its input u_i(k-1) from the decoded states x~(k-1) (row
-    ``p`` of ``xt``), then plant (``x_src[src]`` -> ``x_dst[dst]``), observer
-    (``xh`` rows p -> q), encoder and decoder (``xt`` row q). Returns the
-    overflow flag and the two indices z. The serial, prange and batch kernels
-    all run this body, so they compute the same bits."""
+def _instant(P, has_F, indptr, indices, weights, sigma, R, range_, lo, hi, no_u, jam_k, th,
+             x, src, dst, xh, xt, p, q, u, z, ovf_out, r, record):
+    """Instant k for agents ``lo`` .. ``hi``-1, in two passes over them.
+
+    Rows ``src`` / ``dst`` of ``x`` and rows ``p`` / ``q`` of ``xh`` and ``xt``
+    hold instants k-1 and k (whole arrays and row numbers rather than row
+    views: a view made at every instant costs more than the work of a small
+    network); ``u`` is scratch of shape (N, 2). Pass 1 forms every input
+    u_i(k-1) from the decoded states x~(k-1), which nothing writes during the
+    instant; pass 2 runs plant, observer, encoder and decoder. Two short
+    passes instead of one fused pass: one agent's work is then a short chain
+    of dependent operations, and the CPU overlaps the chains of neighbouring
+    agents. Writes the indices and the overflow flags into row ``r`` of ``z``
+    / ``ovf_out`` when ``record``; returns (max |z|, number of overflowing
+    agents). The serial, prange and batch kernels all run this body, so they
+    compute the same bits. Inlined by numba (``inline="always"``): a plain
+    call is not inlined and costs as much as the work at small N.
+    """
     (A00, A01, A10, A11, B00, B01, B10, B11, C0, C1, F0, F1, K00, K01, K10, K11) = P
-    xt0 = xt[p, i, 0]
-    xt1 = xt[p, i, 1]
-    u0 = 0.0
-    u1 = 0.0
-    if not no_u:  # u_i(k-1) = K sum_j a_ij (x~_j(k-1) - x~_i(k-1)), sum from 0, j ascending
-        c0 = 0.0
-        c1 = 0.0
-        for e in range(indptr[i], indptr[i + 1]):
-            j = indices[e]
-            a = weights[e]
-            c0 += a * (xt[p, j, 0] - xt0)
-            c1 += a * (xt[p, j, 1] - xt1)
-        u0 = K00 * c0 + K01 * c1
-        u1 = K10 * c0 + K11 * c1
-    bu0 = B00 * u0 + B01 * u1
-    bu1 = B10 * u0 + B11 * u1
-    xa = x_src[src, i, 0]
-    xb = x_src[src, i, 1]
-    xn0 = (A00 * xa + A01 * xb) + bu0  # plant
-    xn1 = (A10 * xa + A11 * xb) + bu1
-    x_dst[dst, i, 0] = xn0
-    x_dst[dst, i, 1] = xn1
-    if has_F:  # observer with y(k-1) = C x(k-1)
-        h0 = xh[p, i, 0]
-        h1 = xh[p, i, 1]
-        innov = (C0 * xa + C1 * xb) - (C0 * h0 + C1 * h1)
-        hn0 = ((A00 * h0 + A01 * h1) + bu0) + F0 * innov
-        hn1 = ((A10 * h0 + A11 * h1) + bu1) + F1 * innov
-    else:
-        hn0 = xn0
-        hn1 = xn1
-    xh[q, i, 0] = hn0
-    xh[q, i, 1] = hn1
-    ax0 = A00 * xt0 + A01 * xt1  # the decoders' prediction A x~_i(k-1)
-    ax1 = A10 * xt0 + A11 * xt1
-    ovf = False
-    z0 = 0
-    z1 = 0
-    for r in range(2):  # encoder: z = q_R((x^ - A x~) / theta) / (2 sigma), then the decoder
-        chi = ((hn0 - ax0) if r == 0 else (hn1 - ax1)) / th
-        mag = abs(chi)
-        negative = math.copysign(1.0, chi) < 0.0  # the sign bit, also of -0.0 and -NaN
-        ovf = ovf or not (mag <= range_)  # NaN is an overflow
-        t = math.floor((mag / sigma + 1.0) / 2.0)
-        if not (t <= R):  # also NaN
-            t = float(R)
-        if t < 1.0:
-            t = 1.0
-        m = int(t)
-        # The candidate can be one off (|chi|/sigma is rounded): move it to the
-        # half-open interval [(2m-1) sigma, (2m+1) sigma) the definition gives.
-        while m > 1 and mag < float(2 * m - 1) * sigma:
-            m -= 1
-        while m < R and mag >= float(2 * m + 1) * sigma:
-            m += 1
-        if mag < sigma:
-            m = 0
-        zr = -m if negative else m
-        axr = ax0 if r == 0 else ax1
-        xt[q, i, r] = axr if jam_k else axr + step * float(zr)
-        if r == 0:
-            z0 = zr
+    for i in range(lo, hi):  # u_i(k-1) = K sum_j a_ij (x~_j(k-1) - x~_i(k-1)), sum from 0, j ascending
+        u0 = 0.0
+        u1 = 0.0
+        if not no_u:
+            xt0 = xt[p, i, 0]
+            xt1 = xt[p, i, 1]
+            c0 = 0.0
+            c1 = 0.0
+            for e in range(indptr[i], indptr[i + 1]):
+                j = indices[e]
+                a = weights[e]
+                c0 += a * (xt[p, j, 0] - xt0)
+                c1 += a * (xt[p, j, 1] - xt1)
+            u0 = K00 * c0 + K01 * c1
+            u1 = K10 * c0 + K11 * c1
+        u[i, 0] = u0
+        u[i, 1] = u1
+    max_index = 0
+    overflows = 0
+    for i in range(lo, hi):
+        bu0 = B00 * u[i, 0] + B01 * u[i, 1]
+        bu1 = B10 * u[i, 0] + B11 * u[i, 1]
+        xa = x[src, i, 0]
+        xb = x[src, i, 1]
+        xn0 = (A00 * xa + A01 * xb) + bu0  # plant
+        xn1 = (A10 * xa + A11 * xb) + bu1
+        x[dst, i, 0] = xn0
+        x[dst, i, 1] = xn1
+        if has_F:  # observer with y(k-1) = C x(k-1)
+            h0 = xh[p, i, 0]
+            h1 = xh[p, i, 1]
+            innov = (C0 * xa + C1 * xb) - (C0 * h0 + C1 * h1)
+            hn0 = ((A00 * h0 + A01 * h1) + bu0) + F0 * innov
+            hn1 = ((A10 * h0 + A11 * h1) + bu1) + F1 * innov
         else:
-            z1 = zr
-    return ovf, z0, z1
+            hn0 = xn0
+            hn1 = xn1
+        xh[q, i, 0] = hn0
+        xh[q, i, 1] = hn1
+        xt0 = xt[p, i, 0]
+        xt1 = xt[p, i, 1]
+        ax0 = A00 * xt0 + A01 * xt1  # the decoders' prediction A x~_i(k-1)
+        ax1 = A10 * xt0 + A11 * xt1
+        z0, o0 = _index((hn0 - ax0) / th, sigma, R, range_)  # encoder
+        z1, o1 = _index((hn1 - ax1) / th, sigma, R, range_)
+        step = th * (2.0 * sigma)  # decoder: x~ = A x~ + 2 sigma theta z (no packet when jammed)
+        xt[q, i, 0] = ax0 if jam_k else ax0 + step * float(z0)
+        xt[q, i, 1] = ax1 if jam_k else ax1 + step * float(z1)
+        max_index = max(max_index, abs(z0), abs(z1))
+        ovf = o0 or o1
+        overflows += ovf
+        if record:
+            z[r, i, 0] = z0
+            z[r, i, 1] = z1
+            ovf_out[r, i] = ovf
+    return max_index, overflows
+
+
+@njit(inline="always")
+def _index(chi, sigma, R, range_):
+    """The uniform quantizer q_R of one component: (index z, overflow flag).
+
+    z = sign(chi) m with m the level whose interval [(2m-1) sigma, (2m+1) sigma)
+    holds |chi| (m = 0 below sigma, m = R from (2R+1) sigma on; NaN is R and
+    an overflow). The closed form floor((|chi|/sigma + 1)/2) is off by at most
+    one because |chi|/sigma is rounded; one comparison with each threshold,
+    computed as the definition writes it, corrects it.
+    """
+    mag = abs(chi)
+    negative = math.copysign(1.0, chi) < 0.0  # the sign bit, also of -0.0 and -NaN
+    if mag < range_:
+        m = int((mag / sigma + 1.0) / 2.0)
+        m += int(mag >= float(2 * m + 1) * sigma) - int(mag < float(2 * m - 1) * sigma)
+        overflow = False
+    else:
+        m = R
+        overflow = not (mag <= range_)  # |chi| = (2R+1) sigma is the last level; NaN overflows
+    return (-m if negative else m), overflow
 
 
 def _make_kernel(parallel):
@@ -142,6 +167,7 @@ def _make_kernel(parallel):
         range_ = float(2 * R + 1) * sigma
         xh = np.empty((2, N, 2))  # x^ and x~ of instants k-1 (row p) and k (row q)
         xt = np.zeros((2, N, 2))
+        u = np.empty((N, 2))
         for i in range(N):
             x_out[0, i, 0] = x0[i, 0]
             x_out[0, i, 1] = x0[i, 1]
@@ -160,15 +186,10 @@ def _make_kernel(parallel):
             q = k & 1
             jam_k = jam[k]
             no_u = k == 1 or jam[k - 1]  # u(0) = 0; u = 0 after a jammed instant
-            step = th * (2.0 * sigma)
-            for ch in loop(chunks):
-                for i in range(ch * size, min(N, (ch + 1) * size)):
-                    ovf, z0, z1 = _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q, i,
-                                                 no_u, jam_k, th, step, x_out, k - 1, x_out, k, xh)
-                    if record_all:
-                        z_out[k, i, 0] = z0
-                        z_out[k, i, 1] = z1
-                        overflow_out[k, i] = ovf
+            r = k if record_all else 0
+            for ch in loop(chunks):  # a chunk's inputs read x~(k-1) only: chunks are independent
+                _instant(P, has_F, indptr, indices, weights, sigma, R, range_, ch * size, min(N, (ch + 1) * size),
+                         no_u, jam_k, th, x_out, k - 1, k, xh, xt, p, q, u, z_out, overflow_out, r, record_all)
             th = (g2 if jam_k else g1) * th  # the zoom, clamped to [tiny, huge]
             if not (tiny <= th <= huge):
                 th = tiny if th < tiny else huge
@@ -273,6 +294,9 @@ def _make_batch(parallel):
             x = np.empty((2, N, 2))  # per-chunk scratch, reused by every run of the chunk
             xh = np.empty((2, N, 2))
             xt = np.empty((2, N, 2))
+            u = np.empty((N, 2))
+            z_row = np.empty((1, N, 2), np.int64)  # not recorded
+            ovf_row = np.empty((1, N), np.bool_)
             for run_ in range(ch * size, min(runs, (ch + 1) * size)):
                 jam = masks[run_]
                 for i in range(N):
@@ -290,12 +314,10 @@ def _make_batch(parallel):
                     q = k & 1
                     jam_k = jam[k]
                     no_u = k == 1 or jam[k - 1]
-                    step = th * (2.0 * sigma)
-                    for i in range(N):
-                        ovf, z0, z1 = _agent_instant(P, has_F, indptr, indices, weights, sigma, R, range_, xt, p, q,
-                                                     i, no_u, jam_k, th, step, x, p, x, q, xh)
-                        max_index = max(max_index, abs(z0), abs(z1))
-                        overflow_count += ovf
+                    m, o = _instant(P, has_F, indptr, indices, weights, sigma, R, range_, 0, N, no_u, jam_k, th,
+                                    x, p, q, xh, xt, p, q, u, z_row, ovf_row, 0, False)
+                    max_index = max(max_index, m)
+                    overflow_count += o
                     th = (g2 if jam_k else g1) * th
                     if not (tiny <= th <= huge):
                         th = tiny if th < tiny else huge
