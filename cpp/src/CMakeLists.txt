@@ -16,6 +16,7 @@ set(QCDOS_SIMULATOR_SOURCES ${QCDOS_SIMULATOR_SOURCES} PARENT_SCOPE)
 add_library(qcdos_host STATIC
   ${QCDOS_SIMULATOR_SOURCES}
   batch.cpp
+  summary.cpp
   dos_families.cpp)
 target_include_directories(qcdos_host PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 find_package(Threads REQUIRED)  # std::thread: batch workers, threaded instant loops

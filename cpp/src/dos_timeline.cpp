@@ -11,28 +11,16 @@ bool DosTimeline::build(const double* intervals, std::int64_t count, double delt
   if (!(delta_t > 0.0) || !std::isfinite(delta_t) || count < 0 || steps < 0) return false;
   if (count > 0 && intervals == nullptr) return false;
   events_.reserve(static_cast<std::size_t>(2 * count));
-  const double lo_clip = 1.0, hi_clip = static_cast<double>(steps) + 1.0;
   for (std::int64_t q = 0; q < count; ++q) {
     const double start = intervals[2 * q], length = intervals[2 * q + 1];
     if (!std::isfinite(start) || !std::isfinite(length) || start < 0.0 || length < 0.0) {
       events_.clear();
       return false;
     }
-    // Mirror of DosSchedule._instant_ranges, operation for operation (the end
-    // is start + length, as DosSchedule.ends computes it).
-    const double us = start / delta_t;
-    const double ue = (start + length) / delta_t;
-    double first = std::ceil(us - kGridTol);
-    double stop = std::ceil(ue - kGridTol);
-    const double near = std::nearbyint(us);  // numpy.rint: round half to even
-    const bool pulse_hit = std::fabs(near - us) <= kGridTol;
-    if (pulse_hit && stop <= first) stop = first + 1.0;
-    stop = std::max(stop, first);
-    const double lo = std::min(std::max(first, lo_clip), hi_clip);
-    const double hi = std::min(std::max(stop, lo_clip), hi_clip);
-    if (!(hi > lo)) continue;  // jams nothing within 1..steps
-    events_.push_back(DosEvent{static_cast<std::int64_t>(lo), start, true});
-    events_.push_back(DosEvent{static_cast<std::int64_t>(hi), start + length, false});
+    std::int64_t lo = 0, hi = 0;
+    if (!instant_range(start, length, delta_t, steps, lo, hi)) continue;  // jams nothing within 1..steps
+    events_.push_back(DosEvent{lo, start, true});
+    events_.push_back(DosEvent{hi, start + length, false});
   }
   // Time order; at equal instants the order does not matter (a counter of
   // active intervals is kept), but a stable rule keeps the event log readable.
@@ -44,6 +32,27 @@ bool DosTimeline::build(const double* intervals, std::int64_t count, double delt
   // events in order already: no sort, and no temporary buffer of stable_sort
   // (a heap allocation per run of a batch).
   if (!std::is_sorted(events_.begin(), events_.end(), earlier)) std::stable_sort(events_.begin(), events_.end(), earlier);
+  return true;
+}
+
+bool DosTimeline::instant_range(double start, double length, double delta_t, std::int64_t steps, std::int64_t& lo,
+                                std::int64_t& hi) noexcept {
+  // Mirror of DosSchedule._instant_ranges, operation for operation (the end
+  // is start + length, as DosSchedule.ends computes it).
+  const double lo_clip = 1.0, hi_clip = static_cast<double>(steps) + 1.0;
+  const double us = start / delta_t;
+  const double ue = (start + length) / delta_t;
+  double first = std::ceil(us - kGridTol);
+  double stop = std::ceil(ue - kGridTol);
+  const double near = std::nearbyint(us);  // numpy.rint: round half to even
+  const bool pulse_hit = std::fabs(near - us) <= kGridTol;
+  if (pulse_hit && stop <= first) stop = first + 1.0;
+  stop = std::max(stop, first);
+  const double lo_instant = std::min(std::max(first, lo_clip), hi_clip);
+  const double hi_instant = std::min(std::max(stop, lo_clip), hi_clip);
+  if (!(hi_instant > lo_instant)) return false;
+  lo = static_cast<std::int64_t>(lo_instant);
+  hi = static_cast<std::int64_t>(hi_instant);
   return true;
 }
 

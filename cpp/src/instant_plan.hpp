@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "qcdos_host/dos_timeline.hpp"
@@ -30,6 +31,16 @@ struct InstantPlan {
       out_jammed[k] = jammed[static_cast<std::size_t>(k)] != 0;
     }
     dos_events = timeline.processed();
+  }
+  /// The plan of a mask whose intervals the caller checked against it
+  /// (NetworkRunner::run_checked_mask): the mask itself, and `events` on/off
+  /// events within the horizon, as sweep() would find them.
+  void from_mask(const bool* mask, std::int64_t steps, bool* out_jammed, std::size_t events) {
+    const std::size_t count = static_cast<std::size_t>(steps) + 1;
+    jammed.resize(count);
+    std::memcpy(jammed.data(), mask, count);  // bools are the bytes 0 and 1, as sweep() stores them
+    std::memcpy(out_jammed, mask, count);
+    dos_events = events;
   }
   bool jammed_at(std::int64_t k) const noexcept { return jammed[static_cast<std::size_t>(k)] != 0; }
 };

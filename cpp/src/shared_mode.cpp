@@ -16,6 +16,7 @@
 #include "problem.hpp"
 #include "qcdos/zoom_parameter.hpp"
 #include "recorder.hpp"
+#include "serial_pair_loop.hpp"
 #include "shared_kernels.hpp"
 #include "simd_dispatch.hpp"
 #include "thread_team.hpp"
@@ -226,6 +227,20 @@ class SharedSetup final : public PreparedRun<Scalar> {
     // per instant, and simulate_many already runs one task per thread.
     int team = Loop::kPairs && !out.latest_only ? team_size(p.threads, N) : 1;
     const bool moments = out.moments_hi != nullptr && !out.latest_only;
+#if QCDOS_QUANTIZER_SSE2
+    if constexpr (Loop::kPairs) {
+      if (team == 1 && N < kSerialLoopAgents) {  // a small network: the run's instants in one call
+        run_serial_pairs(loop, out, plan.jammed.data(), thetas_.data(), steps);
+        if (moments) {  // every row at once: a row's moments depend on that row only (the same bits)
+          moments_rows_any(out.x, 0, steps + 1, N, static_cast<int>(n), out.moments_hi, out.moments_lo,
+                           out.moments_mean);
+          rep.moments_filled = true;
+        }
+        rep.threads = 1;
+        return;
+      }
+    }
+#endif
     SharedMode<Scalar, N_, W_, V_> mode{loop, out, plan.jammed.data(), thetas_.data(), steps, moments};
     (void)run_instants(mode, steps, team);  // shared mode calls no firmware that can fail inside the loop
     if (moments) {  // the last, incomplete group of four rows

@@ -48,4 +48,15 @@ inline const char* shared_simd_level(bool force_baseline) noexcept {
 #endif
 }
 
+/// shared_simd_level(force_baseline) == "avx2", without the string: the test
+/// the summary's scans (row_scans.hpp) make once per run.
+inline bool avx2_copy_runs(bool force_baseline) noexcept {
+#if QCDOS_HOST_AVX2_CLONES
+  return !force_baseline && __builtin_cpu_supports("avx2");
+#else
+  (void)force_baseline;
+  return false;
+#endif
+}
+
 }  // namespace qcdos::host::detail

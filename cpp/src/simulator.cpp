@@ -177,11 +177,17 @@ const SimReport& NetworkRunner<Scalar>::setup() const noexcept {
 }
 
 template <class Scalar>
-const SimReport& NetworkRunner<Scalar>::run(const SimProblem& p, const SimOutputs<Scalar>& out) {
+bool NetworkRunner<Scalar>::start_run(const SimProblem& p, const SimOutputs<Scalar>& out) {
   State& s = *state_;
   SimReport& rep = s.report;
-  if (s.setup.status != SimStatus::ok) return rep = s.setup;
-  if (s.prepared == nullptr && !s.model_refused) return rep = run_network(p, out);
+  if (s.setup.status != SimStatus::ok) {
+    rep = s.setup;
+    return false;
+  }
+  if (s.prepared == nullptr && !s.model_refused) {
+    rep = run_network(p, out);
+    return false;
+  }
   // run_network's order: the checks of validate() that depend on the mask,
   // the DoS, then the model. The report's strings are assigned only when they
   // change (the kernel's name stays), so that a run allocates nothing.
@@ -198,9 +204,22 @@ const SimReport& NetworkRunner<Scalar>::run(const SimProblem& p, const SimOutput
   rep.short_addresses = false;
   rep.moments_filled = false;
   rep.bytes_per_agent = 0;
-  if (p.jammed == nullptr) return rep = failure(rep, SimStatus::invalid_argument, "a required input is missing");
-  if (p.jammed[0])
-    return rep = failure(rep, SimStatus::invalid_argument, "jammed[0] must be False (no transmission at instant 0)");
+  if (p.jammed == nullptr) {
+    rep = failure(rep, SimStatus::invalid_argument, "a required input is missing");
+    return false;
+  }
+  if (p.jammed[0]) {
+    rep = failure(rep, SimStatus::invalid_argument, "jammed[0] must be False (no transmission at instant 0)");
+    return false;
+  }
+  return true;
+}
+
+template <class Scalar>
+const SimReport& NetworkRunner<Scalar>::run(const SimProblem& p, const SimOutputs<Scalar>& out) {
+  State& s = *state_;
+  SimReport& rep = s.report;
+  if (!start_run(p, out)) return rep;
   if (!s.timeline.build(p.intervals, p.n_intervals, p.delta_t, p.steps) ||
       s.timeline.first_disagreement(p.jammed, p.steps) >= 0) {
     const SimReport dos = check_dos(p, s.timeline);  // the failure's report, as run_network words it
@@ -209,6 +228,19 @@ const SimReport& NetworkRunner<Scalar>::run(const SimProblem& p, const SimOutput
   }
   if (s.model_refused) return rep = failure(rep, SimStatus::model_refused, "AgentModel::configure refused the model");
   s.plan.sweep(s.timeline, p.steps, out.jammed);
+  s.prepared->run(p, out, s.plan, rep);
+  finish_shared(p, out, rep);
+  return rep;
+}
+
+template <class Scalar>
+const SimReport& NetworkRunner<Scalar>::run_checked_mask(const SimProblem& p, const SimOutputs<Scalar>& out,
+                                                         std::size_t dos_events) {
+  State& s = *state_;
+  SimReport& rep = s.report;
+  if (!start_run(p, out)) return rep;
+  if (s.model_refused) return rep = failure(rep, SimStatus::model_refused, "AgentModel::configure refused the model");
+  s.plan.from_mask(p.jammed, p.steps, out.jammed, dos_events);
   s.prepared->run(p, out, s.plan, rep);
   finish_shared(p, out, rep);
   return rep;

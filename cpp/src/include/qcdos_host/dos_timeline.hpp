@@ -41,6 +41,13 @@ class DosTimeline {
   /// timeline empty) when an interval is not finite/non-negative or Δ ≤ 0.
   bool build(const double* intervals, std::int64_t count, double delta_t, std::int64_t steps);
 
+  /// The instants [lo, hi) within 1..steps that the interval (start, length)
+  /// (seconds, finite, non-negative) jams, by the rule above: false when it
+  /// jams none (build makes no event for it). A caller that derived the
+  /// interval from a mask can check it against the mask's run with this.
+  static bool instant_range(double start, double length, double delta_t, std::int64_t steps, std::int64_t& lo,
+                            std::int64_t& hi) noexcept;
+
   /// First instant k in 0..steps where the events disagree with mask[k]
   /// (dos.py's DosSchedule.jammed), or -1 when they agree everywhere.
   std::int64_t first_disagreement(const bool* mask, std::int64_t steps) const;

@@ -229,8 +229,18 @@ class NetworkRunner {
   /// n_intervals and seed (every other field as in the base problem). The
   /// report is valid until the next call.
   const SimReport& run(const SimProblem& p, const SimOutputs<Scalar>& out);
+  /// run() for a `p` whose intervals the caller derived from its mask and
+  /// checked instant range by instant range (DosTimeline::instant_range: each
+  /// interval jams exactly its run of the mask), with `dos_events` on/off
+  /// events within the horizon: the same trace and report as run(p, out),
+  /// without rebuilding the timeline from the intervals and comparing it with
+  /// the mask instant by instant (a batch's per-run DoS check).
+  const SimReport& run_checked_mask(const SimProblem& p, const SimOutputs<Scalar>& out, std::size_t dos_events);
 
  private:
+  /// run()'s resets of the report and its checks of the mask: false when the
+  /// report is final (a failure).
+  bool start_run(const SimProblem& p, const SimOutputs<Scalar>& out);
   struct State;
   std::unique_ptr<State> state_;
 };

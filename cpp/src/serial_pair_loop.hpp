@@ -1,0 +1,170 @@
+// Shared mode's instant loop for a small network on one thread: every
+// instant of a run in one call of the pair kernel (included by shared_mode.cpp
+// only, after shared_kernels.hpp).
+//
+// run_instants calls advance(k) and control(k) once per instant; each call
+// dispatches on the observer kind, the channel outcome, the SIMD copy and the
+// degree, and copies the model's lane constants into its frame. On a network
+// of a few agents (a batch worker's runs of the paper's 4-agent example) that
+// fixed cost was as large as the agents' arithmetic. Here the dispatch and
+// the copies are made once per run, and the instant loop runs the same
+// per-pair code as the SharedLoop loops (pair_instant, coupling_of, the same
+// products), in the same order: advance of every pair, then control of every
+// pair. So the traces are the same bits.
+#pragma once
+
+#include <cstdint>
+#include <type_traits>
+
+#include "recorder.hpp"
+#include "shared_kernels.hpp"
+#include "simd_dispatch.hpp"
+
+namespace qcdos::host::detail {
+
+/// Below this many agents a one-thread run of the pair kernel takes
+/// run_serial_pairs. Above it the per-instant calls cost nothing beside the
+/// agents' work, and the large-network loops stay as they are measured.
+inline constexpr std::int64_t kSerialLoopAgents = 64;
+
+#if QCDOS_QUANTIZER_SSE2
+
+/// Instants 1..steps of `loop` (all agents, one thread). jammed[k], thetas[k]:
+/// the run's plan (θ(k) from the DoS timeline). Vex: the AVX2 copy.
+template <int N_, int W_, int V_, ObserverKind Kind, bool UnitWeights, bool Vex>
+QCDOS_ALWAYS_INLINE void serial_pairs_body(const SharedLoop<double, N_, W_, V_>& loop, const SimOutputs<double>& out,
+                                           const char* jammed, const double* thetas, std::int64_t steps) noexcept {
+  using Loop = SharedLoop<double, N_, W_, V_>;
+  using Pair = typename Loop::Pair;
+  using State = typename Loop::State;
+  constexpr std::int64_t n = N_, w = W_;
+  // The model's lane forms, copied once per run into this frame (see LoopModel).
+  const PairModel<N_, W_, V_, Kind> m = loop.constants->template model<Kind>();
+  const LaneMatrix<W_, N_> K = loop.constants->K;
+  const LaneMatrix<N_, W_> B = loop.constants->B;
+  const UniformQuantizer<double> quantizer = loop.model.quantizer();
+  const double two_sigma = loop.model.two_sigma();
+  Lanes<N_> bu_zero;  // B·0 (signed zeros, as zero_inputs forms it)
+  PairArithmetic::product(bu_zero, B, Lanes<W_>{});
+  const std::int64_t N = loop.N, full = N / 2;  // pairs [0, full) are whole
+  Pair* const pairs = loop.pairs;
+  const std::int64_t* const offsets = loop.offsets;
+  const double* const weights = loop.weights;
+  // The output pointers and flags in locals: the loop's stores through double*
+  // could alias `out`, so the compiler would reload them at every instant.
+  double* const out_x = out.x;
+  double* const out_xhat = out.xhat;
+  double* const out_xtilde = out.xtilde;
+  double* const out_u = out.u;
+  std::int32_t* const out_z = out.z;
+  bool* const out_overflow = out.overflow;
+  const bool latest_only = out.latest_only, keep_xhat = out.keep_xhat, keep_xtilde = out.keep_xtilde,
+             keep_u = out.keep_u, keep_z = out.keep_z;
+  for (std::int64_t k = 1; k <= steps; ++k) {
+    // The rows of instant k, as SimOutputs::at forms them.
+    const std::int64_t kept = (latest_only && k > 1 ? 1 : k) * N, cycled = (k % 2) * N;
+    double* const x = out_x + kept * n;
+    bool* const overflow = out_overflow + kept;
+    double* const xhat = out_xhat + (keep_xhat ? kept : cycled) * n;
+    double* const xtilde = out_xtilde + (keep_xtilde ? kept : cycled) * n;
+    double* const u = out_u + (keep_u ? kept : cycled) * w;
+    std::int32_t* const z = out_z + (keep_z ? kept : cycled) * n;
+    const double theta_prev = thetas[k - 1];
+    const Lane2 theta{_mm_set1_pd(theta_prev)}, step{_mm_set1_pd(theta_prev * two_sigma)};
+    // advance(k): SharedLoop::advance_pairs_body.
+    auto advance = [&](auto success) {
+      constexpr bool Success = decltype(success)::value;
+      for (std::int64_t p = 0; p < full; ++p)
+        Loop::template pair_instant<Success, true, Vex>(m, quantizer, theta, step, pairs[p], x + 2 * p * n,
+                                                        xhat + 2 * p * n, xtilde + 2 * p * n, z + 2 * p * n,
+                                                        overflow + 2 * p);
+      if (N % 2 != 0) {
+        const std::int64_t i = N - 1;
+        Loop::template pair_instant<Success, false, Vex>(m, quantizer, theta, step, pairs[full], x + i * n,
+                                                         xhat + i * n, xtilde + i * n, z + i * n, overflow + i);
+      }
+    };
+    if (jammed[k] != 0) {
+      advance(std::false_type{});
+      // control(k) jammed: u = 0, the input terms B·0 (control_jammed).
+      for (std::int64_t p = 0; p < (N + 1) / 2; ++p) pairs[p].bu = bu_zero;
+      const typename Loop::Input zero = Loop::Input::Zero();
+      for (std::int64_t i = 0; i < N; ++i) put(u + i * w, zero);
+    } else {
+      advance(std::true_type{});
+      // control(k): SharedLoop::control_pairs_loop over all agents, the
+      // general link loop (Degree 0).
+      const std::int64_t* o = offsets;
+      const double* wt = weights;
+      for (std::int64_t p = 0; p < full; ++p) {
+        const State c0 = loop.template coupling_of<UnitWeights, 0>(xtilde, 2 * p, o, wt);
+        const State c1 = loop.template coupling_of<UnitWeights, 0>(xtilde, 2 * p + 1, o, wt);
+        Lanes<N_> c;
+        gather<N_>(c0.data(), c1.data(), c);
+        Lanes<W_> ui;
+        equations::control<PairArithmetic>(K, c, ui);
+        PairArithmetic::product(pairs[p].bu, B, ui);
+        scatter<true>(u + 2 * p * w, ui);
+      }
+      if (N % 2 != 0) {
+        const State c0 = loop.template coupling_of<UnitWeights, 0>(xtilde, N - 1, o, wt);
+        const State c1 = State::Zero();
+        Lanes<N_> c;
+        gather<N_>(c0.data(), c1.data(), c);
+        Lanes<W_> ui;
+        equations::control<PairArithmetic>(K, c, ui);
+        PairArithmetic::product(pairs[full].bu, B, ui);
+        scatter<false>(u + (N - 1) * w, ui);
+      }
+    }
+    if (latest_only) {  // summary recording: the tallies of the row about to be reused
+      SimOutputs<double> now = out;
+      now.z = z;
+      now.overflow = overflow;
+      tally_latest(now, k, 0, N, n);
+    }
+  }
+}
+
+template <int N_, int W_, int V_, ObserverKind Kind, bool UnitWeights>
+QCDOS_HOST_NOINLINE void serial_pairs_baseline(const SharedLoop<double, N_, W_, V_>& loop,
+                                               const SimOutputs<double>& out, const char* jammed,
+                                               const double* thetas, std::int64_t steps) noexcept {
+  serial_pairs_body<N_, W_, V_, Kind, UnitWeights, false>(loop, out, jammed, thetas, steps);
+}
+#if QCDOS_HOST_AVX2_CLONES
+template <int N_, int W_, int V_, ObserverKind Kind, bool UnitWeights>
+QCDOS_HOST_NOINLINE QCDOS_TARGET_AVX2 void serial_pairs_avx2(const SharedLoop<double, N_, W_, V_>& loop,
+                                                             const SimOutputs<double>& out, const char* jammed,
+                                                             const double* thetas, std::int64_t steps) noexcept {
+  serial_pairs_body<N_, W_, V_, Kind, UnitWeights, true>(loop, out, jammed, thetas, steps);
+}
+#endif
+
+template <int N_, int W_, int V_, ObserverKind Kind, bool UnitWeights>
+void serial_pairs_copy(const SharedLoop<double, N_, W_, V_>& loop, const SimOutputs<double>& out, const char* jammed,
+                       const double* thetas, std::int64_t steps) noexcept {
+#if QCDOS_HOST_AVX2_CLONES
+  if (loop.wide) return serial_pairs_avx2<N_, W_, V_, Kind, UnitWeights>(loop, out, jammed, thetas, steps);
+#endif
+  serial_pairs_baseline<N_, W_, V_, Kind, UnitWeights>(loop, out, jammed, thetas, steps);
+}
+
+/// The run's instants 1..steps: the one dispatch of the run (observer kind,
+/// unit weights, SIMD copy), then serial_pairs_body.
+template <int N_, int W_, int V_>
+void run_serial_pairs(const SharedLoop<double, N_, W_, V_>& loop, const SimOutputs<double>& out, const char* jammed,
+                      const double* thetas, std::int64_t steps) noexcept {
+  constexpr ObserverKind measured = ObserverKind::measured_state, luenberger = ObserverKind::luenberger;
+  if (loop.model.observer_kind() == measured) {
+    if (loop.unit_weights) serial_pairs_copy<N_, W_, V_, measured, true>(loop, out, jammed, thetas, steps);
+    else serial_pairs_copy<N_, W_, V_, measured, false>(loop, out, jammed, thetas, steps);
+  } else {
+    if (loop.unit_weights) serial_pairs_copy<N_, W_, V_, luenberger, true>(loop, out, jammed, thetas, steps);
+    else serial_pairs_copy<N_, W_, V_, luenberger, false>(loop, out, jammed, thetas, steps);
+  }
+}
+
+#endif
+
+}  // namespace qcdos::host::detail
