@@ -267,8 +267,18 @@ py::list per_run_meta(py::dict common, py::array_t<std::int64_t, py::array::c_st
     raise_config("meta", "expected four 1-D arrays of one entry per run");
   py::list out(R);
   const std::int64_t *e = events.data(), *g = guard.data(), *rp = rejected.data(), *tm = theta_mm.data();
+  // The copies are made of a template that has the run's four keys already
+  // (in their place, after the common ones): each run then replaces four
+  // values, where adding four keys to a copy of `common` made every copy
+  // grow its table (about half of this function's time).
+  py::dict with_keys = py::reinterpret_steal<py::dict>(PyDict_Copy(common.ptr()));
+  if (!with_keys) throw py::error_already_set();
+  with_keys[QCDOS_KEY("dos_events")] = py::none();
+  with_keys[QCDOS_KEY("zoom_guard")] = py::none();
+  with_keys[QCDOS_KEY("rejected_packets")] = py::none();
+  with_keys[QCDOS_KEY("theta_mismatches")] = py::none();
   for (py::ssize_t r = 0; r < R; ++r) {
-    py::dict m = py::reinterpret_steal<py::dict>(PyDict_Copy(common.ptr()));
+    py::dict m = py::reinterpret_steal<py::dict>(PyDict_Copy(with_keys.ptr()));
     if (!m) throw py::error_already_set();
     m[QCDOS_KEY("dos_events")] = py::int_(e[r]);
     m[QCDOS_KEY("zoom_guard")] = g[r] < 0 ? py::object(py::none()) : py::object(py::int_(g[r]));

@@ -27,6 +27,22 @@ namespace qcdos::host::detail {
 /// agents' work, and the large-network loops stay as they are measured.
 inline constexpr std::int64_t kSerialLoopAgents = 64;
 
+/// The row of one per-agent output array at instants k = 1, 2, … in turn
+/// (SimOutputs::at): a kept array's row is k (or 1 from k = 1 on with
+/// latest_only), another's is k % 2. `size`: the entries per row.
+template <class T>
+struct RowCursor {
+  T* at;
+  std::int64_t to_odd, to_even;  ///< the moves to an odd and to an even instant
+  RowCursor(T* base, std::int64_t size, bool kept, bool latest_only) noexcept {
+    const std::int64_t forward = kept && !latest_only ? size : 0, toggle = kept ? 0 : size;
+    to_odd = forward + toggle;
+    to_even = forward - toggle;
+    at = base + size - to_odd;  // so that next(1) gives row 1, for every kind of array
+  }
+  QCDOS_ALWAYS_INLINE T* next(std::int64_t k) noexcept { return at += (k & 1) != 0 ? to_odd : to_even; }
+};
+
 #if QCDOS_QUANTIZER_SSE2
 
 /// Instants 1..steps of `loop` (all agents, one thread). jammed[k], thetas[k]:
@@ -50,25 +66,21 @@ QCDOS_ALWAYS_INLINE void serial_pairs_body(const SharedLoop<double, N_, W_, V_>&
   Pair* const pairs = loop.pairs;
   const std::int64_t* const offsets = loop.offsets;
   const double* const weights = loop.weights;
-  // The output pointers and flags in locals: the loop's stores through double*
-  // could alias `out`, so the compiler would reload them at every instant.
-  double* const out_x = out.x;
-  double* const out_xhat = out.xhat;
-  double* const out_xtilde = out.xtilde;
-  double* const out_u = out.u;
-  std::int32_t* const out_z = out.z;
-  bool* const out_overflow = out.overflow;
-  const bool latest_only = out.latest_only, keep_xhat = out.keep_xhat, keep_xtilde = out.keep_xtilde,
-             keep_u = out.keep_u, keep_z = out.keep_z;
+  // The rows of instant k, as SimOutputs::at forms them, moved from instant
+  // to instant instead of recomputed (and kept in locals: the loop's stores
+  // through double* could alias `out`, so `out` would be reread every instant).
+  const bool latest_only = out.latest_only;
+  RowCursor<double> x_rows(out.x, N * n, true, latest_only), xhat_rows(out.xhat, N * n, out.keep_xhat, latest_only),
+      xtilde_rows(out.xtilde, N * n, out.keep_xtilde, latest_only), u_rows(out.u, N * w, out.keep_u, latest_only);
+  RowCursor<std::int32_t> z_rows(out.z, N * n, out.keep_z, latest_only);
+  RowCursor<bool> overflow_rows(out.overflow, N, true, latest_only);
   for (std::int64_t k = 1; k <= steps; ++k) {
-    // The rows of instant k, as SimOutputs::at forms them.
-    const std::int64_t kept = (latest_only && k > 1 ? 1 : k) * N, cycled = (k % 2) * N;
-    double* const x = out_x + kept * n;
-    bool* const overflow = out_overflow + kept;
-    double* const xhat = out_xhat + (keep_xhat ? kept : cycled) * n;
-    double* const xtilde = out_xtilde + (keep_xtilde ? kept : cycled) * n;
-    double* const u = out_u + (keep_u ? kept : cycled) * w;
-    std::int32_t* const z = out_z + (keep_z ? kept : cycled) * n;
+    double* const x = x_rows.next(k);
+    bool* const overflow = overflow_rows.next(k);
+    double* const xhat = xhat_rows.next(k);
+    double* const xtilde = xtilde_rows.next(k);
+    double* const u = u_rows.next(k);
+    std::int32_t* const z = z_rows.next(k);
     const double theta_prev = thetas[k - 1];
     const Lane2 theta{_mm_set1_pd(theta_prev)}, step{_mm_set1_pd(theta_prev * two_sigma)};
     // advance(k): SharedLoop::advance_pairs_body.

@@ -106,8 +106,11 @@ def classify(measured: dict, threshold: float = CONSENSUS_THRESHOLD, divergence:
     lost = get("resolution_lost_from").astype(np.int64) >= 0
     lost_final = get("resolution_lost_final").astype(bool)
     not_converged = ~converged & ~diverged
-    outcome = np.where(diverged, "diverged", np.where(saturated, "saturated", np.where(
-        converged, "converged", np.where(lost_final | (last < 0), "resolution_lost", "not_converged"))))
+    # The label as an index into OUTCOMES, then one lookup: nested np.where on
+    # strings built a string array per level (most of this function's time).
+    code = np.where(diverged, 0, np.where(saturated, 1, np.where(
+        converged, 2, np.where(lost_final | (last < 0), 3, 4))))
+    outcome = np.array(OUTCOMES)[code]
     consensus = converged & (allow_overflow | ~saturated)
     out = {"ratio_resolved": ratio, "converged": converged, "saturated": saturated,
            "not_converged": not_converged, "diverged": diverged, "resolution_lost": lost,
