@@ -35,27 +35,6 @@ bool DosTimeline::build(const double* intervals, std::int64_t count, double delt
   return true;
 }
 
-bool DosTimeline::instant_range(double start, double length, double delta_t, std::int64_t steps, std::int64_t& lo,
-                                std::int64_t& hi) noexcept {
-  // Mirror of DosSchedule._instant_ranges, operation for operation (the end
-  // is start + length, as DosSchedule.ends computes it).
-  const double lo_clip = 1.0, hi_clip = static_cast<double>(steps) + 1.0;
-  const double us = start / delta_t;
-  const double ue = (start + length) / delta_t;
-  double first = std::ceil(us - kGridTol);
-  double stop = std::ceil(ue - kGridTol);
-  const double near = std::nearbyint(us);  // numpy.rint: round half to even
-  const bool pulse_hit = std::fabs(near - us) <= kGridTol;
-  if (pulse_hit && stop <= first) stop = first + 1.0;
-  stop = std::max(stop, first);
-  const double lo_instant = std::min(std::max(first, lo_clip), hi_clip);
-  const double hi_instant = std::min(std::max(stop, lo_clip), hi_clip);
-  if (!(hi_instant > lo_instant)) return false;
-  lo = static_cast<std::int64_t>(lo_instant);
-  hi = static_cast<std::int64_t>(hi_instant);
-  return true;
-}
-
 std::int64_t DosTimeline::first_disagreement(const bool* mask, std::int64_t steps) const {
   // advance_to's sweep on local counters: no copy of the events (a batch
   // checks every run's mask, and a copy would be a heap allocation per run).

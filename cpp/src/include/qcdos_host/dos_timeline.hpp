@@ -18,6 +18,8 @@
 // checks that the two agree instant by instant either way.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -45,8 +47,27 @@ class DosTimeline {
   /// (seconds, finite, non-negative) jams, by the rule above: false when it
   /// jams none (build makes no event for it). A caller that derived the
   /// interval from a mask can check it against the mask's run with this.
+  /// (Inline: build calls it once per interval, a batch once per run of a mask.)
   static bool instant_range(double start, double length, double delta_t, std::int64_t steps, std::int64_t& lo,
-                            std::int64_t& hi) noexcept;
+                            std::int64_t& hi) noexcept {
+    // Mirror of DosSchedule._instant_ranges, operation for operation (the end
+    // is start + length, as DosSchedule.ends computes it).
+    const double lo_clip = 1.0, hi_clip = static_cast<double>(steps) + 1.0;
+    const double us = start / delta_t;
+    const double ue = (start + length) / delta_t;
+    double first = std::ceil(us - kGridTol);
+    double stop = std::ceil(ue - kGridTol);
+    const double near = std::nearbyint(us);  // numpy.rint: round half to even
+    const bool pulse_hit = std::fabs(near - us) <= kGridTol;
+    if (pulse_hit && stop <= first) stop = first + 1.0;
+    stop = std::max(stop, first);
+    const double lo_instant = std::min(std::max(first, lo_clip), hi_clip);
+    const double hi_instant = std::min(std::max(stop, lo_clip), hi_clip);
+    if (!(hi_instant > lo_instant)) return false;
+    lo = static_cast<std::int64_t>(lo_instant);
+    hi = static_cast<std::int64_t>(hi_instant);
+    return true;
+  }
 
   /// First instant k in 0..steps where the events disagree with mask[k]
   /// (dos.py's DosSchedule.jammed), or -1 when they agree everywhere.
