@@ -342,3 +342,28 @@ def test_resolution_from_moments_equals_trace_resolution_lost(dtype):
     exp = resolution_lost(x, moments=(hi, lo, mean))
     assert got.dtype == bool and np.array_equal(got, exp)
     assert got[10:20].all() and got[25] and got[30] and not got[35:].any() and not got[:10].any()
+
+
+@pytest.mark.parametrize("simd", ["default", "baseline"])
+def test_mask_array_summaries_of_lost_and_nonfinite_runs_equal_summarize(simd, monkeypatch):
+    """The small-network summary passes (row_scans.hpp: both SIMD copies) on
+    runs that lose the float resolution and on runs that overflow to inf/NaN:
+    every field as summarize() computes it from the trace."""
+    import dataclasses
+
+    if simd == "baseline":
+        monkeypatch.setenv("QCDOS_SIMD", "baseline")
+    else:
+        monkeypatch.delenv("QCDOS_SIMD", raising=False)
+    ex = examples.paper_general()
+    unstable = dataclasses.replace(ex.scenario, A=np.asarray(ex.scenario.A) * 30.0)
+    # 301 and 302 rows: the AVX2 pass takes two rows at a time, and an odd last one alone.
+    for sc, field, steps in ((ex.scenario, "resolution_lost_from", 300), (unstable, "nonfinite_from", 301)):
+        masks = np.random.default_rng(5).random((7, steps + 1)) < 0.3
+        masks[:, 0] = False
+        got = simulate_many(sc, masks, steps, mode="shared")
+        assert (got[field] >= 0).all()  # the case under test happens in every run
+        for r, m in enumerate(masks):
+            exp = summarize(simulate(sc, m, steps, mode="shared"))
+            for key in SUMMARY_FIELDS:
+                assert _same(got[key][r], exp[key]), (r, key, got[key][r], exp[key])
