@@ -19,7 +19,7 @@ namespace qcdos::host {
 namespace {
 
 
-/// max_i max_c |x_ic(k) − mean_c| (batch.hpp), −NaN-propagating: the first NaN
+/// max_i max_c |x_ic(k) − mean_c| (batch.hpp), NaN-propagating: the first NaN
 /// deviation stays.
 template <class Scalar>
 double disagreement_at(const SimProblem& p, const Scalar* x, std::int64_t k) {
