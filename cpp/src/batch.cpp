@@ -90,6 +90,22 @@ struct Scratch {
   }
 };
 
+/// f(k0, k_end) for each run of jammed instants [k0, k_end) of mask[1..steps],
+/// in order.
+template <class F>
+void for_each_jammed_run(const bool* mask, std::int64_t steps, F&& f) {
+  std::int64_t k = 1;
+  while (k <= steps) {
+    if (!mask[k]) {
+      ++k;
+      continue;
+    }
+    const std::int64_t k0 = k;
+    while (k <= steps && mask[k]) ++k;
+    f(k0, k);
+  }
+}
+
 /// mask_intervals of one mask row, each interval checked against the run of
 /// the mask it came from (DosTimeline::instant_range, the rule the timeline
 /// builds its events with): true when every interval jams exactly its run,
@@ -102,23 +118,16 @@ bool checked_mask_intervals(const bool* mask, std::int64_t steps, double delta_t
   intervals.clear();
   events = 0;
   bool exact = delta_t > 0.0 && std::isfinite(delta_t) && steps >= 0;  // else build() refuses the timeline
-  std::int64_t k = 1;
-  while (k <= steps) {
-    if (!mask[k]) {
-      ++k;
-      continue;
-    }
-    const std::int64_t k0 = k;
-    while (k <= steps && mask[k]) ++k;
+  for_each_jammed_run(mask, steps, [&](std::int64_t k0, std::int64_t k_end) {
     // The products DosSchedule.from_steps computes (k0 * dt, (k_end - k0) * dt), as mask_intervals.
-    const double start = static_cast<double>(k0) * delta_t, length = static_cast<double>(k - k0) * delta_t;
+    const double start = static_cast<double>(k0) * delta_t, length = static_cast<double>(k_end - k0) * delta_t;
     intervals.push_back(start);
     intervals.push_back(length);
     std::int64_t lo = 0, hi = 0;
     exact = exact && std::isfinite(start) && std::isfinite(length) &&
-            DosTimeline::instant_range(start, length, delta_t, steps, lo, hi) && lo == k0 && hi == k;
+            DosTimeline::instant_range(start, length, delta_t, steps, lo, hi) && lo == k0 && hi == k_end;
     events += hi <= steps ? 2 : 1;  // the "off" event of a run that lasts to the horizon is never reached
-  }
+  });
   return exact;
 }
 
@@ -261,18 +270,11 @@ void run_batch(const std::vector<SimProblem>& problems, const std::vector<SimOut
 
 void mask_intervals(const bool* mask, std::int64_t steps, double delta_t, std::vector<double>& intervals) {
   intervals.clear();
-  std::int64_t k = 1;
-  while (k <= steps) {
-    if (!mask[k]) {
-      ++k;
-      continue;
-    }
-    const std::int64_t k0 = k;
-    while (k <= steps && mask[k]) ++k;
+  for_each_jammed_run(mask, steps, [&](std::int64_t k0, std::int64_t k_end) {
     // The products DosSchedule.from_steps computes (k0 * dt, (k_end - k0) * dt).
     intervals.push_back(static_cast<double>(k0) * delta_t);
-    intervals.push_back(static_cast<double>(k - k0) * delta_t);
-  }
+    intervals.push_back(static_cast<double>(k_end - k0) * delta_t);
+  });
 }
 
 void run_batch_masks(const SimProblem& base, const bool* masks, const std::uint64_t* seeds, std::size_t runs,

@@ -52,7 +52,6 @@ QCDOS_ALWAYS_INLINE void serial_pairs_body(const SharedLoop<double, N_, W_, V_>&
                                            const char* jammed, const double* thetas, std::int64_t steps) noexcept {
   using Loop = SharedLoop<double, N_, W_, V_>;
   using Pair = typename Loop::Pair;
-  using State = typename Loop::State;
   constexpr std::int64_t n = N_, w = W_;
   // The model's lane forms, copied once per run into this frame (see LoopModel).
   const PairModel<N_, W_, V_, Kind> m = loop.constants->template model<Kind>();
@@ -108,26 +107,9 @@ QCDOS_ALWAYS_INLINE void serial_pairs_body(const SharedLoop<double, N_, W_, V_>&
       // general link loop (Degree 0).
       const std::int64_t* o = offsets;
       const double* wt = weights;
-      for (std::int64_t p = 0; p < full; ++p) {
-        const State c0 = loop.template coupling_of<UnitWeights, 0>(xtilde, 2 * p, o, wt);
-        const State c1 = loop.template coupling_of<UnitWeights, 0>(xtilde, 2 * p + 1, o, wt);
-        Lanes<N_> c;
-        gather<N_>(c0.data(), c1.data(), c);
-        Lanes<W_> ui;
-        equations::control<PairArithmetic>(K, c, ui);
-        PairArithmetic::product(pairs[p].bu, B, ui);
-        scatter<true>(u + 2 * p * w, ui);
-      }
-      if (N % 2 != 0) {
-        const State c0 = loop.template coupling_of<UnitWeights, 0>(xtilde, N - 1, o, wt);
-        const State c1 = State::Zero();
-        Lanes<N_> c;
-        gather<N_>(c0.data(), c1.data(), c);
-        Lanes<W_> ui;
-        equations::control<PairArithmetic>(K, c, ui);
-        PairArithmetic::product(pairs[full].bu, B, ui);
-        scatter<false>(u + (N - 1) * w, ui);
-      }
+      for (std::int64_t p = 0; p < full; ++p)
+        loop.template control_pair<UnitWeights, 0, true>(xtilde, 2 * p, o, wt, K, B, pairs[p], u);
+      if (N % 2 != 0) loop.template control_pair<UnitWeights, 0, false>(xtilde, N - 1, o, wt, K, B, pairs[full], u);
     }
     if (latest_only) {  // summary recording: the tallies of the row about to be reused
       SimOutputs<double> now = out;

@@ -422,33 +422,36 @@ struct SharedLoop {
                                               std::int64_t last) const {
     const LaneMatrix<W_, N_> K = constants->K;  // copies in this frame
     const LaneMatrix<N_, W_> B = constants->B;
-    constexpr Eigen::Index w = W_;
     Pair* const pairs = this->pairs;
     const Scalar* const xt = out.xtilde;
     Scalar* const out_u = out.u;
     const std::int64_t* o = offsets + indptr[first];
     const Scalar* wt = weights + indptr[first];
     const std::int64_t full = last / 2;
-    for (std::int64_t p = first / 2; p < full; ++p) {
-      const State c0 = coupling_of<UnitWeights, Degree>(xt, 2 * p, o, wt);
-      const State c1 = coupling_of<UnitWeights, Degree>(xt, 2 * p + 1, o, wt);
-      Lanes<N_> c;
-      gather<N_>(c0.data(), c1.data(), c);
-      Lanes<W_> ui;
-      equations::control<PairArithmetic>(K, c, ui);
-      PairArithmetic::product(pairs[p].bu, B, ui);
-      scatter<true>(out_u + 2 * p * w, ui);
-    }
-    if (last % 2 != 0) {
-      const State c0 = coupling_of<UnitWeights, Degree>(xt, last - 1, o, wt);
-      const State c1 = State::Zero();
-      Lanes<N_> c;
-      gather<N_>(c0.data(), c1.data(), c);
-      Lanes<W_> ui;
-      equations::control<PairArithmetic>(K, c, ui);
-      PairArithmetic::product(pairs[full].bu, B, ui);
-      scatter<false>(out_u + (last - 1) * w, ui);
-    }
+    for (std::int64_t p = first / 2; p < full; ++p)
+      control_pair<UnitWeights, Degree, true>(xt, 2 * p, o, wt, K, B, pairs[p], out_u);
+    if (last % 2 != 0) control_pair<UnitWeights, Degree, false>(xt, last - 1, o, wt, K, B, pairs[full], out_u);
+  }
+
+  /// control(k) of one pair: agents i and i + 1 (Whole), or agent i alone in
+  /// lane 0 (odd N's last pair: the padding lane's coupling is zero). Their
+  /// couplings (o, wt: the link cursors, moved past their links), u = K·coupling
+  /// in lanes, recorded in out_u, and the input term B u(k) kept in the Pair.
+  template <bool UnitWeights, int Degree, bool Whole>
+  QCDOS_ALWAYS_INLINE void control_pair(const Scalar* xt, std::int64_t i, const std::int64_t*& o, const Scalar*& wt,
+                                        const LaneMatrix<W_, N_>& K, const LaneMatrix<N_, W_>& B, Pair& pair,
+                                        Scalar* out_u) const {
+    constexpr Eigen::Index w = W_;
+    const State c0 = coupling_of<UnitWeights, Degree>(xt, i, o, wt);
+    State c1;
+    if constexpr (Whole) c1 = coupling_of<UnitWeights, Degree>(xt, i + 1, o, wt);
+    else c1 = State::Zero();
+    Lanes<N_> c;
+    gather<N_>(c0.data(), c1.data(), c);
+    Lanes<W_> ui;
+    equations::control<PairArithmetic>(K, c, ui);
+    PairArithmetic::product(pair.bu, B, ui);
+    scatter<Whole>(out_u + i * w, ui);
   }
 #endif
 
