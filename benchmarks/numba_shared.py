@@ -266,7 +266,8 @@ def run_parallel(problem, jammed, record_all=True, min_agents=PARALLEL_MIN_AGENT
 
 @njit
 def _disagreement(x):
-    """max |x_ic - mean_c| with the mean summed over agents left to right, / N."""
+    """max |x_ic - mean_c| with the mean summed over agents left to right, / N;
+    NaN as soon as one deviation is NaN (as NumPy's max, which qcdos uses)."""
     N = x.shape[0]
     d = 0.0
     for r in range(2):
@@ -275,7 +276,9 @@ def _disagreement(x):
             s += x[i, r]
         mean = s / N
         for i in range(N):
-            d = max(d, abs(x[i, r] - mean))
+            v = abs(x[i, r] - mean)
+            if v > d or v != v:  # a NaN deviation is kept: no later comparison replaces it
+                d = v
     return d
 
 

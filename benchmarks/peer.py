@@ -16,6 +16,7 @@ Needs the ``bench`` extra (numba). Also called by ``benchmarks/run.py``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import statistics
@@ -75,8 +76,22 @@ def _check_run(sc, mask, steps):
     for label, fn in variants.items():
         r = fn()
         for name in ("x", "z", "theta", "overflow"):
-            if not np.array_equal(r[name], getattr(tr, name)):
+            if not _same_bytes(r[name], getattr(tr, name)):
                 raise AssertionError(f"numba peer ({label}) differs from qcdos in {name} on {sc.name}")
+
+
+def _same_bytes(a, b):
+    """Equal dtype, shape and bytes: NaN payloads and signed zeros included."""
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def _diverging(sc):
+    """The scenario with A scaled by 30: its runs overflow and reach inf and NaN
+    within 300 instants, so that the checks reach the quantizer's non-finite
+    inputs (an earlier peer returned index 1 instead of R for a NaN, and the
+    checks on converging runs never saw it)."""
+    return dataclasses.replace(sc, A=np.asarray(sc.A) * 30.0)
 
 
 def single_run_case(label, sc, steps, repeats, record):
@@ -88,6 +103,8 @@ def single_run_case(label, sc, steps, repeats, record):
     record_all = record == "all"  # x-only runs: neither side keeps z
     check_steps = min(steps, 50)
     _check_run(sc, mask[:check_steps + 1], check_steps)
+    if sc.N <= 16:  # small: also a run that overflows and goes to inf / NaN
+        _check_run(_diverging(sc), _mask(300), 300)
     problem = peer.prepare(sc)  # converted once, as a user would: the timed calls run the kernel only
     fns = {
         "qcdos_1thread": lambda: qcdos.simulate(sc, mask, steps, mode="shared", threads=1, record=record),
@@ -124,6 +141,16 @@ def batch_case(label, repeats, runs=1000):
         for name in peer.BATCH_FIELDS:
             if not np.array_equal(got[name], np.asarray(ref[name])):
                 raise AssertionError(f"numba batch (parallel={parallel}) differs from simulate_many in {name}")
+    wild = _diverging(ex.scenario)  # runs that overflow and go to inf / NaN
+    wild_masks = np.random.default_rng(5).random((8, 302)) < 0.3
+    wild_masks[:, 0] = False
+    wild_ref = qcdos.simulate_many(wild, wild_masks, 301, mode="shared")
+    for parallel in (False, True):
+        got = peer.run_batch(peer.prepare(wild), wild_masks, parallel=parallel)
+        for name in peer.BATCH_FIELDS:
+            if not _same_bytes(got[name], np.asarray(wild_ref[name])):
+                raise AssertionError(f"numba batch (parallel={parallel}) differs from simulate_many in {name} "
+                                     "on diverging runs")
     fns = {
         "qcdos_1thread": lambda: qcdos.simulate_many(ex.scenario, masks, steps, mode="shared", threads=1),
         "numba_serial": lambda: peer.run_batch(problem, masks),
